@@ -1,0 +1,34 @@
+"""Test isolation for the whole tree (pytest loads this first).
+
+Every test run gets a ROS domain nobody else on this machine uses (domain_coordinator
+holds a lock on it while the run lasts), and discovery stays on localhost. Each test that
+needs a different domain can ask for the ``ros_domain`` fixture.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+
+import pytest
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_STATIC_PEERS", None)
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+@pytest.fixture(autouse=True)
+def ros_domain() -> Iterator[int]:
+    """A private ROS_DOMAIN_ID for this test (in-process contexts and child processes)."""
+    import domain_coordinator
+
+    with domain_coordinator.domain_id() as domain:
+        old = os.environ.get("ROS_DOMAIN_ID")
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        try:
+            yield domain
+        finally:
+            if old is None:
+                os.environ.pop("ROS_DOMAIN_ID", None)
+            else:
+                os.environ["ROS_DOMAIN_ID"] = old

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rsc_bringup</name>
+  <version>0.1.0</version>
+  <description>Graph configurations, the graph runner and the rsc command line.</description>
+  <maintainer email="maintainers@rsc-robotics.org">RSC maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rsc_msgs</exec_depend>
+  <exec_depend>rsc_common</exec_depend>
+  <exec_depend>rsc_sensing</exec_depend>
+  <exec_depend>rsc_slip_detector</exec_depend>
+  <exec_depend>rsc_grasp_model</exec_depend>
+  <exec_depend>rsc_controller</exec_depend>
+  <exec_depend>rsc_sim_bridge</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Graph configurations, the graph runner and the rsc command line."""

@@ -1,0 +1,28 @@
+from setuptools import find_packages, setup
+
+package_name = "rsc_bringup"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="RSC maintainers",
+    maintainer_email="maintainers@rsc-robotics.org",
+    description="Graph configurations, the graph runner and the rsc command line.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+        # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
+        "rsc.commands": [
+            "run = rsc_bringup.commands:run",
+            "nodes = rsc_bringup.commands:nodes",
+        ],
+    },
+)

@@ -1,0 +1,39 @@
+"""The ``main()`` of every RSC node, after demos/demo_nodes_py/topics/talker.py."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from rsc_common.params import ParameterRefused
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Create the node, spin it until SIGINT or shutdown, clean up; return the exit code.
+
+    A refused start-up parameter is reported on stderr and gives exit code 2; SIGINT and
+    an external shutdown give 0. Other exceptions propagate (non-zero exit, traceback),
+    as a bug should.
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node: Node | None = None
+    try:
+        try:
+            node = factory()
+        except ParameterRefused as exc:
+            print(f"[rsc] refused to start: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

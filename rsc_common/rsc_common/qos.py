@@ -1,0 +1,36 @@
+"""QoS profiles of the RSC graph (DESIGN.md: sensor streams best effort, the rest reliable)."""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from rclpy.qos_overriding_options import QoSOverridingOptions
+
+#: PzE chunks, PzR frames, joint states, feature frames: newest data wins.
+SENSOR = qos_profile_sensor_data
+
+#: Slip state, grasp model, torque commands, status: every message matters.
+RELIABLE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: The latest grasp model must reach a controller that starts after it was published.
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
+def overridable() -> QoSOverridingOptions:
+    """Let users override reliability, depth and history per topic (qos_overrides.*)."""
+    return QoSOverridingOptions.with_default_policies()

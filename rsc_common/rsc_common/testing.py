@@ -1,0 +1,136 @@
+"""Test helpers shared by the packages' ROS tests and the whole-graph tests.
+
+Processes are started the way ``ros2 run`` starts them: the package prefix from the
+ament index, then ``lib/<package>/<executable>``.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ament_index_python.packages import get_package_prefix
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Resolve an executable exactly as ``ros2 run`` does."""
+    path = Path(get_package_prefix(package)) / "lib" / package / executable
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise FileNotFoundError(f"no executable {executable!r} in package {package!r} (looked at {path})")
+    return path
+
+
+def list_executables(package: str) -> list[str]:
+    libdir = Path(get_package_prefix(package)) / "lib" / package
+    if not libdir.is_dir():
+        return []
+    return sorted(p.name for p in libdir.iterdir() if p.is_file() and os.access(p, os.X_OK))
+
+
+def start_node(
+    package: str,
+    executable: str,
+    ros_args: list[str] | None = None,
+    env: dict[str, str] | None = None,
+    log_path: Path | None = None,
+) -> subprocess.Popen:
+    """Start ``package/executable`` as its own process with ``--ros-args`` appended."""
+    cmd = [str(executable_path(package, executable))]
+    if ros_args:
+        cmd += ["--ros-args", *ros_args]
+    out = open(log_path, "wb") if log_path is not None else subprocess.PIPE  # noqa: SIM115
+    return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env or os.environ.copy())
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 10.0) -> int:
+    """SIGINT, wait up to ``timeout`` seconds, then SIGKILL; return the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            return -9
+    return proc.returncode
+
+
+def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[], None] | None = None) -> bool:
+    """Poll ``condition`` (spinning ``spin`` between polls) until true or ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(0.02)
+    return condition()
+
+
+def fill_message(msg_type: type, seed: int, _depth: int = 0) -> Any:
+    """A message of ``msg_type`` with every field set from a seeded generator.
+
+    Floats are multiples of 1/8 so they survive float32 exactly; arrays have 1-4
+    elements; nested messages are filled recursively. The same seed gives an equal
+    message in any process.
+    """
+    rng = random.Random(seed)
+    msg = msg_type()
+    for name, typ in msg_type.get_fields_and_field_types().items():
+        setattr(msg, name, _value_for(typ, rng, msg_type, name, _depth))
+    return msg
+
+
+_INT_RANGES = {
+    "int8": (-128, 127), "uint8": (0, 255), "int16": (-2**15, 2**15 - 1), "uint16": (0, 2**16 - 1),
+    "int32": (-2**31, 2**31 - 1), "uint32": (0, 2**32 - 1), "int64": (-2**63, 2**63 - 1), "uint64": (0, 2**64 - 1),
+    "byte": (0, 255), "char": (0, 255), "octet": (0, 255),
+}
+
+
+def _scalar(typ: str, rng: random.Random, msg_type: type, name: str, depth: int) -> Any:
+    if typ in ("float", "double", "float32", "float64"):
+        return rng.randint(-4000, 4000) / 8.0
+    if typ == "boolean" or typ == "bool":
+        return rng.random() < 0.5
+    if typ in _INT_RANGES:
+        lo, hi = _INT_RANGES[typ]
+        v = rng.randint(lo, hi)
+        return bytes([v]) if typ in ("byte", "octet") else v
+    if typ == "string" or typ.startswith("string<"):
+        return "".join(rng.choice("abcdefghijk_0123") for _ in range(rng.randint(0, 12)))
+    if typ == "builtin_interfaces/Time":
+        from builtin_interfaces.msg import Time
+
+        return Time(sec=rng.randint(0, 2**31 - 1), nanosec=rng.randint(0, 999_999_999))
+    # A nested message type "pkg/Type".
+    import importlib
+
+    pkg, _, cls = typ.partition("/")
+    nested = getattr(importlib.import_module(f"{pkg}.msg"), cls)
+    return fill_message(nested, rng.randint(0, 2**31), depth + 1)
+
+
+def _value_for(typ: str, rng: random.Random, msg_type: type, name: str, depth: int) -> Any:
+    if typ.startswith("sequence<"):
+        inner = typ[len("sequence<"):].rstrip(">").split(",")[0].strip()
+        n = rng.randint(1, 4)
+        vals = [_scalar(inner, rng, msg_type, name, depth) for _ in range(n)]
+        if inner in ("float", "double", "float32", "float64", "boolean") or inner in _INT_RANGES:
+            import array
+
+            code = {"float": "f", "float32": "f", "double": "d", "float64": "d"}.get(inner)
+            if code:
+                return array.array(code, vals)
+        return vals
+    if "[" in typ and typ.endswith("]"):
+        inner, _, count = typ[:-1].partition("[")
+        return [_scalar(inner, rng, msg_type, name, depth) for _ in range(int(count))]
+    return _scalar(typ, rng, msg_type, name, depth)

@@ -1,0 +1,19 @@
+from setuptools import find_packages, setup
+
+package_name = "rsc_common"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="RSC maintainers",
+    maintainer_email="maintainers@rsc-robotics.org",
+    description="Shared ROS 2 helpers of the RSC nodes.",
+    license="Apache-2.0",
+)

@@ -1,0 +1,26 @@
+from setuptools import find_packages, setup
+
+package_name = "rsc_description"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+        (f"share/{package_name}/urdf", ["urdf/rsc_hand.urdf"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="RSC maintainers",
+    maintainer_email="maintainers@rsc-robotics.org",
+    description="URDF of the RSC four-finger gripper, its joint and pad names, and the curved tactile pad geometry.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+        ],
+        # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
+        "rsc.commands": [],
+    },
+)

@@ -1,0 +1,1 @@
+"""Contact-centric grasp model: grasp matrix G, hand Jacobian J (Pinocchio), internal-force null space, graspability and controllability."""

@@ -1,0 +1,1 @@
+"""PzE stream conditioning and spectral features; PzR contact estimation with forward kinematics."""

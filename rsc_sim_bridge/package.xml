@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rsc_sim_bridge</name>
+  <version>0.1.0</version>
+  <description>PyBullet simulation of the RSC gripper and traction bench with hybrid PzE/PzR tactile synthesis, ground truth and MCAP recording.</description>
+  <maintainer email="maintainers@rsc-robotics.org">RSC maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rsc_msgs</exec_depend>
+  <exec_depend>rsc_common</exec_depend>
+  <exec_depend>rsc_description</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

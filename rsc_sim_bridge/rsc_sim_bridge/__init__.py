@@ -1,0 +1,1 @@
+"""PyBullet simulation of the RSC gripper and traction bench with hybrid PzE/PzR tactile synthesis, ground truth and MCAP recording."""

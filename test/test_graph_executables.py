@@ -1,0 +1,132 @@
+"""Every node executable starts as `ros2 run` would start it, is seen by another process,
+reports its parameters, refuses malformed ones with a reason, and stops cleanly on SIGINT."""
+
+from __future__ import annotations
+
+import re
+import time
+
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from rsc_common.testing import executable_path, list_executables, start_node, stop_process, wait_for
+
+# (package, executable, a parameter to override, its value on the command line, the value
+# the node must then report)
+NODES = [
+    ("rsc_sim_bridge", "sim_bridge", "seed", "17", 17),
+    ("rsc_sensing", "pze_stream", "hop_samples", "40", 40),
+    ("rsc_sensing", "contact_estimator", "on_threshold_kpa", "7.5", 7.5),
+    ("rsc_slip_detector", "slip_detector", "on_threshold", "0.7", 0.7),
+    ("rsc_grasp_model", "grasp_model", "publish_rate", "20.0", 20.0),
+    ("rsc_controller", "internal_force_controller", "mode", "uniform", "uniform"),
+]
+
+
+@pytest.fixture
+def probe():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("rsc_test_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _param_value(v: ParameterValue):
+    return {
+        ParameterType.PARAMETER_INTEGER: v.integer_value,
+        ParameterType.PARAMETER_DOUBLE: v.double_value,
+        ParameterType.PARAMETER_STRING: v.string_value,
+        ParameterType.PARAMETER_BOOL: v.bool_value,
+    }.get(v.type)
+
+
+def _call(node: Node, ex: SingleThreadedExecutor, client, request, timeout: float = 10.0):
+    assert client.wait_for_service(timeout_sec=timeout), f"service {client.srv_name} not available"
+    future = client.call_async(request)
+    ex.spin_until_future_complete(future, timeout_sec=timeout)
+    assert future.done(), f"no answer from {client.srv_name}"
+    return future.result()
+
+
+def test_every_declared_node_is_installed():
+    """The graph of DESIGN.md: each node has an executable at lib/<pkg>/<exe>."""
+    for pkg, exe, *_ in NODES:
+        assert executable_path(pkg, exe).is_file()
+        assert exe in list_executables(pkg)
+
+
+@pytest.mark.parametrize(("pkg", "exe", "param", "arg", "expected"), NODES, ids=[n[1] for n in NODES])
+def test_node_starts_reports_parameter_and_stops(probe, pkg, exe, param, arg, expected, tmp_path):
+    node, ex = probe
+    name = f"probe_{exe}"
+    log = tmp_path / f"{exe}.log"
+    proc = start_node(pkg, exe, ["-r", f"__node:={name}", "-p", f"{param}:={arg}"], log_path=log)
+    try:
+        seen = wait_for(
+            lambda: name in [n for n, _ in node.get_node_names_and_namespaces()],
+            timeout=20.0,
+            spin=lambda: ex.spin_once(timeout_sec=0.05),
+        )
+        assert seen, f"{exe} never appeared in the node list; log:\n{log.read_text()}"
+        client = node.create_client(GetParameters, f"/{name}/get_parameters")
+        res = _call(node, ex, client, GetParameters.Request(names=[param]))
+        assert len(res.values) == 1
+        got = _param_value(res.values[0])
+        assert got == pytest.approx(expected) if isinstance(expected, float) else got == expected
+    finally:
+        code = stop_process(proc, timeout=10.0)
+    assert code == 0, f"{exe} exited with {code}; log:\n{log.read_text()}"
+
+
+@pytest.mark.parametrize(
+    ("arg", "fragment"),
+    [("-5", r"below its minimum|out of range"), ("'many'", r"type"), ("5000000", r"above its maximum|out of range")],
+    ids=["out_of_range_low", "wrong_type", "out_of_range_high"],
+)
+def test_malformed_startup_parameter_is_refused_with_reason(arg, fragment, tmp_path):
+    log = tmp_path / "pze_stream.log"
+    proc = start_node("rsc_sensing", "pze_stream", ["-p", f"hop_samples:={arg}"], log_path=log)
+    try:
+        code = proc.wait(timeout=20.0)
+    finally:
+        stop_process(proc)
+    text = log.read_text()
+    assert code == 2, f"expected refusal (exit 2), got {code}:\n{text}"
+    assert "hop_samples" in text and re.search(fragment, text), text
+
+
+def test_malformed_runtime_parameter_is_refused_with_reason(probe, tmp_path):
+    node, ex = probe
+    log = tmp_path / "ctrl.log"
+    proc = start_node("rsc_controller", "internal_force_controller", ["-r", "__node:=ctrl_under_test"], log_path=log)
+    try:
+        client = node.create_client(SetParameters, "/ctrl_under_test/set_parameters")
+        bad = [
+            ParameterMsg(name="mode", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="squeeze")),
+            ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="fast")),
+            ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0)),
+        ]
+        for p in bad:
+            res = _call(node, ex, client, SetParameters.Request(parameters=[p]), timeout=20.0)
+            assert not res.results[0].successful, f"{p.name} accepted a bad value"
+            assert p.name in res.results[0].reason, res.results[0].reason
+        good = ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.1))
+        res = _call(node, ex, client, SetParameters.Request(parameters=[good]))
+        assert res.results[0].successful, res.results[0].reason
+        time.sleep(0.0)
+    finally:
+        code = stop_process(proc)
+    assert code == 0, log.read_text()

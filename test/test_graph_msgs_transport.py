@@ -1,0 +1,86 @@
+"""Every rsc_msgs type, published by one process, arrives intact in another (real DDS)."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+import textwrap
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from rsc_common.qos import RELIABLE
+from rsc_common.testing import fill_message, stop_process, wait_for
+
+MSG_TYPES = [
+    "PzeChunk", "PzeFeatures", "TaxelPad", "PzrFrame", "Contact", "ContactSet", "SlipState",
+    "GraspModel", "ControllerStatus", "TorqueCommand", "ContactTruth", "BenchState",
+]
+SEED = 1234
+
+PUBLISHER = textwrap.dedent(
+    """
+    import sys, rclpy
+    from rclpy.node import Node
+    import importlib
+    from rsc_common.qos import RELIABLE
+    from rsc_common.testing import fill_message
+    rclpy.init()
+    node = Node("msg_publisher")
+    pubs = []
+    for i, name in enumerate(sys.argv[2:]):
+        t = getattr(importlib.import_module("rsc_msgs.msg"), name)
+        pubs.append((node.create_publisher(t, f"roundtrip/{name}", RELIABLE), fill_message(t, int(sys.argv[1]) + i)))
+    node.create_timer(0.1, lambda: [p.publish(m) for p, m in pubs])
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    """
+)
+
+
+def test_message_module_imports():
+    mod = importlib.import_module("rsc_msgs.msg")
+    for name in MSG_TYPES:
+        assert hasattr(mod, name), name
+
+
+def test_every_type_roundtrips_between_processes():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("msg_subscriber", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    received: dict[str, object] = {}
+    for name in MSG_TYPES:
+        t = getattr(importlib.import_module("rsc_msgs.msg"), name)
+        node.create_subscription(t, f"roundtrip/{name}", lambda m, n=name: received.setdefault(n, m), RELIABLE)
+    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(SEED), *MSG_TYPES], stderr=subprocess.PIPE)
+    try:
+        ok = wait_for(lambda: len(received) == len(MSG_TYPES), 30.0, spin=lambda: ex.spin_once(timeout_sec=0.05))
+        missing = sorted(set(MSG_TYPES) - set(received))
+        assert ok, f"never received: {missing}"
+        for i, name in enumerate(MSG_TYPES):
+            expected = fill_message(getattr(importlib.import_module("rsc_msgs.msg"), name), SEED + i)
+            assert received[name] == expected, f"{name} changed in transit"
+    finally:
+        code = stop_process(proc)
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert code == 0, proc.stderr.read().decode() if proc.stderr else ""
+
+
+@pytest.mark.parametrize("name", MSG_TYPES)
+def test_fill_is_deterministic_and_seed_sensitive(name):
+    t = getattr(importlib.import_module("rsc_msgs.msg"), name)
+    assert fill_message(t, 7) == fill_message(t, 7)
+    assert fill_message(t, 7) != fill_message(t, 8)
