@@ -27,9 +27,7 @@ demo: setup
 lock:
 	@cd $(ROOT) && rm -rf build/lockvenv && python3.11 -m venv build/lockvenv \
 	  && build/lockvenv/bin/pip install -r requirements.in \
-	  && { echo "# Exact pins of every Python package of the RSC workspace (pip freeze of a working"; \
-	       echo "# setup). Edit requirements.in, then regenerate with: make lock"; \
-	       build/lockvenv/bin/pip freeze; } > requirements.lock && rm -rf build/lockvenv
+	  && build/lockvenv/bin/python tools/freeze_lock.py > requirements.lock && rm -rf build/lockvenv
 
 clean:
 	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log

@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "rsc_bringup"
@@ -9,6 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        (f"share/{package_name}/graphs", glob("graphs/*.yaml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -23,6 +26,9 @@ setup(
         "rsc.commands": [
             "run = rsc_bringup.commands:run",
             "nodes = rsc_bringup.commands:nodes",
+            "graph.list = rsc_bringup.graph_cli:list_graphs",
+            "graph.show = rsc_bringup.graph_cli:show",
+            "graph.run = rsc_bringup.graph_cli:run",
         ],
     },
 )

@@ -9,5 +9,10 @@ cd "$RSC_ROOT" || exit 1
 echo "[test] ruff check"
 ruff check . || { echo "[test] ruff found problems (fix them, or 'ruff check --fix .')" >&2; exit 1; }
 echo "[test] pytest"
-mapfile -t dirs < <(ls -d rsc_*/test test 2>/dev/null)
-pytest -p no:cacheprovider "${dirs[@]}" "$@"
+# With path arguments, test only those; otherwise every package's test/ and test/.
+if [ $# -gt 0 ] && [ -e "$1" ]; then
+  pytest -p no:cacheprovider "$@"
+else
+  mapfile -t dirs < <(ls -d rsc_*/test test 2>/dev/null)
+  pytest -p no:cacheprovider "${dirs[@]}" "$@"
+fi

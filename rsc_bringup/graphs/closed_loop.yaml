@@ -1,0 +1,39 @@
+# The whole RSC graph against the simulator (DESIGN.md "Node graph").
+# Override any parameter with:  ./rsc graph run closed_loop --set sim_bridge.scenario=distal2_2to6N
+name: closed_loop
+use_sim_time: true
+nodes:
+  - package: rsc_sim_bridge
+    executable: sim_bridge
+    name: sim_bridge
+    required: true
+    parameters:
+      scenario: tri_asym_10N
+      seed: 0
+      time_mode: lockstep
+  - package: rsc_sensing
+    executable: pze_stream
+    name: pze_stream
+  - package: rsc_slip_detector
+    executable: slip_detector
+    name: slip_detector
+  - package: rsc_sensing
+    executable: contact_estimator
+    name: contact_estimator
+  - package: rsc_grasp_model
+    executable: grasp_model
+    name: grasp_model
+  - package: rsc_controller
+    executable: internal_force_controller
+    name: internal_force_controller
+    parameters:
+      mode: internal_force
+connections:
+  - /tactile/pze/raw
+  - /tactile/pze/features
+  - /slip/state
+  - /tactile/pzr/frames
+  - /contacts
+  - /grasp/model
+  - /hand/torque_base
+  - /hand/torque_command

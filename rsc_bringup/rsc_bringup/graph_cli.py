@@ -1,0 +1,78 @@
+"""``rsc graph ...``: list, show and run graph configurations."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+from rsc_bringup.graph import graphs_dir, load_graph
+
+
+def list_graphs(argv: list[str]) -> int:
+    """List the shipped graph configurations."""
+    argparse.ArgumentParser(prog="rsc graph list", description=list_graphs.__doc__).parse_args(argv)
+    for p in sorted(graphs_dir().glob("*.yaml")):
+        g = load_graph(p)
+        print(f"{g.name:<16} {len(g.nodes)} nodes  {p}")
+    return 0
+
+
+def show(argv: list[str]) -> int:
+    """Print a graph's nodes, parameters and remappings (after --set overrides)."""
+    ap = argparse.ArgumentParser(prog="rsc graph show", description=show.__doc__)
+    ap.add_argument("graph", help="shipped graph name or YAML path")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    a = ap.parse_args(argv)
+    g = load_graph(a.graph).with_overrides(a.set)
+    for n in g.nodes:
+        print(f"{n.fqn}: {n.package}/{n.executable}{'  (required)' if n.required else ''}")
+        print(f"    ros2 run {n.package} {n.executable} --ros-args {' '.join(n.ros_args())}")
+    print(yaml.safe_dump(g.params_yaml(), sort_keys=False))
+    return 0
+
+
+def run(argv: list[str]) -> int:
+    """Run a graph: one process per node (default) or all nodes in one process (--composed)."""
+    ap = argparse.ArgumentParser(prog="rsc graph run", description=run.__doc__)
+    ap.add_argument("graph", help="shipped graph name or YAML path")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="override a parameter (value parsed as YAML); repeatable")
+    ap.add_argument("--composed", action="store_true", help="all nodes on one executor in this process")
+    ap.add_argument("--timeout", type=float, default=None, help="stop after this many wall seconds")
+    ap.add_argument("--connect-timeout", type=float, default=60.0, help="[s] to wait for the graph to connect")
+    ap.add_argument("--log-dir", type=Path, default=None, help="node logs and params file (default: a temp dir)")
+    a = ap.parse_args(argv)
+    try:
+        g = load_graph(a.graph).with_overrides(a.set)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"rsc graph run: {exc}", file=sys.stderr)
+        return 2
+    log_dir = a.log_dir or Path(tempfile.mkdtemp(prefix=f"rsc_{g.name}_"))
+    if a.composed:
+        from rsc_bringup.composed import run_composed
+
+        return run_composed(g, log_dir)
+
+    from rsc_bringup.runner import GraphError, GraphRunner
+
+    print(f"[rsc] starting {len(g.nodes)} nodes of {g.name!r}; logs in {log_dir}", flush=True)
+    runner = GraphRunner(g, log_dir)
+    try:
+        runner.start()
+        took = runner.wait_connected(a.connect_timeout)
+        print(f"[rsc] graph connected in {took:.1f} s", flush=True)
+        why = runner.run(timeout=a.timeout)
+        print(f"[rsc] stopping: {why}", flush=True)
+    except KeyboardInterrupt:
+        print("[rsc] interrupted", flush=True)
+    except GraphError as exc:
+        print(f"[rsc] graph failed:\n{exc}", file=sys.stderr, flush=True)
+        runner.stop()
+        return 1
+    codes = runner.stop()
+    print("[rsc] exit codes: " + ", ".join(f"{k}={v}" for k, v in codes.items()), flush=True)
+    return 0 if all(c == 0 for c in codes.values()) else 1

@@ -1,0 +1,189 @@
+"""Start a graph as one process per node, exactly as ``ros2 run`` would, and supervise it.
+
+The runner resolves every executable through the ament index (package prefix +
+``lib/<package>/<executable>``), hands each its parameters in one rosparam file and its
+remappings as ``-r`` arguments, waits until every node is in the graph and every listed
+connection has a publisher and a subscriber, watches the processes, and stops them with
+SIGINT, checking their exit codes.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from rsc_bringup.graph import GraphSpec
+from rsc_common.testing import executable_path, stop_process
+
+
+class GraphError(RuntimeError):
+    """The graph could not be brought up or a node failed."""
+
+
+@dataclass
+class NodeProcess:
+    name: str
+    proc: subprocess.Popen
+    log: Path
+    required: bool
+
+    def tail(self, lines: int = 15) -> str:
+        try:
+            return "\n".join(self.log.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return "(no log)"
+
+
+class GraphRunner:
+    """Run ``graph`` as separate processes; use as a context manager.
+
+    Parameters
+    ----------
+    graph : GraphSpec
+        What to start.
+    log_dir : Path
+        One log file per node and the generated parameter file go here.
+    probe : Node, optional
+        A node (in its own context) used to observe the graph; one is created otherwise.
+    """
+
+    def __init__(self, graph: GraphSpec, log_dir: Path, probe: Node | None = None,
+                 env: dict[str, str] | None = None) -> None:
+        self.graph = graph
+        self.log_dir = Path(log_dir)
+        self.env = env or os.environ.copy()
+        self.procs: list[NodeProcess] = []
+        self.exit_codes: dict[str, int] = {}
+        self._own_probe = probe is None
+        self._ctx: Context | None = None
+        self.probe = probe
+        self.executor: SingleThreadedExecutor | None = None
+
+    # -- lifecycle -------------------------------------------------------------------
+    def __enter__(self) -> GraphRunner:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        params = self.log_dir / "params.yaml"
+        params.write_text(yaml.safe_dump(self.graph.params_yaml(), sort_keys=False))
+        if self._own_probe:
+            self._ctx = Context()
+            rclpy.init(context=self._ctx)
+            self.probe = Node("rsc_graph_probe", context=self._ctx)
+        assert self.probe is not None
+        self.executor = SingleThreadedExecutor(context=self.probe.context)
+        self.executor.add_node(self.probe)
+        for spec in self.graph.nodes:
+            exe = executable_path(spec.package, spec.executable)
+            log = self.log_dir / f"{spec.name}.log"
+            cmd = [str(exe), "--ros-args", *spec.ros_args(params)]
+            with open(log, "wb") as out:
+                proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=self.env)
+            self.procs.append(NodeProcess(spec.name, proc, log, spec.required))
+
+    def spin_once(self, timeout: float = 0.01) -> None:
+        assert self.executor is not None
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def failed(self) -> list[NodeProcess]:
+        """Processes that exited with a non-zero code."""
+        return [p for p in self.procs if p.proc.poll() not in (None, 0)]
+
+    def missing(self) -> list[str]:
+        """Nodes not yet in the graph and connections without publisher or subscriber."""
+        assert self.probe is not None
+        present = {f"{ns.rstrip('/')}/{n}" for n, ns in self.probe.get_node_names_and_namespaces()}
+        out = [f"node {s.fqn}" for s in self.graph.nodes if s.fqn not in present]
+        for topic in self.graph.connections:
+            pubs, subs = self.probe.count_publishers(topic), self.probe.count_subscribers(topic)
+            if pubs == 0 or subs == 0:
+                out.append(f"topic {topic} (publishers {pubs}, subscribers {subs})")
+        return out
+
+    def wait_connected(self, timeout: float = 60.0) -> float:
+        """Block until every node and connection is there; return the time it took [s]."""
+        t0 = time.monotonic()
+        while True:
+            bad = self.failed()
+            if bad:
+                raise GraphError(self._describe_failures(bad, "exited during start-up"))
+            missing = self.missing()
+            if not missing:
+                return time.monotonic() - t0
+            if time.monotonic() - t0 > timeout:
+                raise GraphError(f"graph {self.graph.name!r} not connected after {timeout:.0f} s; missing: {missing}")
+            self.spin_once(0.05)
+
+    def run(self, until: Callable[[], bool] | None = None, timeout: float | None = None,
+            on_spin: Callable[[], None] | None = None) -> str:
+        """Spin the probe and watch the processes; return why it ended.
+
+        Ends when a required node exits (``"required node <name> exited"``), any node
+        fails (raises GraphError), ``until()`` becomes true, or ``timeout`` [s] passes.
+        """
+        t0 = time.monotonic()
+        while True:
+            bad = self.failed()
+            if bad:
+                raise GraphError(self._describe_failures(bad, "failed"))
+            for p in self.procs:
+                if p.required and p.proc.poll() is not None:
+                    return f"required node {p.name} exited"
+            if until is not None and until():
+                return "condition met"
+            if timeout is not None and time.monotonic() - t0 > timeout:
+                return "timeout"
+            self.spin_once(0.005)
+            if on_spin is not None:
+                on_spin()
+
+    def kill(self, name: str) -> None:
+        """SIGKILL one node (fault injection)."""
+        for p in self.procs:
+            if p.name == name:
+                p.proc.kill()
+                p.proc.wait()
+                self.exit_codes[name] = p.proc.returncode
+                p.required = False
+                return
+        raise KeyError(name)
+
+    def stop(self, timeout: float = 15.0) -> dict[str, int]:
+        """SIGINT every node still running (reverse start order); return the exit codes."""
+        for p in reversed(self.procs):
+            if p.name not in self.exit_codes:
+                self.exit_codes[p.name] = stop_process(p.proc, timeout=timeout)
+        if self.executor is not None:
+            self.executor.shutdown()
+            self.executor = None
+        if self._own_probe and self.probe is not None:
+            self.probe.destroy_node()
+            rclpy.try_shutdown(context=self._ctx)
+            self.probe = None
+        return dict(self.exit_codes)
+
+    def check_exit_codes(self, killed: tuple[str, ...] = ()) -> None:
+        """Raise GraphError unless every node that was not killed on purpose exited 0."""
+        bad = {n: c for n, c in self.exit_codes.items() if c != 0 and n not in killed}
+        if bad:
+            procs = [p for p in self.procs if p.name in bad]
+            raise GraphError(self._describe_failures(procs, "did not exit cleanly"))
+
+    def _describe_failures(self, procs: list[NodeProcess], what: str) -> str:
+        parts = [f"{p.name} {what} (exit code {p.proc.poll()}); last log lines:\n{p.tail()}" for p in procs]
+        return "\n\n".join(parts)

@@ -1,0 +1,56 @@
+"""Trial metrics follow DESIGN.md's definitions on constructed traces."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rsc_bringup.metrics import TrialTrace, summarize, trial_metrics, truth_events
+
+
+def _trace(onset=0.5, stop=0.8, speed=0.02, react=0.52, det=(0.505, 0.82), dt=0.001, T=1.5):
+    t = np.arange(0.0, T, dt)
+    v = np.where((t >= onset) & (t < stop), speed, 0.0)
+    disp = np.cumsum(v) * dt
+    slip_t = np.arange(0.0, T, 0.002)
+    flag = (slip_t >= det[0]) & (slip_t < det[1])
+    return TrialTrace(
+        t=t, slipping=v > 1e-3, displacement=disp, axial_speed=v, off_axis=np.zeros_like(t),
+        rotation_deg=np.where(t > react, 0.5, 0.0), normal_forces=np.full((t.size, 3), 8.0),
+        traction=np.zeros_like(t), slip_t=slip_t, slip_flag=flag, react_t=react, react_applied_t=react,
+    )
+
+
+def test_delays_travel_and_arrest():
+    m = trial_metrics(_trace())
+    assert m["onset_delay_ms"] == pytest.approx(6.0, abs=1.01)
+    assert m["offset_delay_ms"] == pytest.approx(21.0, abs=2.01)
+    assert m["arrested"] is True
+    assert m["time_to_arrest_ms"] == pytest.approx(300.0, abs=1.5)
+    assert m["travel_mm"] == pytest.approx(6.0, abs=0.05)
+    assert m["reaction_latency_ms"] == pytest.approx(20.0, abs=1e-6)
+    assert m["displacement_during_reaction_mm"] == pytest.approx(5.6, abs=0.05)
+    assert m["induced_rotation_deg"] == pytest.approx(0.5)
+    assert m["false_alarms"] == 0
+
+
+def test_never_arrested_and_false_alarm():
+    tr = _trace(stop=10.0, det=(0.2, 0.25))
+    m = trial_metrics(tr)
+    assert m["arrested"] is False and math.isnan(m["time_to_arrest_ms"])
+    assert m["false_alarms"] == 1
+
+
+def test_truth_events_merge_short_gaps():
+    t = np.arange(0, 1, 0.001)
+    s = ((t > 0.1) & (t < 0.2)) | ((t > 0.22) & (t < 0.3)) | ((t > 0.6) & (t < 0.7))
+    ev = truth_events(t, s)
+    assert len(ev) == 2 and ev[0][0] == pytest.approx(0.101) and ev[1][1] == pytest.approx(0.699)
+
+
+def test_summarize_ignores_nan():
+    s = summarize([1.0, 2.0, float("nan"), 3.0])
+    assert s["median"] == 2.0 and s["n"] == 3
+    assert math.isnan(summarize([])["median"])
