@@ -21,6 +21,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
+            "latency_emulator = rsc_bringup.latency_emulator_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
         "rsc.commands": [

@@ -17,6 +17,10 @@ flock 9
 
 # --- 1. toolchain -----------------------------------------------------------------
 PY="${RSC_PYTHON:-}"
+if [ -n "$PY" ] && ! "$PY" -c 'import sys; assert sys.version_info[:2] == (3, 11)' >/dev/null 2>&1; then
+  fail "RSC_PYTHON=$PY is not a working CPython 3.11 interpreter." \
+    "Point RSC_PYTHON at a python3.11 executable, or unset it to search PATH and pyenv."
+fi
 if [ -z "$PY" ]; then
   for cand in python3.11 "$HOME/.pyenv/versions/3.11"*/bin/python3.11 /usr/bin/python3.11 /usr/local/bin/python3.11; do
     if command -v "$cand" >/dev/null 2>&1 && "$cand" -c 'import sys; assert sys.version_info[:2] == (3, 11)' 2>/dev/null; then PY="$(command -v "$cand")"; break; fi
