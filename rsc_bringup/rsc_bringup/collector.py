@@ -1,0 +1,219 @@
+"""Observe a running graph from a probe node and turn what it saw into a TrialTrace.
+
+Subscribes to ground truth (``bench/state``), the slip state the controller consumes,
+the controller status, the torque commands, and the PzE chunks and feature frames (for
+per-hop timing). Every message is keyed by the sensor stamp it carries, so the trace can
+be followed from the PzE samples to the torque command; the wall time at which the probe
+received each message gives the per-hop transport + compute time.
+"""
+
+from __future__ import annotations
+
+import time
+from bisect import bisect_right
+from dataclasses import dataclass, field
+
+import numpy as np
+from rclpy.node import Node
+
+from rsc_bringup.metrics import TrialTrace
+from rsc_common.conversions import stamp_to_sec
+from rsc_common.qos import RELIABLE, SENSOR
+from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
+from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzeFeatures, SlipState, TorqueCommand
+
+
+def _quat_angle_deg(q0: np.ndarray, q: np.ndarray) -> float:
+    """Rotation angle [deg] between two unit quaternions (x, y, z, w)."""
+    d = abs(float(np.dot(q0, q)))
+    return float(np.degrees(2.0 * np.arccos(min(1.0, d))))
+
+
+@dataclass
+class Collected:
+    bench_t: list[float] = field(default_factory=list)
+    bench_pos: list[np.ndarray] = field(default_factory=list)
+    bench_quat: list[np.ndarray] = field(default_factory=list)
+    bench_axis: np.ndarray | None = None
+    bench_axial_speed: list[float] = field(default_factory=list)
+    bench_disp: list[float] = field(default_factory=list)
+    bench_slipping: list[bool] = field(default_factory=list)
+    bench_traction: list[float] = field(default_factory=list)
+    bench_normals: list[np.ndarray] = field(default_factory=list)
+    slip_t: list[float] = field(default_factory=list)
+    slip_flag: list[bool] = field(default_factory=list)
+    slip_prob: list[float] = field(default_factory=list)
+    slip_compute_ms: list[float] = field(default_factory=list)
+    slip_recv: dict[int, float] = field(default_factory=dict)
+    status_t: list[float] = field(default_factory=list)
+    status_alpha: list[float] = field(default_factory=list)
+    status_qp_ms: list[float] = field(default_factory=list)
+    status_watchdog: list[bool] = field(default_factory=list)
+    cmd_t: list[float] = field(default_factory=list)
+    cmd_recv: dict[int, float] = field(default_factory=dict)
+    cmd_max_violation: float = 0.0
+    cmd_bad_names: int = 0
+    react_stamp: float | None = None
+    react_recv_sim: float | None = None
+    chunk_start_ns: list[int] = field(default_factory=list)
+    chunk_end_ns: list[int] = field(default_factory=list)
+    chunk_recv: list[float] = field(default_factory=list)
+    feat_recv: dict[int, float] = field(default_factory=dict)
+
+
+class GraphCollector:
+    """Attach to ``probe`` (a node in the runner's context) and record a trial.
+
+    Parameters
+    ----------
+    probe : Node
+        The runner's probe node.
+    slip_topic : str
+        The slip-state topic the controller consumes (``slip/state`` or the delayed one).
+    """
+
+    def __init__(self, probe: Node, slip_topic: str = "slip/state", timing: bool = True) -> None:
+        self.c = Collected()
+        self.pad_index = {p: i for i, p in enumerate(PAD_NAMES)}
+        lo, hi = default_hand().torque_limits()
+        self.limits = {n: (lo[i], hi[i]) for i, n in enumerate(JOINT_NAMES)}
+        self.subs = [
+            probe.create_subscription(BenchState, "bench/state", self.on_bench, RELIABLE),
+            probe.create_subscription(SlipState, slip_topic, self.on_slip, RELIABLE),
+            probe.create_subscription(ControllerStatus, "controller/status", self.on_status, RELIABLE),
+            probe.create_subscription(TorqueCommand, "hand/torque_command", self.on_cmd, RELIABLE),
+        ]
+        if timing:
+            self.subs += [
+                probe.create_subscription(PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR),
+                probe.create_subscription(PzeFeatures, "tactile/pze/features", self.on_features, SENSOR),
+            ]
+
+    # -- callbacks -------------------------------------------------------------------
+    def on_bench(self, m: BenchState) -> None:
+        c = self.c
+        c.bench_t.append(stamp_to_sec(m.header.stamp))
+        p, q = m.object_pose.position, m.object_pose.orientation
+        c.bench_pos.append(np.array([p.x, p.y, p.z]))
+        c.bench_quat.append(np.array([q.x, q.y, q.z, q.w]))
+        axis = np.array([m.traction_axis.x, m.traction_axis.y, m.traction_axis.z])
+        if c.bench_axis is None and np.linalg.norm(axis) > 0:
+            c.bench_axis = axis / np.linalg.norm(axis)
+        v = m.object_twist.linear
+        c.bench_axial_speed.append(float(np.dot([v.x, v.y, v.z], c.bench_axis)) if c.bench_axis is not None else 0.0)
+        c.bench_disp.append(m.displacement)
+        c.bench_slipping.append(bool(m.slipping))
+        c.bench_traction.append(m.traction_force)
+        normals = np.zeros(len(PAD_NAMES))
+        for ct in m.contacts:
+            i = self.pad_index.get(ct.pad_name)
+            if i is not None:
+                normals[i] += ct.normal_force
+        c.bench_normals.append(normals)
+
+    def on_slip(self, m: SlipState) -> None:
+        t = stamp_to_sec(m.header.stamp)
+        self.c.slip_t.append(t)
+        self.c.slip_flag.append(bool(m.slip))
+        self.c.slip_prob.append(float(max(m.probability)) if len(m.probability) else 0.0)
+        self.c.slip_compute_ms.append(float(m.compute_time_ms))
+        self.c.slip_recv.setdefault(self._ns(m.header.stamp), time.perf_counter())
+
+    def on_status(self, m: ControllerStatus) -> None:
+        t = stamp_to_sec(m.header.stamp)
+        self.c.status_t.append(t)
+        self.c.status_alpha.append(float(m.alpha))
+        self.c.status_qp_ms.append(float(m.qp_solve_time_ms))
+        self.c.status_watchdog.append(bool(m.watchdog_active))
+        if self.c.react_stamp is None and m.alpha > 0.0 and any(abs(x) > 0 for x in m.delta_tau):
+            self.c.react_stamp = t
+            self.c.react_recv_sim = self.c.bench_t[-1] if self.c.bench_t else t
+
+    def on_cmd(self, m: TorqueCommand) -> None:
+        self.c.cmd_t.append(stamp_to_sec(m.header.stamp))
+        self.c.cmd_recv.setdefault(self._ns(m.header.stamp), time.perf_counter())
+        if len(m.joint_names) != len(m.effort):
+            self.c.cmd_bad_names += 1
+            return
+        for name, tau in zip(m.joint_names, m.effort, strict=True):
+            lim = self.limits.get(name)
+            if lim is None:
+                self.c.cmd_bad_names += 1
+                continue
+            v = max(lim[0] - tau, tau - lim[1], 0.0) if np.isfinite(tau) else float("inf")
+            self.c.cmd_max_violation = max(self.c.cmd_max_violation, v)
+
+    def on_chunk(self, m: PzeChunk) -> None:
+        t0 = self._ns(m.header.stamp)
+        dt_ns = round(1e9 / m.sample_rate) if m.sample_rate > 0 else 0
+        self.c.chunk_start_ns.append(t0)
+        self.c.chunk_end_ns.append(t0 + dt_ns * max(0, m.num_samples - 1))
+        self.c.chunk_recv.append(time.perf_counter())
+
+    def on_features(self, m: PzeFeatures) -> None:
+        self.c.feat_recv.setdefault(self._ns(m.header.stamp), time.perf_counter())
+
+    @staticmethod
+    def _ns(stamp) -> int:
+        return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+    # -- results ---------------------------------------------------------------------
+    def trace(self, time_step: float = 0.001) -> TrialTrace:
+        c = self.c
+        if not c.bench_t:
+            raise RuntimeError("no ground truth (bench/state) was received")
+        order = np.argsort(c.bench_t)
+        t = np.asarray(c.bench_t)[order]
+        pos = np.asarray(c.bench_pos)[order]
+        quat = np.asarray(c.bench_quat)[order]
+        disp = np.asarray(c.bench_disp)[order]
+        axis = c.bench_axis if c.bench_axis is not None else np.array([0.0, 0.0, 1.0])
+        rel = pos - pos[0]
+        off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+        rot = np.array([_quat_angle_deg(quat[0], q) for q in quat])
+        react_applied = None
+        if c.react_stamp is not None:
+            react_applied = max(c.react_stamp, c.react_recv_sim or c.react_stamp) + time_step
+        return TrialTrace(
+            t=t,
+            slipping=np.asarray(c.bench_slipping)[order],
+            displacement=disp,
+            axial_speed=np.asarray(c.bench_axial_speed)[order],
+            off_axis=off,
+            rotation_deg=rot,
+            normal_forces=np.asarray(c.bench_normals)[order],
+            traction=np.asarray(c.bench_traction)[order],
+            slip_t=np.asarray(c.slip_t),
+            slip_flag=np.asarray(c.slip_flag, bool),
+            react_t=c.react_stamp,
+            react_applied_t=react_applied,
+            max_torque_violation=c.cmd_max_violation,
+        )
+
+    def series(self) -> dict[str, np.ndarray]:
+        """Slip probability and alpha over time, for the plots."""
+        c = self.c
+        return {
+            "slip_t": np.asarray(c.slip_t), "slip_prob": np.asarray(c.slip_prob),
+            "slip_flag": np.asarray(c.slip_flag, bool),
+            "alpha_t": np.asarray(c.status_t), "alpha": np.asarray(c.status_alpha),
+        }
+
+    def hop_timing_ms(self) -> dict[str, list[float]]:
+        """Wall time between consecutive hops for the same sensor stamp [ms]."""
+        c = self.c
+        out: dict[str, list[float]] = {"pze_stream": [], "slip_detector": [], "controller": []}
+        starts = c.chunk_start_ns
+        for stamp, t_feat in c.feat_recv.items():
+            i = bisect_right(starts, stamp) - 1
+            if 0 <= i < len(starts) and starts[i] <= stamp <= c.chunk_end_ns[i]:
+                out["pze_stream"].append((t_feat - c.chunk_recv[i]) * 1e3)
+            if stamp in c.slip_recv:
+                out["slip_detector"].append((c.slip_recv[stamp] - t_feat) * 1e3)
+        for stamp, t_slip in c.slip_recv.items():
+            if stamp in c.cmd_recv:
+                out["controller"].append((c.cmd_recv[stamp] - t_slip) * 1e3)
+        return out
+
+    def compute_ms(self) -> dict[str, list[float]]:
+        return {"slip_detector": list(self.c.slip_compute_ms), "controller_qp": list(self.c.status_qp_ms)}

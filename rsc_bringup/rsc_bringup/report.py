@@ -1,0 +1,85 @@
+"""Report figures and markdown for closed-loop trials (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from rsc_bringup.metrics import TrialTrace
+from rsc_description import PAD_NAMES
+
+MODE_COLORS = {"internal_force": "tab:blue", "uniform": "tab:orange", "off": "tab:gray", "prototype": "tab:red"}
+
+#: The paper's figures (Ayral et al.), for the side-by-side table.
+PAPER = {
+    "onset_delay_ms": "20.4 ± 6",
+    "offset_delay_ms": "127.2 ± 130",
+    "reaction_to_stop_ms": "185 ± 27",
+    "displacement_during_reaction_mm": "2.8 ± 1.5",
+    "reaction_latency_ms": "100-400 (prototype), ~30 (theory)",
+    "sym2_intermediate_20N.travel_mm": "20",
+    "distal2_2to6N.travel_mm": "3",
+    "tri_asym_10N.travel_mm": "19",
+}
+
+
+def plot_trial_comparison(runs: dict[str, tuple[TrialTrace, dict[str, np.ndarray]]], title: str, out: Path) -> Path:
+    """One figure, one column per mode: traction, normal forces, displacement, slip, alpha."""
+    modes = list(runs)
+    fig, axes = plt.subplots(5, len(modes), figsize=(4.2 * len(modes), 11), sharex="col", squeeze=False)
+    for j, mode in enumerate(modes):
+        tr, s = runs[mode]
+        t0 = tr.t[0]
+        ax = axes[:, j]
+        ax[0].plot(tr.t - t0, tr.traction, color="k")
+        ax[0].set_title(mode)
+        active = [i for i in range(tr.normal_forces.shape[1]) if np.max(tr.normal_forces[:, i]) > 0.05]
+        for i in active:
+            ax[1].plot(tr.t - t0, tr.normal_forces[:, i], label=PAD_NAMES[i])
+        if active:
+            ax[1].legend(fontsize=6, loc="upper left")
+        ax[2].plot(tr.t - t0, tr.displacement * 1e3, color=MODE_COLORS.get(mode, "tab:blue"))
+        ax[2].fill_between(tr.t - t0, 0, 1, where=tr.slipping, transform=ax[2].get_xaxis_transform(),
+                           color="tab:red", alpha=0.12, label="truth slip")
+        ax[2].legend(fontsize=6, loc="upper left")
+        if s.get("slip_t") is not None and len(s["slip_t"]):
+            ax[3].plot(s["slip_t"] - t0, s["slip_prob"], color="tab:purple", lw=0.8, label="max p(slip)")
+            ax[3].step(s["slip_t"] - t0, s["slip_flag"].astype(float), where="post", color="tab:red", lw=1.2, label="slip flag")
+            ax[3].legend(fontsize=6, loc="upper left")
+        if s.get("alpha_t") is not None and len(s["alpha_t"]):
+            ax[4].plot(s["alpha_t"] - t0, s["alpha"], color="tab:green")
+        if tr.react_applied_t is not None:
+            for a in ax:
+                a.axvline(tr.react_applied_t - t0, color="tab:green", ls="--", lw=0.8)
+        ax[4].set_xlabel("time [s]")
+    for i, label in enumerate(["traction [N]", "normal force [N]", "displacement [mm]", "slip", "alpha [N]"]):
+        axes[i, 0].set_ylabel(label)
+    fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def fmt(x: Any, digits: int = 2) -> str:
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    if isinstance(x, float):
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
