@@ -1,39 +1,152 @@
 """Node ``pze_stream``: raw PzE chunks in, spectral feature frames out.
 
-Foundation version: declares the interface (parameters, topics, QoS) and checks sample
-continuity; the feature extraction core arrives with the slip-detection work.
+Thin wrapper of :class:`rsc_sensing.pze_features.PzeFeatureExtractor`: converts
+``rsc_msgs/PzeChunk`` to arrays, publishes one ``rsc_msgs/PzeFeatures`` per hop stamped
+with the sensor time of the newest sample of its window, and reports continuity faults
+(gaps, duplicates/reordering, NaN/inf, wrong layout) in the log and in each frame's
+``continuity``/``status_message``. See rsc_sensing/PZE_STREAM.md.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 from rclpy.node import Node
 
+from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import SENSOR, overridable
 from rsc_msgs.msg import PzeChunk, PzeFeatures
+from rsc_sensing.pze_features import (
+    DEFAULT_BAND_EDGES_HZ,
+    FeatureConfig,
+    FeatureFrame,
+    PzeFeatureExtractor,
+)
 
 PARAMS = (
-    ParamSpec("window_samples", 128, "FFT analysis window [samples].", low=16, high=4096),
-    ParamSpec("hop_samples", 20, "Samples between two feature frames [samples].", low=1, high=4096),
-    ParamSpec("band_edges_hz", [30.0, 100.0, 250.0, 500.0, 1000.0, 2500.0], "Band edges of the log band energies [Hz].", low=0.0, high=5000.0),
+    ParamSpec("window_samples", 64, "FFT analysis window (Hann) [samples].", low=16, high=4096),
+    ParamSpec("hop_samples", 16, "Samples between two feature frames [samples].", low=1, high=4096),
+    ParamSpec(
+        "band_edges_hz",
+        list(DEFAULT_BAND_EDGES_HZ),
+        "Increasing band edges of the log band energies [Hz]; each band must hold an FFT bin.",
+        low=0.0,
+        high=5000.0,
+    ),
+    ParamSpec("filter_low_hz", 30.0, "Lower edge of the causal band-pass [Hz].", low=1.0, high=5000.0),
+    ParamSpec("filter_high_hz", 2500.0, "Upper edge of the causal band-pass [Hz].", low=1.0, high=5000.0),
+    ParamSpec("filter_order", 2, "Butterworth order per edge of the band-pass [1].", low=1, high=8, read_only=True),
+    ParamSpec("sample_rate", 10000.0, "Expected PzE sampling rate [Hz]; chunks at another rate are rejected.", low=100.0, high=1e6, read_only=True),
+    ParamSpec("num_channels", 12, "Expected PzE channel count [1]; other chunks are rejected.", low=1, high=1024, read_only=True),
+    ParamSpec("log_interval", 2.0, "Minimum time between two identical continuity warnings [s].", low=0.0, high=3600.0),
 )
+
+_FEATURE_PARAMS = ("window_samples", "hop_samples", "band_edges_hz", "filter_low_hz", "filter_high_hz")
+
+
+def feature_config_from(values: dict[str, Any]) -> FeatureConfig:
+    """FeatureConfig of a parameter set (raises ValueError with the reason)."""
+    return FeatureConfig(
+        sample_rate=float(values["sample_rate"]),
+        num_channels=int(values["num_channels"]),
+        window_samples=int(values["window_samples"]),
+        hop_samples=int(values["hop_samples"]),
+        band_edges_hz=tuple(float(e) for e in values["band_edges_hz"]),
+        filter_low_hz=float(values["filter_low_hz"]),
+        filter_high_hz=float(values["filter_high_hz"]),
+        filter_order=int(values["filter_order"]),
+    )
 
 
 class PzeStreamNode(Node):
     def __init__(self) -> None:
         super().__init__("pze_stream")
-        self.params = declare_parameters(self, PARAMS)
-        self.pub = self.create_publisher(PzeFeatures, "tactile/pze/features", SENSOR, qos_overriding_options=overridable())
-        self.sub = self.create_subscription(PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR, qos_overriding_options=overridable())
-        self.expected_index: int | None = None
+        self.params = declare_parameters(self, PARAMS, on_change=self._on_change)
+        try:
+            config = feature_config_from(self.params)
+        except ValueError as exc:
+            raise ParameterRefused(f"feature parameters: {exc}") from exc
+        self.extractor = PzeFeatureExtractor(config)
+        self.channel_names: list[str] | None = None
+        self.malformed = 0
+        self._last_log: dict[str, float] = {}
+        self.pub = self.create_publisher(
+            PzeFeatures, "tactile/pze/features", SENSOR, qos_overriding_options=overridable()
+        )
+        self.sub = self.create_subscription(
+            PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR, qos_overriding_options=overridable()
+        )
+        self.get_logger().info(
+            f"window {config.window_samples} samples ({config.window_s * 1e3:.1f} ms), hop {config.hop_samples} "
+            f"({config.hop_s * 1e3:.1f} ms), bands {list(config.band_edges_hz)} Hz, "
+            f"band-pass {config.filter_low_hz}-{config.filter_high_hz} Hz"
+        )
+
+    def _on_change(self, changes: dict[str, Any]) -> str | None:
+        if not any(k in _FEATURE_PARAMS for k in changes):
+            self.params.update(changes)
+            return None
+        merged = {**self.params, **changes}
+        try:
+            config = feature_config_from(merged)
+        except ValueError as exc:
+            return f"feature parameters refused: {exc}"
+        self.params = merged
+        self.extractor = PzeFeatureExtractor(config)
+        self.get_logger().info(f"feature layout changed to {config.to_dict()}; stream restarted")
+        return None
+
+    def _warn(self, key: str, text: str) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now - self._last_log.get(key, -1e18) >= self.params["log_interval"]:
+            self._last_log[key] = now
+            self.get_logger().warn(text)
 
     def on_chunk(self, msg: PzeChunk) -> None:
-        if self.expected_index is not None and msg.first_sample_index != self.expected_index:
-            self.get_logger().warn(
-                f"PzE discontinuity: expected sample {self.expected_index}, got {msg.first_sample_index}"
+        n, c = int(msg.num_samples), int(msg.num_channels)
+        if len(msg.data) != n * c or len(msg.channel_names) != c:
+            self.malformed += 1
+            self._warn(
+                "malformed",
+                f"malformed PzE chunk skipped ({self.malformed} so far): num_samples={n}, num_channels={c}, "
+                f"len(data)={len(msg.data)}, len(channel_names)={len(msg.channel_names)}",
             )
-        self.expected_index = msg.first_sample_index + msg.num_samples
+            return
+        names = list(msg.channel_names)
+        if self.channel_names is not None and names != self.channel_names and c == self.extractor.config.num_channels:
+            self._warn("layout", f"PzE channel names changed from {self.channel_names} to {names}; stream restarted")
+            self.extractor.reset("channel names changed")
+        if c == self.extractor.config.num_channels:
+            self.channel_names = names
+        frames = self.extractor.push_interleaved(
+            msg.first_sample_index, msg.data, c, stamp_to_sec(msg.header.stamp), float(msg.sample_rate)
+        )
+        for ev in self.extractor.pop_events():
+            self._warn(f"continuity{ev.code}", f"PzE continuity: {ev.message}")
+        for f in frames:
+            self.pub.publish(self.to_msg(f, msg.header.frame_id))
+
+    def to_msg(self, f: FeatureFrame, frame_id: str) -> PzeFeatures:
+        cfg = self.extractor.config
+        out = PzeFeatures()
+        out.header.stamp = sec_to_stamp(f.stamp)
+        out.header.frame_id = frame_id
+        out.last_sample_index = int(f.last_sample_index)
+        out.window_samples = cfg.window_samples
+        out.hop_samples = cfg.hop_samples
+        out.sample_rate = cfg.sample_rate
+        out.num_channels = cfg.num_channels
+        out.num_bands = cfg.num_bands
+        out.channel_names = list(self.channel_names or [])
+        out.band_low_hz = cfg.band_low_hz.astype(float).tolist()
+        out.band_high_hz = cfg.band_high_hz.astype(float).tolist()
+        out.log_energy = f.log_energy.reshape(-1).astype(float).tolist()
+        out.channel_valid = f.channel_valid.tolist()
+        out.continuity = int(f.continuity)
+        out.status_message = f.status_message
+        return out
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,476 @@
+"""Streaming PzE feature extraction: continuity checks, causal band-pass, short-window FFT.
+
+ROS-free core of the ``pze_stream`` node (and of the offline replay, training and
+benchmarks). Raw chunks of interleaved samples go in; one :class:`FeatureFrame` per hop
+comes out, carrying the log10 band energies of every channel over the last
+``window_samples`` band-passed samples, stamped with the sensor time of the newest one.
+
+Frames are aligned to the absolute acquisition index: a frame ends on sample ``i`` when
+``(i + 1) % hop_samples == 0`` and the current continuous run holds at least
+``window_samples`` samples. The output therefore does not depend on how the stream was
+cut into chunks, and a sample never influences a frame that ends before it (causality).
+
+Continuity (per chunk, on ``first_sample_index``):
+
+- gap (index > expected): window and filter restart at the new index, the next frame is
+  flagged ``CONTINUITY_GAP``;
+- duplicate or reordered chunk (index < expected): the chunk is dropped, the next frame
+  is flagged ``CONTINUITY_REORDERED``;
+- NaN/inf samples: replaced by zeros, the channel is invalid in every frame whose window
+  contains one, the frame is flagged ``CONTINUITY_INVALID``;
+- wrong channel count or sample rate: the chunk is rejected and the extractor reset, the
+  next frame (of a correct chunk) is flagged ``CONTINUITY_RESET``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import signal
+
+# Continuity codes, equal to the PzeFeatures.CONTINUITY_* constants of rsc_msgs.
+CONTINUITY_OK = 0
+CONTINUITY_GAP = 1
+CONTINUITY_REORDERED = 2
+CONTINUITY_INVALID = 3
+CONTINUITY_RESET = 4
+
+#: [V^2] floor added to band energies before log10 (a silent channel gives -14).
+ENERGY_FLOOR = 1e-14
+
+DEFAULT_BAND_EDGES_HZ: tuple[float, ...] = (30.0, 300.0, 600.0, 1200.0, 2500.0)
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    """Feature layout: everything a consumer (or a model file) must agree on.
+
+    Parameters
+    ----------
+    sample_rate : float
+        [Hz] PzE sampling rate.
+    num_channels : int
+        Channels (pads) per chunk.
+    window_samples : int
+        FFT analysis window [samples] (Hann).
+    hop_samples : int
+        Samples between consecutive frames [samples].
+    band_edges_hz : sequence of float, shape (B + 1,)
+        Increasing band edges [Hz]; band b covers FFT bins with centre in
+        [edges[b], edges[b + 1]). Every band must hold at least one bin.
+    filter_low_hz, filter_high_hz : float
+        [Hz] pass band of the causal Butterworth band-pass.
+    filter_order : int
+        Butterworth order of each edge (the band-pass has 2 * order poles).
+    """
+
+    sample_rate: float = 10_000.0
+    num_channels: int = 12
+    window_samples: int = 64
+    hop_samples: int = 16
+    band_edges_hz: tuple[float, ...] = DEFAULT_BAND_EDGES_HZ
+    filter_low_hz: float = 30.0
+    filter_high_hz: float = 2500.0
+    filter_order: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "band_edges_hz", tuple(float(e) for e in self.band_edges_hz))
+        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
+            raise ValueError(f"sample_rate must be > 0 Hz, got {self.sample_rate!r}")
+        if self.num_channels < 1:
+            raise ValueError(f"num_channels must be >= 1, got {self.num_channels!r}")
+        if self.window_samples < 4:
+            raise ValueError(f"window_samples must be >= 4, got {self.window_samples!r}")
+        if self.hop_samples < 1:
+            raise ValueError(f"hop_samples must be >= 1, got {self.hop_samples!r}")
+        if self.filter_order < 1:
+            raise ValueError(f"filter_order must be >= 1, got {self.filter_order!r}")
+        nyq = 0.5 * self.sample_rate
+        if not 0.0 < self.filter_low_hz < self.filter_high_hz < nyq:
+            raise ValueError(
+                f"band-pass must satisfy 0 < low < high < Nyquist ({nyq} Hz), "
+                f"got {self.filter_low_hz!r}..{self.filter_high_hz!r} Hz"
+            )
+        edges = np.asarray(self.band_edges_hz)
+        if edges.size < 2 or np.any(np.diff(edges) <= 0) or edges[0] < 0 or edges[-1] > nyq:
+            raise ValueError(
+                f"band_edges_hz must be >= 2 increasing values in [0, {nyq}] Hz, got {list(self.band_edges_hz)}"
+            )
+        counts = self.band_matrix().sum(axis=0)
+        empty = [i for i, n in enumerate(counts) if n == 0]
+        if empty:
+            res = self.sample_rate / self.window_samples
+            bands = [(self.band_edges_hz[i], self.band_edges_hz[i + 1]) for i in empty]
+            raise ValueError(
+                f"bands {bands} Hz hold no FFT bin with window_samples={self.window_samples} "
+                f"(bin spacing {res:.1f} Hz): widen them or lengthen the window"
+            )
+
+    @property
+    def num_bands(self) -> int:
+        return len(self.band_edges_hz) - 1
+
+    @property
+    def band_low_hz(self) -> np.ndarray:
+        return np.asarray(self.band_edges_hz[:-1])
+
+    @property
+    def band_high_hz(self) -> np.ndarray:
+        return np.asarray(self.band_edges_hz[1:])
+
+    @property
+    def window_s(self) -> float:
+        """[s] analysis window length."""
+        return self.window_samples / self.sample_rate
+
+    @property
+    def hop_s(self) -> float:
+        """[s] time between frames."""
+        return self.hop_samples / self.sample_rate
+
+    def band_matrix(self) -> np.ndarray:
+        """0/1 matrix, shape (window_samples // 2 + 1, B): bin k belongs to band b."""
+        freqs = np.fft.rfftfreq(self.window_samples, 1.0 / self.sample_rate)
+        lo = np.asarray(self.band_edges_hz[:-1])
+        hi = np.asarray(self.band_edges_hz[1:])
+        return ((freqs[:, None] >= lo[None, :]) & (freqs[:, None] < hi[None, :])).astype(float)
+
+    def to_dict(self) -> dict:
+        return {
+            "sample_rate": self.sample_rate,
+            "num_channels": self.num_channels,
+            "window_samples": self.window_samples,
+            "hop_samples": self.hop_samples,
+            "band_edges_hz": list(self.band_edges_hz),
+            "filter_low_hz": self.filter_low_hz,
+            "filter_high_hz": self.filter_high_hz,
+            "filter_order": self.filter_order,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> FeatureConfig:
+        return cls(
+            sample_rate=float(d["sample_rate"]),
+            num_channels=int(d["num_channels"]),
+            window_samples=int(d["window_samples"]),
+            hop_samples=int(d["hop_samples"]),
+            band_edges_hz=tuple(float(e) for e in d["band_edges_hz"]),
+            filter_low_hz=float(d["filter_low_hz"]),
+            filter_high_hz=float(d["filter_high_hz"]),
+            filter_order=int(d["filter_order"]),
+        )
+
+
+@dataclass
+class FeatureFrame:
+    """One feature frame (the content of a ``rsc_msgs/PzeFeatures``).
+
+    Attributes
+    ----------
+    last_sample_index : int
+        Acquisition index of the newest sample in the window.
+    stamp : float
+        [s] sensor time of that sample.
+    log_energy : ndarray, shape (C, B), float32
+        [log10(V^2)] band energy of each channel in each band.
+    channel_valid : ndarray, shape (C,), bool
+        False where the window held non-finite samples of that channel.
+    continuity : int
+        One of the ``CONTINUITY_*`` codes.
+    status_message : str
+        Detail of the continuity flag ('' when OK).
+    """
+
+    last_sample_index: int
+    stamp: float
+    log_energy: np.ndarray
+    channel_valid: np.ndarray
+    continuity: int = CONTINUITY_OK
+    status_message: str = ""
+
+
+@dataclass(frozen=True)
+class ContinuityEvent:
+    """A fault seen on the input stream (for the log and the counters)."""
+
+    code: int
+    first_sample_index: int
+    message: str
+
+
+@dataclass
+class _Counters:
+    chunks: int = 0
+    frames: int = 0
+    gaps: int = 0
+    missing_samples: int = 0
+    dropped_chunks: int = 0
+    invalid_samples: int = 0
+    rejected_chunks: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+class PzeFeatureExtractor:
+    """Streaming feature extractor (one instance per PzE stream).
+
+    Parameters
+    ----------
+    config : FeatureConfig
+        Layout of the stream and of the features.
+
+    Examples
+    --------
+    >>> ex = PzeFeatureExtractor(FeatureConfig(num_channels=2))
+    >>> frames = ex.push(0, np.zeros((160, 2)), t0=0.0, rate=10_000.0)
+    >>> [f.last_sample_index for f in frames]
+    [63, 79, 95, 111, 127, 143, 159]
+    """
+
+    def __init__(self, config: FeatureConfig | None = None) -> None:
+        self.config = config or FeatureConfig()
+        c = self.config
+        self._sos = signal.butter(
+            c.filter_order, [c.filter_low_hz, c.filter_high_hz], btype="bandpass", fs=c.sample_rate, output="sos"
+        )
+        self._sos_zi = signal.sosfilt_zi(self._sos)  # (sections, 2), unit-step steady state
+        self._win = np.hanning(c.window_samples + 2)[1:-1]  # strictly positive Hann taps
+        # One-sided band power [V^2]: 2 |X_k|^2 / (N sum w^2) summed over the band's bins.
+        self._scale = 2.0 / (c.window_samples * float(np.sum(self._win**2)))
+        self._bands = c.band_matrix()
+        self.counters = _Counters()
+        self._events: list[ContinuityEvent] = []
+        self._pending_code = CONTINUITY_RESET
+        self._pending_msg = "stream start"
+        self._clear_run()
+        self._expected: int | None = None
+
+    # -- state ---------------------------------------------------------------------------
+    def _clear_run(self) -> None:
+        """Forget the filter state and the window history (a new continuous run starts)."""
+        self._zi: np.ndarray | None = None
+        self._hist = np.zeros((0, self.config.num_channels))
+        self._run_start: int | None = None
+        self._last_bad = np.full(self.config.num_channels, -1, dtype=np.int64)
+
+    def reset(self, reason: str = "reset") -> None:
+        """Restart from scratch: the next accepted chunk starts a new run (flag RESET)."""
+        self._clear_run()
+        self._expected = None
+        self._flag(CONTINUITY_RESET, reason)
+
+    def _flag(self, code: int, msg: str) -> None:
+        # The strongest pending flag wins: RESET > GAP > REORDERED.
+        rank = {CONTINUITY_OK: 0, CONTINUITY_INVALID: 1, CONTINUITY_REORDERED: 2, CONTINUITY_GAP: 3, CONTINUITY_RESET: 4}
+        if rank[code] >= rank[self._pending_code]:
+            self._pending_code, self._pending_msg = code, msg
+        else:
+            self._pending_msg = f"{self._pending_msg}; {msg}"
+
+    def _event(self, code: int, first: int, msg: str) -> None:
+        self._events.append(ContinuityEvent(code, first, msg))
+
+    def pop_events(self) -> list[ContinuityEvent]:
+        """The continuity events seen since the last call (oldest first)."""
+        ev, self._events = self._events, []
+        return ev
+
+    @property
+    def expected_index(self) -> int | None:
+        """Acquisition index of the next sample the extractor expects (None after reset)."""
+        return self._expected
+
+    # -- input ---------------------------------------------------------------------------
+    def push(self, first_sample_index: int, samples: np.ndarray, t0: float, rate: float) -> list[FeatureFrame]:
+        """Feed one chunk; return the frames that end inside it.
+
+        Parameters
+        ----------
+        first_sample_index : int
+            Acquisition index of ``samples[0]``.
+        samples : array-like, shape (n, C)
+            [V] raw samples, sample-major (row s = sample s of every channel).
+        t0 : float
+            [s] sensor time of ``samples[0]``.
+        rate : float
+            [Hz] sampling rate the chunk declares.
+
+        Returns
+        -------
+        list of FeatureFrame
+            Oldest first; empty if no frame ends in the chunk or the chunk was dropped.
+
+        Raises
+        ------
+        ValueError
+            If ``samples`` is not 2-D or ``first_sample_index`` is negative (malformed
+            call, not a stream fault).
+        """
+        x = np.asarray(samples, dtype=float)
+        if x.ndim != 2:
+            raise ValueError(f"samples must have shape (n, C), got shape {x.shape}")
+        first = int(first_sample_index)
+        if first < 0:
+            raise ValueError(f"first_sample_index must be >= 0, got {first_sample_index!r}")
+        c = self.config
+        self.counters.chunks += 1
+        n = x.shape[0]
+        if x.shape[1] != c.num_channels:
+            self._reject(first, f"chunk has {x.shape[1]} channels, expected {c.num_channels}")
+            return []
+        if not (math.isfinite(rate) and abs(rate - c.sample_rate) <= 1e-6 * c.sample_rate):
+            self._reject(first, f"chunk sample rate {rate!r} Hz differs from the configured {c.sample_rate} Hz")
+            return []
+        if n == 0:
+            return []
+        if self._expected is not None:
+            if first < self._expected:
+                self.counters.dropped_chunks += 1
+                msg = (
+                    f"duplicated or reordered chunk dropped: first_sample_index {first} < expected {self._expected}"
+                )
+                self._event(CONTINUITY_REORDERED, first, msg)
+                self._flag(CONTINUITY_REORDERED, msg)
+                return []
+            if first > self._expected:
+                missing = first - self._expected
+                self.counters.gaps += 1
+                self.counters.missing_samples += missing
+                msg = f"gap of {missing} samples before index {first} (expected {self._expected}); window restarted"
+                self._event(CONTINUITY_GAP, first, msg)
+                self._clear_run()
+                self._flag(CONTINUITY_GAP, msg)
+        self._expected = first + n
+
+        bad = ~np.isfinite(x)
+        if bad.any():
+            nbad = int(bad.sum())
+            self.counters.invalid_samples += nbad
+            chans = sorted(set(np.nonzero(bad)[1].tolist()))
+            self._event(CONTINUITY_INVALID, first, f"{nbad} non-finite samples on channels {chans} replaced by 0")
+            x = np.where(bad, 0.0, x)
+
+        if self._zi is None:
+            self._zi = self._sos_zi[:, :, None] * x[0][None, None, :]
+            self._run_start = first
+        y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+
+        # Newest non-finite sample index up to each row, per channel.
+        idx = np.arange(first, first + n, dtype=np.int64)
+        last_bad_rows = np.maximum.accumulate(np.where(bad, idx[:, None], -1), axis=0)
+        last_bad_rows = np.maximum(last_bad_rows, self._last_bad[None, :])
+        self._last_bad = last_bad_rows[-1].copy()
+
+        w = c.window_samples
+        ext = np.concatenate([self._hist, y], axis=0)
+        ext0 = first - self._hist.shape[0]  # acquisition index of ext[0]
+        self._hist = ext[-(w - 1):] if w > 1 else ext[:0]
+
+        # Frame ends e in [first, first + n): (e + 1) % hop == 0 and a full window in this run.
+        hop = c.hop_samples
+        e_lo = max(first, self._run_start + w - 1)
+        e_first = e_lo + ((-(e_lo + 1)) % hop)
+        ends = np.arange(e_first, first + n, hop, dtype=np.int64)
+        if ends.size == 0:
+            return []
+        starts = ends - w + 1 - ext0
+        windows = np.lib.stride_tricks.sliding_window_view(ext, w, axis=0)[starts]  # (F, C, w)
+        spec = np.fft.rfft(windows * self._win, axis=-1)
+        power = (spec.real**2 + spec.imag**2) * self._scale  # (F, C, K)
+        energy = power @ self._bands  # (F, C, B)
+        log_e = np.log10(energy + ENERGY_FLOOR).astype(np.float32)
+        valid = last_bad_rows[ends - first] < (ends - w + 1)[:, None]  # (F, C)
+
+        frames: list[FeatureFrame] = []
+        for k, e in enumerate(ends.tolist()):
+            code, msg = CONTINUITY_OK, ""
+            if self._pending_code != CONTINUITY_OK:
+                code, msg = self._pending_code, self._pending_msg
+                self._pending_code, self._pending_msg = CONTINUITY_OK, ""
+            if not valid[k].all():
+                bad_ch = np.nonzero(~valid[k])[0].tolist()
+                extra = f"channels {bad_ch} held non-finite samples (zeroed)"
+                if code == CONTINUITY_OK:
+                    code, msg = CONTINUITY_INVALID, extra
+                else:
+                    msg = f"{msg}; {extra}"
+            frames.append(
+                FeatureFrame(
+                    last_sample_index=e,
+                    stamp=t0 + (e - first) / rate,
+                    log_energy=log_e[k],
+                    channel_valid=valid[k].copy(),
+                    continuity=code,
+                    status_message=msg,
+                )
+            )
+        self.counters.frames += len(frames)
+        return frames
+
+    def _reject(self, first: int, why: str) -> None:
+        self.counters.rejected_chunks += 1
+        msg = f"chunk at index {first} rejected: {why}; extractor reset"
+        self._event(CONTINUITY_RESET, first, msg)
+        self._clear_run()
+        self._expected = None
+        self._flag(CONTINUITY_RESET, msg)
+
+    def push_interleaved(
+        self, first_sample_index: int, data: Sequence[float] | np.ndarray, num_channels: int, t0: float, rate: float
+    ) -> list[FeatureFrame]:
+        """Like :meth:`push`, from interleaved data (``data[s * num_channels + c]``).
+
+        A length that is not a multiple of ``num_channels`` is a rejected chunk.
+        """
+        arr = np.asarray(data, dtype=float).ravel()
+        if num_channels < 1 or arr.size % num_channels != 0:
+            self.counters.chunks += 1
+            self._reject(
+                int(first_sample_index), f"{arr.size} values cannot be {num_channels} interleaved channels"
+            )
+            return []
+        return self.push(first_sample_index, arr.reshape(-1, num_channels), t0, rate)
+
+
+def extract_all(
+    samples: np.ndarray, config: FeatureConfig | None = None, t0: float = 0.0, first_sample_index: int = 0
+) -> list[FeatureFrame]:
+    """Frames of a whole recording at once (same result as any chunking of it).
+
+    Parameters
+    ----------
+    samples : array-like, shape (n, C)
+        [V] raw samples.
+    config : FeatureConfig, optional
+        Feature layout (default: :class:`FeatureConfig` with C channels).
+    t0 : float
+        [s] sensor time of ``samples[0]``.
+    first_sample_index : int
+        Acquisition index of ``samples[0]``.
+    """
+    x = np.asarray(samples, dtype=float)
+    if x.ndim != 2:
+        raise ValueError(f"samples must have shape (n, C), got shape {x.shape}")
+    cfg = config or FeatureConfig(num_channels=x.shape[1])
+    return PzeFeatureExtractor(cfg).push(first_sample_index, x, t0, cfg.sample_rate)
+
+
+def frames_to_arrays(frames: Sequence[FeatureFrame]) -> dict[str, np.ndarray]:
+    """Stack frames: ``log_energy`` (F, C, B), ``stamp`` (F,), ``index`` (F,), ``valid`` (F, C), ``continuity`` (F,)."""
+    if not frames:
+        return {
+            "log_energy": np.zeros((0, 0, 0), np.float32),
+            "stamp": np.zeros(0),
+            "index": np.zeros(0, np.int64),
+            "valid": np.zeros((0, 0), bool),
+            "continuity": np.zeros(0, np.uint8),
+        }
+    return {
+        "log_energy": np.stack([f.log_energy for f in frames]),
+        "stamp": np.array([f.stamp for f in frames]),
+        "index": np.array([f.last_sample_index for f in frames], dtype=np.int64),
+        "valid": np.stack([f.channel_valid for f in frames]),
+        "continuity": np.array([f.continuity for f in frames], dtype=np.uint8),
+    }
