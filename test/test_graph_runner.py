@@ -1,0 +1,84 @@
+"""The graph runner starts nodes as `ros2 run` would, waits for the graph, reports failures."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from rsc_bringup.graph import parse_graph
+from rsc_bringup.runner import GraphError, GraphRunner
+
+# Two nodes that need no model or simulator: the runner is what is under test here.
+RELAY = {
+    "name": "relay",
+    "nodes": [
+        {"package": "rsc_sensing", "executable": "pze_stream", "name": "pze_stream"},
+        {"package": "rsc_bringup", "executable": "latency_emulator", "name": "delay",
+         "parameters": {"chunk_period": 0.2}, "remappings": {"slip/state_delayed": "slip/late"}},
+    ],
+    "connections": ["/tactile/pze/raw"],
+}
+
+
+def test_detection_graph_connects_and_exits_cleanly(tmp_path):
+    g = parse_graph(RELAY)
+    with GraphRunner(g, tmp_path) as runner:
+        # The connection needs a publisher too: the probe provides it.
+        from rsc_common.qos import SENSOR
+        from rsc_msgs.msg import PzeChunk
+
+        runner.probe.create_publisher(PzeChunk, "tactile/pze/raw", SENSOR)
+        runner.wait_connected(timeout=60.0)
+        assert runner.missing() == []
+        topics = dict(runner.probe.get_topic_names_and_types())
+        assert "/slip/late" in topics, "remapping not applied"
+        assert runner.run(timeout=0.5) == "timeout"
+    assert runner.exit_codes == {"delay": 0, "pze_stream": 0}
+    runner.check_exit_codes()
+    assert (tmp_path / "params.yaml").is_file() and (tmp_path / "pze_stream.log").is_file()
+
+
+def test_a_node_refusing_its_parameters_fails_the_graph_with_its_log(tmp_path):
+    g = parse_graph(RELAY).with_overrides(["pze_stream.hop_samples=-3"])
+    runner = GraphRunner(g, tmp_path)
+    try:
+        runner.start()
+        with pytest.raises(GraphError, match=r"pze_stream exited during start-up[\s\S]*hop_samples"):
+            runner.wait_connected(timeout=60.0)
+    finally:
+        runner.stop()
+
+
+def test_composed_mode_runs_all_nodes_in_one_process(tmp_path):
+    import yaml
+
+    graph_file = tmp_path / "relay.yaml"
+    relay = dict(RELAY)
+    relay["nodes"] = [dict(RELAY["nodes"][0]), {**RELAY["nodes"][1], "name": "latency_emulator"}]
+    graph_file.write_text(yaml.safe_dump(relay))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "rsc_bringup.cli", "graph", "run", str(graph_file), "--composed", "--log-dir", str(tmp_path)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from rsc_common.testing import stop_process, wait_for
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("composed_probe", context=ctx)
+    try:
+        ok = wait_for(
+            lambda: {"pze_stream", "latency_emulator"} <= {n for n, _ in node.get_node_names_and_namespaces()},
+            timeout=60.0,
+        )
+        assert ok, "composed nodes never appeared"
+    finally:
+        code = stop_process(proc)
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert code == 0, proc.stdout.read().decode() if proc.stdout else ""
