@@ -1,40 +1,195 @@
 """Node ``contact_estimator``: PzR taxel frames + joint states in, contact set out.
 
-Foundation version: declares the interface; the estimation core arrives with the
-contact-estimation work.
+Subscribes ``tactile/pzr/frames`` (rsc_msgs/PzrFrame, sensor QoS) and ``joint_states``
+(sensor_msgs/JointState, sensor QoS), publishes ``contacts`` (rsc_msgs/ContactSet,
+reliable) once per PzR frame, stamped with the PzR frame's stamp, positions and normals
+in the palm frame. The joint state used is the buffered one nearest in time to the PzR
+stamp; if it is farther than ``max_joint_state_age`` the kinematics is stale and every
+pad is dropped (detection state still advances). Pads that cannot be used (missing,
+wrong size, non-finite taxels, unknown name, pitch mismatch, duplicates) are dropped
+and listed in ``dropped_pads`` / ``dropped_reasons``, with a throttled warning.
+
+The estimation itself is :class:`rsc_sensing.contact_estimation.ContactEstimator`.
 """
 
 from __future__ import annotations
 
+import math
+import time
+from collections import Counter, deque
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Vector3
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from rsc_common.conversions import stamp_to_sec
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
-from rsc_msgs.msg import ContactSet, PzrFrame
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_msgs.msg import Contact, ContactSet, PzrFrame
+from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator, ContactEstimatorConfig
 
 PARAMS = (
     ParamSpec("on_threshold_kpa", 6.0, "Taxel pressure that makes a contact [kPa].", low=0.0, high=1000.0),
     ParamSpec("off_threshold_kpa", 3.0, "Taxel pressure below which a contact breaks [kPa].", low=0.0, high=1000.0),
     ParamSpec("max_joint_state_age", 0.05, "Oldest joint state usable for kinematics [s].", low=0.0, high=10.0),
+    ParamSpec("min_taxels", 1, "Smallest blob reported as a contact [taxels].", low=1, high=64),
+    ParamSpec("edge_correction", True, "Locate blobs cut by the pad border with a log-parabola fit [bool]."),
+    ParamSpec("joint_buffer_size", 50, "Joint states kept for time matching [messages].", low=1, high=10000, read_only=True),
+    ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
 
 
+def _config(values: dict[str, Any]) -> ContactEstimatorConfig:
+    return ContactEstimatorConfig(
+        on_threshold_kpa=float(values["on_threshold_kpa"]),
+        off_threshold_kpa=float(values["off_threshold_kpa"]),
+        min_taxels=int(values["min_taxels"]),
+        edge_correction=bool(values["edge_correction"]),
+    )
+
+
 class ContactEstimatorNode(Node):
-    def __init__(self) -> None:
-        super().__init__("contact_estimator")
-        self.params = declare_parameters(self, PARAMS)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("contact_estimator", **kwargs)
+        self.params = declare_parameters(self, PARAMS, on_change=self._on_params)
+        try:
+            config = _config(self.params)
+        except ValueError as exc:
+            raise ParameterRefused(str(exc)) from exc
+        self.estimator = ContactEstimator(config=config)
+        self.pad = self.estimator.hand.pad
+        self.joints: deque[tuple[float, Time, np.ndarray]] = deque(maxlen=int(self.params["joint_buffer_size"]))
+        self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        #: Counts of frames, publications and each kind of problem (for tests and diagnostics).
+        self.counts: Counter[str] = Counter()
+        self._last_warn: dict[str, float] = {}
         self.pub = self.create_publisher(ContactSet, "contacts", RELIABLE, qos_overriding_options=overridable())
-        self.create_subscription(PzrFrame, "tactile/pzr/frames", self.on_frame, SENSOR)
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR)
-        self.joints: JointState | None = None
+        self.create_subscription(
+            PzrFrame, "tactile/pzr/frames", self.on_frame, SENSOR, qos_overriding_options=overridable()
+        )
+        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
+
+    # -- parameters -----------------------------------------------------------------------
+    def _on_params(self, changes: dict[str, Any]) -> str | None:
+        merged = {**self.params, **changes}
+        try:
+            config = _config(merged)
+        except ValueError as exc:
+            return str(exc)
+        self.params = merged
+        self.estimator.set_config(config)
+        return None
+
+    def _warn(self, kind: str, text: str) -> None:
+        """Count a problem; log it unless one of the same kind was logged < warn_period ago."""
+        self.counts[kind] += 1
+        now = time.monotonic()
+        # Throttled per kind (rclpy's throttle is per call site: one kind would mute the others).
+        if now - self._last_warn.get(kind, -math.inf) >= float(self.params["warn_period"]):
+            self._last_warn[kind] = now
+            self.get_logger().warning(f"{text} ({kind}: {self.counts[kind]} so far)")
+
+    # -- joint states ---------------------------------------------------------------------
+    def _order(self, names: tuple[str, ...]) -> np.ndarray | None:
+        """Indices into the message's position array, in JOINT_NAMES order (None: incomplete)."""
+        if names not in self._joint_index:
+            where = {n: i for i, n in enumerate(names)}
+            idx = [where.get(n) for n in JOINT_NAMES]
+            self._joint_index[names] = None if None in idx else np.asarray(idx, dtype=int)
+        return self._joint_index[names]
 
     def on_joints(self, msg: JointState) -> None:
-        self.joints = msg
+        names = tuple(msg.name)
+        if len(msg.position) != len(names):
+            self._warn("bad_joint_state", f"joint state with {len(names)} names but {len(msg.position)} positions; skipped")
+            return
+        order = self._order(names)
+        if order is None:
+            missing = sorted(set(JOINT_NAMES) - set(names))
+            self._warn("bad_joint_state", f"joint state lacks joints {missing}; skipped")
+            return
+        q = np.asarray(msg.position, dtype=float)[order]
+        if not np.isfinite(q).all():
+            self._warn("bad_joint_state", "joint state with non-finite positions; skipped")
+            return
+        self.joints.append((stamp_to_sec(msg.header.stamp), msg.header.stamp, q))
 
+    def _nearest_joints(self, t: float) -> tuple[np.ndarray | None, Time, str]:
+        if not self.joints:
+            return None, Time(), "no joint state received"
+        tj, stamp, q = min(self.joints, key=lambda item: abs(item[0] - t))
+        age = abs(t - tj)
+        limit = float(self.params["max_joint_state_age"])
+        if age > limit:
+            return None, stamp, f"stale joint state: nearest is {age * 1e3:.1f} ms from the PzR stamp (limit {limit * 1e3:.1f} ms)"
+        return q, stamp, ""
+
+    # -- PzR frames -----------------------------------------------------------------------
     def on_frame(self, msg: PzrFrame) -> None:
-        self.get_logger().debug(f"PzR frame with {len(msg.pads)} pads")
+        self.counts["frames"] += 1
+        t = stamp_to_sec(msg.header.stamp)
+        pad = self.pad
+        pads: dict[str, np.ndarray] = {}
+        rejected: dict[str, str] = {}
+        for tp in msg.pads:
+            name = tp.pad_name
+            if name in pads or name in rejected:
+                rejected.setdefault(name, "duplicate pad in the frame")
+                pads.pop(name, None)
+                continue
+            if name not in self.estimator.pad_names:
+                rejected[name] = f"unknown pad name {name!r}"
+            elif tp.rows != pad.rows or tp.cols != pad.cols or len(tp.pressures) != tp.rows * tp.cols:
+                rejected[name] = (
+                    f"wrong size: {tp.rows}x{tp.cols} with {len(tp.pressures)} values, "
+                    f"expected {pad.rows}x{pad.cols}={pad.rows * pad.cols}"
+                )
+            elif not math.isclose(tp.pitch, pad.pitch, rel_tol=1e-3):
+                rejected[name] = f"pitch {tp.pitch:.6g} m differs from the pad geometry's {pad.pitch:.6g} m"
+            else:
+                pads[name] = np.asarray(tp.pressures, dtype=float)
+        q, q_stamp, q_problem = self._nearest_joints(t)
+        try:
+            contacts = self.estimator.update(pads, q, t, q_problem=q_problem)
+        except ValueError as exc:
+            # Only a non-finite frame time reaches here: the whole frame is unusable.
+            self._warn("bad_frame", f"PzR frame skipped: {exc}")
+            return
+        dropped = dict(self.estimator.dropped)
+        dropped.update(rejected)
+        out = ContactSet()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = PALM_FRAME
+        out.joint_state_stamp = q_stamp
+        out.contacts = [self._contact_msg(c) for c in contacts]
+        order = [n for n in PAD_NAMES if n in dropped] + sorted(n for n in dropped if n not in PAD_NAMES)
+        out.dropped_pads = order
+        out.dropped_reasons = [dropped[n] for n in order]
+        if dropped:
+            first = order[0]
+            self._warn("dropped_pads", f"{len(order)} pad(s) dropped, e.g. {first}: {dropped[first]}")
+        self.pub.publish(out)
+        self.counts["published"] += 1
+
+    @staticmethod
+    def _contact_msg(c: Any) -> Contact:
+        p, n, lp = c.position, c.normal, c.pad_position
+        return Contact(
+            pad_name=c.pad_name,
+            link=c.link,
+            position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
+            normal=Vector3(x=float(n[0]), y=float(n[1]), z=float(n[2])),
+            pad_position=Point(x=float(lp[0]), y=float(lp[1]), z=float(lp[2])),
+            area=c.area,
+            pressure_sum=c.pressure_sum,
+            force_estimate=c.force_estimate,
+            confidence=c.confidence,
+        )
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,658 @@
+"""Contact estimation from 8 x 8 piezoresistive (PzR) pads and forward kinematics (ROS-free).
+
+Per pad and per frame:
+
+1. **Blobs.** Taxels at or above ``off_threshold_kpa`` form candidate blobs
+   (8-connected components, so two separated footprints are two contacts).
+2. **Hysteresis, per blob.** A candidate blob is a contact if its peak reaches
+   ``on_threshold_kpa`` (making), or if it overlaps a blob that was a contact on the same
+   pad in the previous frame (held: a contact breaks only when all its taxels fall below
+   ``off_threshold_kpa``).
+3. **Sub-taxel location on the curved surface.** The pressure-weighted centroid is taken
+   in *surface coordinates* (u along the phalanx, s arc length across it) over the blob
+   and a one-taxel ring around it (the footprint's tails, below the off threshold,
+   carry location information too; taxels of other blobs are excluded). Then (u, s) is
+   mapped onto the cylinder with :meth:`PadGeometry.surface_point`: a Cartesian average
+   of taxel centres would fall inside the pad, the chord being shorter than the arc.
+4. **Edge blobs.** A footprint cut by the pad border biases the centroid inward. Along
+   each axis where the blob reaches the border row / column, the location is taken
+   instead from the vertex of a parabola fitted to the log of the blob's marginal
+   pressure profile at three consecutive taxels around its peak (exact for a Gaussian
+   footprint, and it extrapolates a peak that lies on the border taxel), clamped to the
+   pad's physical extent. If that fit is impossible (fewer than three taxels with
+   pressure along the axis, or a profile that is not log-concave) the plain centroid is
+   kept and the contact is flagged ``edge="uncorrected"`` with a lower confidence.
+5. **Normal, area, force.** The outward pad normal at (u, s) is the contact normal into
+   the object. Area = active taxels x pitch^2; pressure sum over active taxels [kPa];
+   force estimate [N] = pressure sum x pitch^2 x 1e3.
+6. **Kinematics.** One const Pinocchio model of the gripper URDF and one preallocated
+   data: the pad frame ``<pad>_pad`` placement in the palm frame (URDF root) maps the
+   point and the normal to the palm frame.
+
+Bit sets: a pad's taxel set is a Python ``int`` whose bit ``r * cols + c`` is taxel
+(r, c); connected components and dilations are then a handful of integer shifts, which
+keeps 12 pads well inside a fraction of a millisecond.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, PadGeometry, default_hand, urdf_path
+
+#: Frame of every position and normal the estimator returns (the URDF root).
+PALM_FRAME = "palm"
+_EDGE_FACTOR = {"": 1.0, "corrected": 0.7, "uncorrected": 0.4}
+
+
+@dataclass(frozen=True)
+class ContactEstimatorConfig:
+    """Thresholds and options of the contact estimator.
+
+    Parameters
+    ----------
+    on_threshold_kpa : float
+        [kPa] Peak taxel pressure that makes a new contact.
+    off_threshold_kpa : float
+        [kPa] Taxels at or above it belong to a blob; a held contact breaks when all its
+        taxels fall below it. ``0 < off <= on``.
+    min_taxels : int
+        Smallest blob (active taxels) reported as a contact.
+    reset_after : float
+        [s] A gap between two frames longer than this (or time going backwards) forgets
+        the hysteresis state: old contacts must be made again.
+    edge_correction : bool
+        Use the log-parabola location along axes where the blob touches the border.
+    """
+
+    on_threshold_kpa: float = 6.0
+    off_threshold_kpa: float = 3.0
+    min_taxels: int = 1
+    reset_after: float = 0.5
+    edge_correction: bool = True
+
+    def __post_init__(self) -> None:
+        on, off = self.on_threshold_kpa, self.off_threshold_kpa
+        if not (math.isfinite(on) and math.isfinite(off)):
+            raise ValueError(f"thresholds must be finite, got on={on!r} off={off!r} kPa")
+        if not 0.0 < off <= on:
+            raise ValueError(f"need 0 < off_threshold_kpa <= on_threshold_kpa, got off={off!r} on={on!r} kPa")
+        if self.min_taxels < 1:
+            raise ValueError(f"min_taxels must be >= 1, got {self.min_taxels!r}")
+        if not self.reset_after > 0.0:
+            raise ValueError(f"reset_after must be > 0 s, got {self.reset_after!r}")
+
+
+@dataclass(frozen=True)
+class PadContact:
+    """One contact (blob) on one pad, in the pad's own terms.
+
+    Attributes
+    ----------
+    pad_name : str
+    u, s : float
+        [m] Surface coordinates of the contact point (along the phalanx, arc across).
+    position_pad : ndarray, shape (3,)
+        [m] Contact point on the curved surface, pad frame ``<pad>_pad``.
+    normal_pad : ndarray, shape (3,)
+        Outward unit surface normal there (into the object), pad frame.
+    area : float
+        [m^2] Active taxels x pitch^2.
+    pressure_sum : float
+        [kPa] Sum of the active taxels' pressures.
+    force_estimate : float
+        [N] ``pressure_sum * pitch**2 * 1e3``.
+    peak_kpa : float
+        [kPa] Highest taxel pressure of the blob.
+    n_taxels : int
+        Active taxels (>= off threshold).
+    confidence : float
+        [0..1] See :func:`blob_confidence`.
+    edge : str
+        ``""`` (interior), ``"corrected"`` (touches the border, log-parabola location) or
+        ``"uncorrected"`` (touches the border, centroid kept: biased toward the centre).
+    taxels : int
+        Bit set of the active taxels (bit ``r * cols + c``).
+    """
+
+    pad_name: str
+    u: float
+    s: float
+    position_pad: np.ndarray
+    normal_pad: np.ndarray
+    area: float
+    pressure_sum: float
+    force_estimate: float
+    peak_kpa: float
+    n_taxels: int
+    confidence: float
+    edge: str
+    taxels: int
+
+
+@dataclass(frozen=True)
+class ContactEstimate:
+    """One contact in the palm frame (what ``rsc_msgs/Contact`` carries).
+
+    Attributes
+    ----------
+    pad_name, link : str
+        Pad and the URDF link carrying it (the same name on this gripper).
+    position : ndarray, shape (3,)
+        [m] Contact point, palm frame.
+    normal : ndarray, shape (3,)
+        Unit contact normal into the object, palm frame.
+    pad_position : ndarray, shape (3,)
+        [m] The same point in the frame of ``link`` (the phalanx link).
+    pad : PadContact
+        The pad-frame estimate it comes from (u, s, area, pressure, confidence, ...).
+    """
+
+    pad_name: str
+    link: str
+    position: np.ndarray
+    normal: np.ndarray
+    pad_position: np.ndarray
+    pad: PadContact
+
+    @property
+    def area(self) -> float:
+        return self.pad.area
+
+    @property
+    def pressure_sum(self) -> float:
+        return self.pad.pressure_sum
+
+    @property
+    def force_estimate(self) -> float:
+        return self.pad.force_estimate
+
+    @property
+    def confidence(self) -> float:
+        return self.pad.confidence
+
+
+def blob_confidence(peak_kpa: float, n_taxels: int, edge: str, config: ContactEstimatorConfig) -> float:
+    """Confidence [0..1] of a blob: amplitude x size x edge factors.
+
+    amplitude = clip((peak - off) / (4 on - off), 0, 1) (0 at the off threshold, 1 from
+    four times the on threshold); size = min(1, n_taxels / 4) (a blob of one taxel has
+    little sub-taxel information); edge = 1 interior, 0.7 corrected, 0.4 uncorrected.
+    """
+    on, off = config.on_threshold_kpa, config.off_threshold_kpa
+    amp = min(1.0, max(0.0, (peak_kpa - off) / max(4.0 * on - off, 1e-12)))
+    size = min(1.0, n_taxels / 4.0)
+    return amp * size * _EDGE_FACTOR[edge]
+
+
+class PadBlobFinder:
+    """Blob detection with per-blob hysteresis and sub-taxel location on one pad geometry.
+
+    Stateless: the caller keeps each pad's held taxel set (see :meth:`find`).
+
+    Parameters
+    ----------
+    pad : PadGeometry
+    config : ContactEstimatorConfig
+    """
+
+    def __init__(self, pad: PadGeometry, config: ContactEstimatorConfig) -> None:
+        if pad.rows < 3 or pad.cols < 3:
+            raise ValueError(f"pads need at least 3 x 3 taxels, got {pad.rows} x {pad.cols}")
+        self.pad = pad
+        self.config = config
+        rows, cols = pad.rows, pad.cols
+        self.n = rows * cols
+        self._full = (1 << self.n) - 1
+        col0 = sum(1 << (r * cols) for r in range(rows))
+        self._not_col0 = self._full & ~col0
+        self._not_col_last = self._full & ~(col0 << (cols - 1))
+        self._row_first = (1 << cols) - 1
+        self._row_last = self._row_first << ((rows - 1) * cols)
+        self._col_first = col0
+        self._col_last = col0 << (cols - 1)
+        u, s = pad.taxel_uv()
+        self._u = u.ravel()
+        self._s = s.ravel()
+        self._nbytes = (self.n + 7) // 8
+
+    # -- bit sets -------------------------------------------------------------------------
+    def dilate(self, b: int) -> int:
+        """8-neighbourhood dilation of a taxel bit set."""
+        h = b | ((b << 1) & self._not_col0) | ((b >> 1) & self._not_col_last)
+        return (h | (h << self.pad.cols) | (h >> self.pad.cols)) & self._full
+
+    def components(self, m: int) -> list[int]:
+        """8-connected components of bit set ``m``, lowest taxel first."""
+        out: list[int] = []
+        while m:
+            f = m & -m
+            while True:
+                g = self.dilate(f) & m
+                if g == f:
+                    break
+                f = g
+            out.append(f)
+            m &= ~f
+        return out
+
+    def to_bits(self, mask: np.ndarray) -> int:
+        """Bit set of a boolean array of shape (rows, cols) or (rows * cols,)."""
+        return int.from_bytes(np.packbits(mask.ravel(), bitorder="little").tobytes(), "little")
+
+    def to_mask(self, b: int) -> np.ndarray:
+        """Boolean array, shape (rows * cols,), of bit set ``b``."""
+        raw = np.frombuffer(b.to_bytes(self._nbytes, "little"), dtype=np.uint8)
+        return np.unpackbits(raw, bitorder="little", count=self.n).astype(bool)
+
+    def to_masks(self, bits: list[int]) -> np.ndarray:
+        """Boolean array, shape (len(bits), rows * cols), of several bit sets at once."""
+        raw = b"".join(b.to_bytes(self._nbytes, "little") for b in bits)
+        arr = np.frombuffer(raw, dtype=np.uint8).reshape(len(bits), self._nbytes)
+        return np.unpackbits(arr, axis=1, bitorder="little", count=self.n).astype(bool)
+
+    # -- detection ------------------------------------------------------------------------
+    def find(self, p: np.ndarray, held: int, pad_name: str = "") -> tuple[list[PadContact], int]:
+        """Contacts on one pad frame (see :meth:`find_all`).
+
+        Parameters
+        ----------
+        p : ndarray, shape (rows, cols) or (rows * cols,)
+            [kPa] Finite taxel pressures, row-major.
+        held : int
+            Bit set of the taxels of this pad's contacts in the previous frame.
+        pad_name : str
+            Copied into the results.
+
+        Returns
+        -------
+        contacts : list of PadContact
+        held : int
+            The new held bit set.
+        """
+        contacts, new_held = self.find_all(np.asarray(p, dtype=float).reshape(1, self.n), [held], [pad_name])
+        return contacts, new_held[0]
+
+    def find_all(
+        self, P: np.ndarray, held: list[int], names: list[str]
+    ) -> tuple[list[PadContact], list[int]]:
+        """Contacts on several pads of this geometry, vectorized over the blobs.
+
+        Parameters
+        ----------
+        P : ndarray, shape (k, rows * cols)
+            [kPa] Finite taxel pressures of k pads, row-major.
+        held : list of int, length k
+            Each pad's held bit set from the previous frame (0: no contact).
+        names : list of str, length k
+            Pad names, copied into the results.
+
+        Returns
+        -------
+        contacts : list of PadContact
+            Pad order, then lowest taxel first.
+        held : list of int, length k
+            The new held bit sets (union of each pad's contacts' active taxels).
+        """
+        cfg = self.config
+        k = P.shape[0]
+        new_held = [0] * k
+        cand_mask = np.greater_equal(P, cfg.off_threshold_kpa)
+        active_pads = np.flatnonzero(cand_mask.any(axis=1))
+        if active_pads.size == 0:
+            return [], new_held
+        packed = np.packbits(cand_mask[active_pads], axis=1, bitorder="little")
+        comps: list[int] = []
+        comp_pad: list[int] = []
+        cand_of: dict[int, int] = {}
+        for i, row in zip(active_pads.tolist(), packed, strict=True):
+            cand = int.from_bytes(row.tobytes(), "little")
+            cand_of[i] = cand
+            for c in self.components(cand):
+                comps.append(c)
+                comp_pad.append(i)
+        masks = self.to_masks(comps)
+        pidx = np.asarray(comp_pad)
+        Pc = P[pidx]
+        peaks = np.where(masks, Pc, -np.inf).max(axis=1)
+        keep = [
+            j
+            for j, (c, i) in enumerate(zip(comps, comp_pad, strict=True))
+            if (peaks[j] >= cfg.on_threshold_kpa or c & held[i]) and c.bit_count() >= cfg.min_taxels
+        ]
+        if not keep:
+            return [], new_held
+        kept = [comps[j] for j in keep]
+        kpad = [comp_pad[j] for j in keep]
+        M = masks[keep]
+        Pk = Pc[keep]
+        peaks = peaks[keep]
+        regions = [self.dilate(c) & ~(cand_of[i] & ~c) for c, i in zip(kept, kpad, strict=True)]
+        W = np.where(self.to_masks(regions), np.maximum(Pk, 0.0), 0.0)
+        wsum = W.sum(axis=1)
+        u = ((W @ self._u) / wsum).tolist()
+        s = ((W @ self._s) / wsum).tolist()
+        psum = np.where(M, Pk, 0.0).sum(axis=1).tolist()
+        peak_l = peaks.tolist()
+        border_r = self._row_first | self._row_last
+        border_c = self._col_first | self._col_last
+        edge = [""] * len(kept)
+        touch_r = [j for j, c in enumerate(kept) if c & border_r]
+        touch_c = [j for j, c in enumerate(kept) if c & border_c]
+        rows, cols, pitch = self.pad.rows, self.pad.cols, self.pad.pitch
+        for touch, axis, coord, n_ax in ((touch_r, 2, u, rows), (touch_c, 1, s, cols)):
+            if not touch:
+                continue
+            if cfg.edge_correction:
+                marg = W[touch].reshape(len(touch), rows, cols).sum(axis=axis)
+                pos = self.log_parabola_peaks(marg).tolist()
+            else:
+                pos = [math.nan] * len(touch)
+            for j, x in zip(touch, pos, strict=True):
+                if math.isnan(x):
+                    edge[j] = "uncorrected"
+                else:
+                    coord[j] = (x - (n_ax - 1) / 2) * pitch
+                    if not edge[j]:
+                        edge[j] = "corrected"
+        radius = self.pad.radius
+        cell = pitch * pitch
+        out: list[PadContact] = []
+        for j, c in enumerate(kept):
+            n_tax = c.bit_count()
+            # The pad surface of PadGeometry.surface_point / surface_normal, in scalar math.
+            phi = s[j] / radius
+            sin, cos = math.sin(phi), math.cos(phi)
+            out.append(
+                PadContact(
+                    pad_name=names[kpad[j]],
+                    u=u[j],
+                    s=s[j],
+                    position_pad=np.array((u[j], radius * sin, radius * cos - radius)),
+                    normal_pad=np.array((0.0, sin, cos)),
+                    area=n_tax * cell,
+                    pressure_sum=psum[j],
+                    force_estimate=psum[j] * cell * 1e3,
+                    peak_kpa=peak_l[j],
+                    n_taxels=n_tax,
+                    confidence=blob_confidence(peak_l[j], n_tax, edge[j], cfg),
+                    edge=edge[j],
+                    taxels=c,
+                )
+            )
+            new_held[kpad[j]] |= c
+        return out, new_held
+
+    @staticmethod
+    def log_parabola_peaks(m: np.ndarray) -> np.ndarray:
+        """Sub-taxel peak indices of marginal profiles; NaN where no fit is possible.
+
+        Parameters
+        ----------
+        m : ndarray, shape (b, n)
+            Non-negative profiles (pressure summed across the other axis), n >= 3.
+
+        Returns
+        -------
+        ndarray, shape (b,)
+            Vertex of the parabola through the logs of three consecutive samples around
+            each profile's maximum (the three border-most if the maximum is on the
+            border), clamped to the pad's extent [-0.5, n - 0.5] in taxel index units.
+            NaN if a sample of the three is ~0 or the log-profile is not concave.
+        """
+        n = m.shape[1]
+        out: list[float] = []
+        # Plain Python: b is a handful of blobs, numpy's per-call cost would dominate.
+        for row in m.tolist():
+            k = min(max(row.index(max(row)), 1), n - 2)
+            a, c, e = row[k - 1], row[k], row[k + 1]
+            if min(a, c, e) <= 1e-9 * max(a, c, e):
+                out.append(math.nan)
+                continue
+            la, lc, le = math.log(a), math.log(c), math.log(e)
+            curv = la - 2.0 * lc + le
+            if curv >= -1e-12:
+                out.append(math.nan)
+                continue
+            out.append(min(max(k + 0.5 * (la - le) / curv, -0.5), n - 0.5))
+        return np.asarray(out, dtype=float)
+
+
+class PadKinematics:
+    """Placements of the pad frames in the palm frame, from one const Pinocchio model.
+
+    Parameters
+    ----------
+    urdf : str or Path, optional
+        Gripper URDF; :func:`rsc_description.urdf_path` by default.
+    pads : sequence of str
+        Pads whose frames ``<pad>_pad`` are needed.
+    """
+
+    def __init__(self, urdf: str | Path | None = None, pads: tuple[str, ...] = PAD_NAMES) -> None:
+        import pinocchio as pin
+
+        self._pin = pin
+        self.model = pin.buildModelFromUrdf(str(urdf or urdf_path()))
+        self.data = self.model.createData()
+        names = tuple(self.model.names[1:])
+        if names != JOINT_NAMES:
+            raise ValueError(f"URDF joint order {names} differs from JOINT_NAMES {JOINT_NAMES}")
+        self.frame_ids: dict[str, int] = {}
+        #: link <- pad placement (rotation (3, 3), translation (3,)) of every pad.
+        self.link_M_pad: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for pad in pads:
+            fid = self.model.getFrameId(f"{pad}_pad")
+            lid = self.model.getFrameId(pad)
+            if fid >= self.model.nframes or lid >= self.model.nframes:
+                raise ValueError(f"URDF has no frame {pad}_pad or link {pad}")
+            self.frame_ids[pad] = fid
+            lMp = self.model.frames[lid].placement.inverse() * self.model.frames[fid].placement
+            self.link_M_pad[pad] = (lMp.rotation.copy(), lMp.translation.copy())
+        self.nq = self.model.nq
+
+    def check_q(self, q: np.ndarray) -> np.ndarray:
+        """q as float array of shape (nq,); ValueError naming the bad shape or value."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.nq,):
+            raise ValueError(f"q must have shape ({self.nq},) in JOINT_NAMES order, got {q.shape}")
+        if not np.isfinite(q).all():
+            raise ValueError(f"q has non-finite values: {q.tolist()}")
+        return q
+
+    def placements(self, q: np.ndarray, pads: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """palm <- pad placements ``(R (3, 3), t (3,) [m])`` of ``pads`` at joint positions q [rad]."""
+        pin = self._pin
+        pin.forwardKinematics(self.model, self.data, self.check_q(q))
+        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for pad in pads:
+            oMp = pin.updateFramePlacement(self.model, self.data, self.frame_ids[pad])
+            out[pad] = (oMp.rotation, oMp.translation)
+        return out
+
+
+@dataclass
+class _PadState:
+    held: int = 0
+
+
+class ContactEstimator:
+    """Contact set of the whole hand from one PzR frame and the joint positions.
+
+    Parameters
+    ----------
+    hand : HandSpec, optional
+        Gripper geometry (pad taxel layout); :func:`rsc_description.default_hand`.
+    config : ContactEstimatorConfig, optional
+    urdf : str or Path, optional
+        URDF for the kinematics; :func:`rsc_description.urdf_path` by default.
+
+    Notes
+    -----
+    Keeps the hysteresis state of each pad between calls of :meth:`update`. A pad that is
+    dropped (bad data) forgets its state; stale or missing joint positions drop every pad
+    from the result but the detection state still advances (it needs no kinematics).
+    """
+
+    def __init__(
+        self,
+        hand: HandSpec | None = None,
+        config: ContactEstimatorConfig | None = None,
+        urdf: str | Path | None = None,
+    ) -> None:
+        self.hand = hand or default_hand()
+        self.config = config or ContactEstimatorConfig()
+        self.finder = PadBlobFinder(self.hand.pad, self.config)
+        self.kin = PadKinematics(urdf)
+        self.pad_names: tuple[str, ...] = PAD_NAMES
+        self._state: dict[str, _PadState] = {p: _PadState() for p in self.pad_names}
+        self._last_t: float | None = None
+        #: Pads left out of the last :meth:`update` result, with the reason.
+        self.dropped: dict[str, str] = {}
+        #: Pad-frame contacts of the last update (also when the kinematics was unusable).
+        self.pad_contacts: list[PadContact] = []
+
+    def set_config(self, config: ContactEstimatorConfig) -> None:
+        """Change thresholds at run time (keeps the hysteresis state)."""
+        self.config = config
+        self.finder.config = config
+
+    def reset(self) -> None:
+        """Forget every pad's hysteresis state."""
+        for st in self._state.values():
+            st.held = 0
+        self._last_t = None
+
+    def check_pad(self, name: str, pressures: object) -> tuple[np.ndarray | None, str]:
+        """Validate one pad's data: (flat pressures (rows*cols,) [kPa], "") or (None, reason)."""
+        pad = self.hand.pad
+        if name not in self._state:
+            return None, f"unknown pad name {name!r}"
+        arr = np.asarray(pressures, dtype=float)
+        if arr.shape not in ((pad.rows, pad.cols), (pad.rows * pad.cols,)):
+            return None, f"wrong size: expected {pad.rows}x{pad.cols}={pad.rows * pad.cols} taxels, got shape {arr.shape}"
+        arr = arr.ravel()
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            return None, f"{int(bad.sum())} non-finite taxel(s), first at index {int(np.argmax(bad))}"
+        return arr, ""
+
+    def update(
+        self,
+        pads: Mapping[str, object],
+        q: np.ndarray | None,
+        t: float,
+        q_problem: str = "no joint state",
+    ) -> list[ContactEstimate]:
+        """Estimate the contacts of one PzR frame.
+
+        Parameters
+        ----------
+        pads : mapping str -> array-like, shape (rows, cols) or (rows * cols,)
+            [kPa] Taxel pressures of each pad, by pad name. Pads of :data:`PAD_NAMES`
+            that are absent are dropped ("missing"); unknown names, wrong sizes and
+            non-finite taxels drop that pad.
+        q : array-like, shape (14,), or None
+            [rad] Joint positions in JOINT_NAMES order, at the frame's time. None (or a
+            bad vector) drops every pad with reason ``q_problem`` (or the vector's defect).
+        t : float
+            [s] Frame time; used to forget the hysteresis state after a gap.
+        q_problem : str
+            Why q is None (e.g. "stale joint state: ...").
+
+        Returns
+        -------
+        list of ContactEstimate
+            In PAD_NAMES order, then blob order. ``self.dropped`` gives the pads left out
+            and why; ``self.pad_contacts`` the pad-frame estimates.
+        """
+        t = float(t)
+        if not math.isfinite(t):
+            raise ValueError(f"frame time must be finite, got {t!r}")
+        if self._last_t is not None and (t < self._last_t or t - self._last_t > self.config.reset_after):
+            self.reset()
+        self._last_t = t
+        dropped: dict[str, str] = {}
+        for name in pads:
+            if name not in self._state:
+                dropped[str(name)] = f"unknown pad name {name!r}"
+        names: list[str] = []
+        arrays: list[np.ndarray] = []
+        n = self.finder.n
+        shapes = ((self.hand.pad.rows, self.hand.pad.cols), (n,))
+        for name in self.pad_names:
+            st = self._state[name]
+            if name not in pads:
+                dropped[name] = "missing from the frame"
+                st.held = 0
+                continue
+            arr = np.asarray(pads[name], dtype=float)
+            if arr.shape not in shapes:
+                dropped[name] = self.check_pad(name, arr)[1]
+                st.held = 0
+                continue
+            names.append(name)
+            arrays.append(arr.reshape(n))
+        found: list[PadContact] = []
+        if arrays:
+            P = np.stack(arrays)
+            finite = np.isfinite(P).all(axis=1)
+            if not finite.all():
+                for i in np.flatnonzero(~finite).tolist():
+                    dropped[names[i]] = self.check_pad(names[i], P[i])[1]
+                    self._state[names[i]].held = 0
+                names = [nm for nm, ok in zip(names, finite.tolist(), strict=True) if ok]
+                P = P[finite]
+            if names:
+                found, held = self.finder.find_all(P, [self._state[nm].held for nm in names], names)
+                for nm, h in zip(names, held, strict=True):
+                    self._state[nm].held = h
+        self.pad_contacts = found
+        qa: np.ndarray | None = None
+        if q is not None:
+            try:
+                qa = self.kin.check_q(q)
+            except ValueError as exc:
+                q_problem = f"bad joint positions: {exc}"
+        if qa is None:
+            # Every pad whose data was usable is dropped for want of kinematics.
+            for name in self.pad_names:
+                dropped.setdefault(name, q_problem)
+            self.dropped = dropped
+            return []
+        self.dropped = dropped
+        if not found:
+            return []
+        placements = self.kin.placements(qa, sorted({c.pad_name for c in found}))
+        out: list[ContactEstimate] = []
+        for c in found:
+            R, tr = placements[c.pad_name]
+            lR, lt = self.kin.link_M_pad[c.pad_name]
+            out.append(
+                ContactEstimate(
+                    pad_name=c.pad_name,
+                    link=c.pad_name,
+                    position=R @ c.position_pad + tr,
+                    normal=R @ c.normal_pad,
+                    pad_position=lR @ c.position_pad + lt,
+                    pad=c,
+                )
+            )
+        return out
+
+
+__all__ = [
+    "PALM_FRAME",
+    "ContactEstimate",
+    "ContactEstimator",
+    "ContactEstimatorConfig",
+    "PadBlobFinder",
+    "PadContact",
+    "PadKinematics",
+    "blob_confidence",
+]
