@@ -48,6 +48,8 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, PadGeometry, 
 #: Frame of every position and normal the estimator returns (the URDF root).
 PALM_FRAME = "palm"
 _EDGE_FACTOR = {"": 1.0, "corrected": 0.7, "uncorrected": 0.4}
+_NO_GEOMETRY = np.empty((2, 0, 3))
+_NO_GEOMETRY.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -88,7 +90,7 @@ class ContactEstimatorConfig:
             raise ValueError(f"reset_after must be > 0 s, got {self.reset_after!r}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class PadContact:
     """One contact (blob) on one pad, in the pad's own terms.
 
@@ -135,7 +137,7 @@ class PadContact:
     taxels: int
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ContactEstimate:
     """One contact in the palm frame (what ``rsc_msgs/Contact`` carries).
 
@@ -299,13 +301,20 @@ class PadBlobFinder:
         held : list of int, length k
             The new held bit sets (union of each pad's contacts' active taxels).
         """
+        contacts, new_held, _ = self._find_all(P, held, names)
+        return contacts, new_held
+
+    def _find_all(
+        self, P: np.ndarray, held: list[int], names: list[str]
+    ) -> tuple[list[PadContact], list[int], np.ndarray]:
+        """:meth:`find_all`, plus the contacts' points and normals, shape (2, n_contacts, 3)."""
         cfg = self.config
         k = P.shape[0]
         new_held = [0] * k
         cand_mask = np.greater_equal(P, cfg.off_threshold_kpa)
         active_pads = np.flatnonzero(cand_mask.any(axis=1))
         if active_pads.size == 0:
-            return [], new_held
+            return [], new_held, _NO_GEOMETRY
         packed = np.packbits(cand_mask[active_pads], axis=1, bitorder="little")
         comps: list[int] = []
         comp_pad: list[int] = []
@@ -316,29 +325,32 @@ class PadBlobFinder:
             for c in self.components(cand):
                 comps.append(c)
                 comp_pad.append(i)
-        masks = self.to_masks(comps)
-        pidx = np.asarray(comp_pad)
-        Pc = P[pidx]
-        peaks = np.where(masks, Pc, -np.inf).max(axis=1)
+        # Blob and its centroid region (blob + one-taxel ring, minus other candidates' taxels),
+        # unpacked for every candidate in one call.
+        regions = [self.dilate(c) & ~(cand_of[i] & ~c) for c, i in zip(comps, comp_pad, strict=True)]
+        nc = len(comps)
+        both = self.to_masks(comps + regions)
+        Pc = P[comp_pad]
+        # Pressures on a blob are >= off > 0, so a product with the mask keeps the maximum.
+        peaks_l = (both[:nc] * Pc).max(axis=1).tolist()
+        on = cfg.on_threshold_kpa
         keep = [
             j
             for j, (c, i) in enumerate(zip(comps, comp_pad, strict=True))
-            if (peaks[j] >= cfg.on_threshold_kpa or c & held[i]) and c.bit_count() >= cfg.min_taxels
+            if (peaks_l[j] >= on or c & held[i]) and c.bit_count() >= cfg.min_taxels
         ]
         if not keep:
-            return [], new_held
+            return [], new_held, _NO_GEOMETRY
         kept = [comps[j] for j in keep]
         kpad = [comp_pad[j] for j in keep]
-        M = masks[keep]
         Pk = Pc[keep]
-        peaks = peaks[keep]
-        regions = [self.dilate(c) & ~(cand_of[i] & ~c) for c, i in zip(kept, kpad, strict=True)]
-        W = np.where(self.to_masks(regions), np.maximum(Pk, 0.0), 0.0)
+        M = both[keep]
+        W = both[[nc + j for j in keep]] * np.maximum(Pk, 0.0)
         wsum = W.sum(axis=1)
         u = ((W @ self._u) / wsum).tolist()
         s = ((W @ self._s) / wsum).tolist()
-        psum = np.where(M, Pk, 0.0).sum(axis=1).tolist()
-        peak_l = peaks.tolist()
+        psum = (M * Pk).sum(axis=1).tolist()
+        peak_l = [peaks_l[j] for j in keep]
         border_r = self._row_first | self._row_last
         border_c = self._col_first | self._col_last
         edge = [""] * len(kept)
@@ -362,31 +374,29 @@ class PadBlobFinder:
                         edge[j] = "corrected"
         radius = self.pad.radius
         cell = pitch * pitch
+        # The pad surface of PadGeometry.surface_point / surface_normal, for all blobs at once.
+        nk = len(kept)
+        geo = np.empty((2, nk, 3))
+        phi = np.asarray(s) / radius
+        sin, cos = np.sin(phi), np.cos(phi)
+        geo[0, :, 0], geo[0, :, 1], geo[0, :, 2] = u, radius * sin, radius * cos - radius
+        geo[1, :, 0], geo[1, :, 1], geo[1, :, 2] = 0.0, sin, cos
+        on, off = cfg.on_threshold_kpa, cfg.off_threshold_kpa
+        amp_den = max(4.0 * on - off, 1e-12)
         out: list[PadContact] = []
         for j, c in enumerate(kept):
             n_tax = c.bit_count()
-            # The pad surface of PadGeometry.surface_point / surface_normal, in scalar math.
-            phi = s[j] / radius
-            sin, cos = math.sin(phi), math.cos(phi)
+            pk = peak_l[j]
+            # blob_confidence(), inlined (it is called for every contact of every frame).
+            conf = min(1.0, max(0.0, (pk - off) / amp_den)) * min(1.0, n_tax / 4.0) * _EDGE_FACTOR[edge[j]]
             out.append(
                 PadContact(
-                    pad_name=names[kpad[j]],
-                    u=u[j],
-                    s=s[j],
-                    position_pad=np.array((u[j], radius * sin, radius * cos - radius)),
-                    normal_pad=np.array((0.0, sin, cos)),
-                    area=n_tax * cell,
-                    pressure_sum=psum[j],
-                    force_estimate=psum[j] * cell * 1e3,
-                    peak_kpa=peak_l[j],
-                    n_taxels=n_tax,
-                    confidence=blob_confidence(peak_l[j], n_tax, edge[j], cfg),
-                    edge=edge[j],
-                    taxels=c,
+                    names[kpad[j]], u[j], s[j], geo[0, j], geo[1, j], n_tax * cell, psum[j],
+                    psum[j] * cell * 1e3, pk, n_tax, conf, edge[j], c,
                 )
             )
             new_held[kpad[j]] |= c
-        return out, new_held
+        return out, new_held, geo
 
     @staticmethod
     def log_parabola_peaks(m: np.ndarray) -> np.ndarray:
@@ -444,16 +454,18 @@ class PadKinematics:
         if names != JOINT_NAMES:
             raise ValueError(f"URDF joint order {names} differs from JOINT_NAMES {JOINT_NAMES}")
         self.frame_ids: dict[str, int] = {}
-        #: link <- pad placement (rotation (3, 3), translation (3,)) of every pad.
-        self.link_M_pad: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        for pad in pads:
+        self._index: dict[str, int] = {}
+        lMp_all = []
+        for i, pad in enumerate(pads):
             fid = self.model.getFrameId(f"{pad}_pad")
             lid = self.model.getFrameId(pad)
             if fid >= self.model.nframes or lid >= self.model.nframes:
                 raise ValueError(f"URDF has no frame {pad}_pad or link {pad}")
             self.frame_ids[pad] = fid
-            lMp = self.model.frames[lid].placement.inverse() * self.model.frames[fid].placement
-            self.link_M_pad[pad] = (lMp.rotation.copy(), lMp.translation.copy())
+            self._index[pad] = i
+            lMp_all.append((self.model.frames[lid].placement.inverse() * self.model.frames[fid].placement).homogeneous)
+        #: link <- pad placements, homogeneous, shape (n_pads, 4, 4), in ``pads`` order.
+        self.link_M_pad = np.array(lMp_all)
         self.nq = self.model.nq
 
     def check_q(self, q: np.ndarray) -> np.ndarray:
@@ -465,15 +477,47 @@ class PadKinematics:
             raise ValueError(f"q has non-finite values: {q.tolist()}")
         return q
 
-    def placements(self, q: np.ndarray, pads: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """palm <- pad placements ``(R (3, 3), t (3,) [m])`` of ``pads`` at joint positions q [rad]."""
+    def placements(self, q: np.ndarray, pads: list[str]) -> np.ndarray:
+        """palm <- pad placements of ``pads`` at joint positions q [rad].
+
+        Returns
+        -------
+        ndarray, shape (len(pads), 4, 4)
+            Homogeneous transforms (rotation, translation [m]); a pad may repeat.
+        """
         pin = self._pin
-        pin.forwardKinematics(self.model, self.data, self.check_q(q))
-        out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        model, data, fids = self.model, self.data, self.frame_ids
+        pin.forwardKinematics(model, data, self.check_q(q))
+        done: dict[str, np.ndarray] = {}
         for pad in pads:
-            oMp = pin.updateFramePlacement(self.model, self.data, self.frame_ids[pad])
-            out[pad] = (oMp.rotation, oMp.translation)
-        return out
+            if pad not in done:
+                done[pad] = pin.updateFramePlacement(model, data, fids[pad]).homogeneous
+        return np.array([done[p] for p in pads]).reshape(len(pads), 4, 4)
+
+    def to_palm(
+        self, q: np.ndarray, pads: list[str], points: np.ndarray, normals: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Map pad-frame points and normals to the palm frame, and points to the link frame.
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            [rad] Joint positions, JOINT_NAMES order.
+        pads : list of str, length k
+            Pad of each point.
+        points, normals : ndarray, shape (k, 3)
+            [m] Points and unit normals in their pad frames ``<pad>_pad``.
+
+        Returns
+        -------
+        palm_points, palm_normals, link_points : ndarray, shape (k, 3)
+        """
+        H = self.placements(q, pads)
+        L = self.link_M_pad[[self._index[p] for p in pads]]
+        pp = np.einsum("kij,kj->ki", H[:, :3, :3], points) + H[:, :3, 3]
+        nn = np.einsum("kij,kj->ki", H[:, :3, :3], normals)
+        lp = np.einsum("kij,kj->ki", L[:, :3, :3], points) + L[:, :3, 3]
+        return pp, nn, lp
 
 
 @dataclass
@@ -599,6 +643,7 @@ class ContactEstimator:
             names.append(name)
             arrays.append(arr.reshape(n))
         found: list[PadContact] = []
+        geo = _NO_GEOMETRY
         if arrays:
             P = np.stack(arrays)
             finite = np.isfinite(P).all(axis=1)
@@ -609,7 +654,7 @@ class ContactEstimator:
                 names = [nm for nm, ok in zip(names, finite.tolist(), strict=True) if ok]
                 P = P[finite]
             if names:
-                found, held = self.finder.find_all(P, [self._state[nm].held for nm in names], names)
+                found, held, geo = self.finder._find_all(P, [self._state[nm].held for nm in names], names)
                 for nm, h in zip(names, held, strict=True):
                     self._state[nm].held = h
         self.pad_contacts = found
@@ -628,22 +673,11 @@ class ContactEstimator:
         self.dropped = dropped
         if not found:
             return []
-        placements = self.kin.placements(qa, sorted({c.pad_name for c in found}))
-        out: list[ContactEstimate] = []
-        for c in found:
-            R, tr = placements[c.pad_name]
-            lR, lt = self.kin.link_M_pad[c.pad_name]
-            out.append(
-                ContactEstimate(
-                    pad_name=c.pad_name,
-                    link=c.pad_name,
-                    position=R @ c.position_pad + tr,
-                    normal=R @ c.normal_pad,
-                    pad_position=lR @ c.position_pad + lt,
-                    pad=c,
-                )
-            )
-        return out
+        names_k = [c.pad_name for c in found]
+        pos, nrm, link_pos = self.kin.to_palm(qa, names_k, geo[0], geo[1])
+        return [
+            ContactEstimate(c.pad_name, c.pad_name, pos[j], nrm[j], link_pos[j], c) for j, c in enumerate(found)
+        ]
 
 
 __all__ = [
