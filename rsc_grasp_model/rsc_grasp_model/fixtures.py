@@ -76,10 +76,10 @@ def antipodal_grasp(kin: HandKinematics) -> HandGrasp:
 def asymmetric_three_finger_grasp(kin: HandKinematics) -> HandGrasp:
     """Fingers 1, 2, 3 in one horizontal plane, unevenly spaced: the paper's asymmetric case.
 
-    Fingers 1 and 3 are turned by different angles (-0.6 and +0.3 rad) so that their
+    Fingers 1 and 3 are turned by different angles (-0.9 and +0.2 rad) so that their
     normals lean toward finger 2, which has to balance both.
     """
-    return hand_grasp(kin, straight_tips(-0.6, 0.3), ["f1_distal", "f2_distal", "f3_distal"])
+    return hand_grasp(kin, straight_tips(-0.9, 0.2), ["f1_distal", "f2_distal", "f3_distal"])
 
 
 def four_finger_grasp(kin: HandKinematics) -> HandGrasp:

@@ -1,0 +1,147 @@
+"""Force intensity alpha regulated from the slip state (ROS-free).
+
+alpha [N] is the magnitude of the internal-force increment Delta f0 = alpha f0*
+(||f0*||_2 = 1). Continuous regulation (this project):
+
+- while slip is flagged, alpha grows at ``rate * confidence * (1 + duration_gain * d)``
+  [N/s], d [s] the slip duration (longer slips are answered faster);
+- after slip stops, alpha is held for ``hold_time`` [s], then decays linearly at
+  ``decay_rate`` [N/s] down to 0;
+- a stale input (watchdog) makes it decay at once, with no hold;
+- alpha never exceeds ``alpha_limit`` nor the torque-margin cap ``alpha_max`` given at
+  each step (see :func:`alpha_cap`).
+
+The paper's prototype (``single_step=True``): each slip onset (rising edge of the flag)
+adds one step of ``step_size`` [N], which is then held (no decay, no growth); only the
+watchdog brings it back to 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def alpha_cap(tau_base: np.ndarray, direction: np.ndarray, tau_min: np.ndarray, tau_max: np.ndarray) -> float:
+    """Largest alpha >= 0 with tau_min <= tau_base + alpha * direction <= tau_max.
+
+    Exact per-joint ratio: for d_j > 0 the bound is (tau_max_j - tau_base_j) / d_j, for
+    d_j < 0 it is (tau_min_j - tau_base_j) / d_j; joints with d_j = 0 do not bound it.
+    0 when tau_base is already outside the limits along the direction; inf when the
+    direction is zero.
+
+    Parameters
+    ----------
+    tau_base, direction, tau_min, tau_max : array-like, shape (m,)
+        [N m] base torque, torque per unit alpha [N m / N], limits.
+    """
+    tb = np.asarray(tau_base, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    lo = np.asarray(tau_min, dtype=float)
+    hi = np.asarray(tau_max, dtype=float)
+    if not (tb.shape == d.shape == lo.shape == hi.shape) or tb.ndim != 1:
+        raise ValueError(
+            f"alpha_cap: shapes must be equal (m,), got tau_base {tb.shape}, direction {d.shape}, "
+            f"tau_min {lo.shape}, tau_max {hi.shape}"
+        )
+    pos = d > 0.0
+    neg = d < 0.0
+    cap = math.inf
+    if np.any(pos):
+        cap = min(cap, float(np.min((hi[pos] - tb[pos]) / d[pos])))
+    if np.any(neg):
+        cap = min(cap, float(np.min((lo[neg] - tb[neg]) / d[neg])))
+    return max(cap, 0.0)
+
+
+@dataclass
+class IntensityParams:
+    """Parameters of the alpha regulation (units in brackets)."""
+
+    rate: float = 60.0  # [N/s] growth at confidence 1
+    duration_gain: float = 0.0  # [1/s] extra growth per second of slip
+    hold_time: float = 0.2  # [s] hold after slip stops
+    decay_rate: float = 30.0  # [N/s] linear decay after the hold
+    alpha_limit: float = 40.0  # [N] absolute cap
+    single_step: bool = False  # the paper's one step per slip onset
+    step_size: float = 10.0  # [N] size of that step
+    max_dt: float = 0.05  # [s] longest integration step (gaps are not integrated)
+
+    def validate(self) -> None:
+        for name in ("rate", "duration_gain", "hold_time", "decay_rate", "alpha_limit", "step_size", "max_dt"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"intensity parameter {name} must be a finite number >= 0, got {v!r}")
+
+
+class IntensityRegulator:
+    """Stateful alpha regulation; call :meth:`step` once per control cycle."""
+
+    def __init__(self, params: IntensityParams | None = None) -> None:
+        self.params = params or IntensityParams()
+        self.params.validate()
+        self.alpha = 0.0
+        self._t: float | None = None
+        self._last_slip_t: float | None = None
+        self._was_slipping = False
+
+    def reset(self) -> None:
+        self.alpha = 0.0
+        self._t = None
+        self._last_slip_t = None
+        self._was_slipping = False
+
+    def step(
+        self,
+        t: float,
+        slip: bool,
+        confidence: float,
+        slip_duration: float,
+        alpha_max: float,
+        stale: bool = False,
+    ) -> float:
+        """Advance to time ``t`` [s] and return alpha [N].
+
+        Parameters
+        ----------
+        t : float
+            [s] time of this cycle (monotonic; a step back is treated as dt = 0).
+        slip : bool
+            Grasp-level slip flag.
+        confidence : float
+            [0..1] confidence of the flag (clipped).
+        slip_duration : float
+            [s] time since the flag rose (0 when not slipping).
+        alpha_max : float
+            [N] torque-margin cap for this cycle (>= 0, may be inf).
+        stale : bool
+            An input is stale: decay without hold, no growth.
+        """
+        p = self.params
+        if not math.isfinite(t):
+            raise ValueError(f"time must be finite, got {t!r}")
+        dt = 0.0 if self._t is None else min(max(t - self._t, 0.0), p.max_dt)
+        self._t = t
+        conf = min(max(float(confidence), 0.0), 1.0) if math.isfinite(confidence) else 0.0
+        dur = max(float(slip_duration), 0.0) if math.isfinite(slip_duration) else 0.0
+        slip = bool(slip) and not stale
+        a = self.alpha
+        if stale:
+            a -= p.decay_rate * dt
+            self._was_slipping = False
+        elif p.single_step:
+            if slip and not self._was_slipping:
+                a += p.step_size
+            if slip:
+                self._last_slip_t = t
+        elif slip:
+            a += p.rate * conf * (1.0 + p.duration_gain * dur) * dt
+            self._last_slip_t = t
+        elif self._last_slip_t is None or t - self._last_slip_t > p.hold_time:
+            a -= p.decay_rate * dt
+        self._was_slipping = slip
+        cap = min(p.alpha_limit, alpha_max if alpha_max >= 0.0 else 0.0)
+        self.alpha = min(max(a, 0.0), cap)
+        return self.alpha

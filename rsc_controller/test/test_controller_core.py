@@ -1,0 +1,234 @@
+"""Controller core: intensity regulation, torque cap, modes, watchdog, the paper's claim."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rsc_controller.controller import (
+    GraspModelView,
+    InternalForceController,
+    min_norm_forces,
+    uniform_torque,
+    watchdog,
+)
+from rsc_controller.intensity import IntensityParams, IntensityRegulator, alpha_cap
+from rsc_controller.qp import QPStatus
+from rsc_description import JOINT_NAMES
+from rsc_grasp_model import fixtures as fx
+from rsc_grasp_model.kinematics import HandKinematics
+from rsc_grasp_model.model import GraspModeler
+
+KIN = HandKinematics()
+
+
+def view(grasp: fx.HandGrasp, version: int = 1) -> GraspModelView:
+    r = GraspModeler(KIN).update(grasp.positions, grasp.normals, grasp.pads, grasp.q)
+    return GraspModelView(
+        joint_names=r.joint_names, links=r.links, G=r.G, J=r.J, V=r.V, tau_min=r.tau_min, tau_max=r.tau_max,
+        graspable=r.graspable, controllable=r.controllable, reason=r.reason, version=version,
+    )
+
+
+def controller(mode: str, **kw) -> InternalForceController:
+    return InternalForceController(mode, KIN.tau_min, KIN.tau_max, IntensityParams(**kw))
+
+
+# ---------------------------------------------------------------- alpha cap
+def test_alpha_cap_exact_per_joint() -> None:
+    lo, hi = np.array([-1.0, -2.0, -1.0]), np.array([1.0, 2.0, 1.0])
+    tb = np.array([0.5, -1.0, 0.0])
+    d = np.array([0.25, -0.5, 0.0])
+    # joint 0: (1 - 0.5) / 0.25 = 2 ; joint 1: (-2 + 1) / -0.5 = 2 ; joint 2 unbounded
+    assert alpha_cap(tb, d, lo, hi) == pytest.approx(2.0)
+    assert alpha_cap(tb, np.array([1.0, 0.0, 0.0]), lo, hi) == pytest.approx(0.5)
+    assert alpha_cap(tb, np.zeros(3), lo, hi) == math.inf
+    # Base already beyond the limit along the direction: no increment.
+    assert alpha_cap(np.array([1.5, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]), lo, hi) == 0.0
+    with pytest.raises(ValueError, match="shapes"):
+        alpha_cap(tb, np.zeros(2), lo, hi)
+
+
+# ---------------------------------------------------------------- intensity
+def run(reg: IntensityRegulator, t0: float, t1: float, dt: float, slip: bool, conf: float = 1.0, cap: float = math.inf,
+        stale: bool = False) -> float:
+    t = t0
+    a = reg.alpha
+    while t < t1 - 1e-12:
+        t += dt
+        a = reg.step(t, slip, conf, 0.0, cap, stale=stale)
+    return a
+
+
+def test_intensity_grows_with_confidence_holds_then_decays() -> None:
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.1, decay_rate=50.0, alpha_limit=1e3))
+    reg.step(0.0, False, 1.0, 0.0, math.inf)
+    assert run(reg, 0.0, 0.1, 0.001, True, conf=1.0) == pytest.approx(10.0, rel=1e-6)
+    assert run(reg, 0.1, 0.2, 0.001, True, conf=0.5) == pytest.approx(15.0, rel=1e-6)
+    # Slip stops: held for hold_time ...
+    assert run(reg, 0.2, 0.3, 0.001, False) == pytest.approx(15.0, rel=1e-6)
+    # ... then decays linearly at decay_rate, down to 0 and not below.
+    assert run(reg, 0.3, 0.4, 0.001, False) == pytest.approx(10.0, abs=0.06)
+    assert run(reg, 0.4, 1.0, 0.001, False) == 0.0
+
+
+def test_intensity_grows_faster_the_longer_slip_lasts() -> None:
+    reg = IntensityRegulator(IntensityParams(rate=100.0, duration_gain=10.0, alpha_limit=1e3))
+    reg.step(0.0, True, 1.0, 0.0, math.inf)
+    reg.step(0.01, True, 1.0, 0.0, math.inf)
+    early = reg.alpha
+    a0 = reg.alpha
+    reg.step(0.02, True, 1.0, 0.5, math.inf)
+    assert reg.alpha - a0 == pytest.approx(100.0 * (1 + 10.0 * 0.5) * 0.01)
+    assert reg.alpha - a0 > early
+
+
+def test_intensity_capped_by_margin_and_limit() -> None:
+    reg = IntensityRegulator(IntensityParams(rate=1000.0, alpha_limit=5.0))
+    reg.step(0.0, True, 1.0, 0.0, 3.0)
+    assert run(reg, 0.0, 0.05, 0.001, True, cap=3.0) == pytest.approx(3.0)
+    assert run(reg, 0.05, 0.1, 0.001, True, cap=math.inf) == pytest.approx(5.0)
+
+
+def test_intensity_stale_decays_without_hold() -> None:
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=10.0, decay_rate=100.0, alpha_limit=1e3))
+    reg.step(0.0, True, 1.0, 0.0, math.inf)
+    run(reg, 0.0, 0.1, 0.001, True)
+    assert run(reg, 0.1, 0.2, 0.001, True, stale=True) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_single_step_option() -> None:
+    reg = IntensityRegulator(IntensityParams(single_step=True, step_size=8.0, alpha_limit=100.0, decay_rate=50.0))
+    reg.step(0.0, False, 1.0, 0.0, math.inf)
+    assert reg.step(0.01, True, 1.0, 0.0, math.inf) == 8.0  # onset: one step
+    assert run(reg, 0.01, 0.2, 0.001, True) == 8.0  # no growth while slip lasts
+    assert run(reg, 0.2, 1.0, 0.001, False) == 8.0  # held after it stops
+    assert reg.step(1.001, True, 1.0, 0.0, math.inf) == 16.0  # next slip event: next step
+
+
+def test_gaps_are_not_integrated() -> None:
+    reg = IntensityRegulator(IntensityParams(rate=100.0, max_dt=0.05, alpha_limit=1e3))
+    reg.step(0.0, True, 1.0, 0.0, math.inf)
+    assert reg.step(10.0, True, 1.0, 0.0, math.inf) == pytest.approx(5.0)
+    assert reg.step(9.0, True, 1.0, 0.0, math.inf) == pytest.approx(5.0)  # time going back: dt = 0
+
+
+# ---------------------------------------------------------------- watchdog
+def test_watchdog_pure_function() -> None:
+    assert watchdog(1.0, 0.99, 0.98, 0.05) == (False, "")
+    active, why = watchdog(1.0, 0.9, 0.98, 0.05)
+    assert active and "slip state is 100.0 ms old" in why
+    active, why = watchdog(1.0, 0.99, None, 0.05)
+    assert active and "no grasp model" in why
+    active, why = watchdog(1.0, None, 0.5, 0.05)
+    assert active and "no slip state" in why and "grasp model is 500.0 ms old" in why
+
+
+# ---------------------------------------------------------------- modes
+def test_uniform_torque_selects_flexion_joints_of_contacting_fingers() -> None:
+    u = uniform_torque(JOINT_NAMES, ["f1_distal", "f2_intermediate"])
+    on = {JOINT_NAMES[i] for i in np.flatnonzero(u)}
+    assert on == {"f1_j1", "f1_j2", "f1_j3", "f2_j1", "f2_j2"}
+    with pytest.raises(ValueError, match="not a phalanx link"):
+        uniform_torque(JOINT_NAMES, ["palm"])
+
+
+def test_internal_force_command() -> None:
+    c = controller("internal_force", rate=100.0)
+    m = view(fx.asymmetric_three_finger_grasp(KIN))
+    prof = c.set_model(m)
+    assert prof.status == QPStatus.SOLVED
+    tb = np.zeros(14)
+    c.step(0.0, True, 1.0, 0.0, tb)
+    out = c.step(0.01, True, 1.0, 0.01, tb)
+    assert out.alpha == pytest.approx(1.0)
+    np.testing.assert_allclose(out.delta_tau, out.alpha * (m.J.T @ prof.f0))
+    np.testing.assert_allclose(out.tau_cmd, tb + out.delta_tau)
+    assert out.qp_status == QPStatus.SOLVED and not out.watchdog_active
+    # Stale: command back to tau_base at once.
+    out = c.step(0.02, True, 1.0, 0.02, tb, stale=True, watchdog_reason="slip state is old")
+    assert out.watchdog_active and out.alpha == 0.0
+    np.testing.assert_allclose(out.tau_cmd, tb)
+
+
+def test_off_mode_passes_tau_base_through() -> None:
+    c = controller("off")
+    c.set_model(view(fx.antipodal_grasp(KIN)))
+    tb = np.linspace(-0.5, 0.5, 14)
+    out = c.step(0.0, True, 1.0, 0.0, tb)
+    np.testing.assert_allclose(out.tau_cmd, tb)
+    assert out.alpha == 0.0
+
+
+def test_not_controllable_model_gives_no_increment() -> None:
+    c = controller("internal_force", rate=1000.0)
+    g = fx.antipodal_grasp(KIN)
+    r = GraspModeler(KIN).update(g.positions, g.normals, g.pads, None)
+    c.set_model(GraspModelView(r.joint_names, r.links, r.G, r.J, r.V, r.tau_min, r.tau_max, r.graspable,
+                               r.controllable, r.reason, 3))
+    c.step(0.0, True, 1.0, 0.0, np.zeros(14))
+    out = c.step(0.01, True, 1.0, 0.0, np.zeros(14))
+    assert out.alpha == 0.0 and out.qp_status == QPStatus.DEGENERATE and "joint positions" in out.reason
+
+
+def test_paper_claim_uniform_pushes_internal_force_does_not() -> None:
+    """Asymmetric grasp: the parallel-jaw reflex moves the object, internal forces do not."""
+    m = view(fx.asymmetric_three_finger_grasp(KIN))
+    tb = np.zeros(14)
+    outs = {}
+    for mode in ("internal_force", "uniform"):
+        c = controller(mode, rate=100.0, alpha_limit=1e3)
+        c.set_model(m)
+        c.step(0.0, True, 1.0, 0.0, tb)
+        outs[mode] = c.step(0.02, True, 1.0, 0.02, tb)
+        assert outs[mode].alpha == pytest.approx(2.0)
+    # internal_force: the commanded force increment is internal, and the torque
+    # increment is exactly J^T of it.
+    out = outs["internal_force"]
+    df = out.alpha * out.f0
+    assert np.linalg.norm(m.G @ df) < 1e-9
+    np.testing.assert_allclose(m.J.T @ df, out.delta_tau, atol=1e-12)
+    # uniform: the contact-force increment its torques transmit (least squares, minimum
+    # norm: one contact per planar finger cannot balance three equal joint torques)
+    # pushes the object.
+    out_u = outs["uniform"]
+    df_u = min_norm_forces(m.J, out_u.delta_tau)
+    assert np.linalg.norm(df_u) == pytest.approx(2.0)  # alpha is in newtons, comparably scaled
+    wrench = m.G @ df_u
+    assert np.linalg.norm(wrench[:3]) > 0.1 * np.linalg.norm(df_u)  # >= 10 % of the force pushes
+    # The same at force level: equal normal increments at every contact.
+    df_eq = np.zeros(9)
+    df_eq[0::3] = 2.0 / np.sqrt(3)
+    assert np.linalg.norm((m.G @ df_eq)[:3]) > 0.1 * np.linalg.norm(df_eq)
+
+
+@settings(derandomize=True, max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    mode=st.sampled_from(["internal_force", "uniform", "off"]),
+    base_scale=st.floats(0.0, 3.0),
+    rate=st.floats(0.0, 1e5),
+    single=st.booleans(),
+)
+def test_torque_limits_never_exceeded(seed: int, mode: str, base_scale: float, rate: float, single: bool) -> None:
+    rng = np.random.default_rng(seed)
+    grasp = [fx.antipodal_grasp, fx.asymmetric_three_finger_grasp, fx.four_finger_grasp][seed % 3](KIN)
+    c = controller(mode, rate=rate, alpha_limit=1e4, single_step=single, step_size=1e3)
+    c.set_model(view(grasp))
+    t = 0.0
+    for _ in range(20):
+        t += rng.uniform(0.0, 0.02)
+        # tau_base anywhere, including beyond the limits.
+        tb = rng.uniform(-1.0, 1.0, 14) * KIN.tau_max * base_scale
+        out = c.step(t, bool(rng.random() < 0.7), rng.uniform(0, 1), rng.uniform(0, 1), tb,
+                     stale=bool(rng.random() < 0.1))
+        assert np.all(out.tau_cmd <= KIN.tau_max) and np.all(out.tau_cmd >= KIN.tau_min)
+        inside = np.all(tb <= KIN.tau_max) and np.all(tb >= KIN.tau_min)
+        if inside:
+            # Within limits the cap alone keeps the command feasible: no clipping needed.
+            raw = tb + out.delta_tau
+            assert np.all(raw <= KIN.tau_max + 1e-9) and np.all(raw >= KIN.tau_min - 1e-9)
