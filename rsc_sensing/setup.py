@@ -22,6 +22,8 @@ setup(
             "contact_estimator = rsc_sensing.contact_estimator_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
-        "rsc.commands": [],
+        "rsc.commands": [
+            "bench.contacts = rsc_sensing.contact_bench:main",
+        ],
     },
 )

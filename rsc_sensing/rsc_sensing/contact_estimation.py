@@ -69,7 +69,11 @@ class ContactEstimatorConfig:
         [s] A gap between two frames longer than this (or time going backwards) forgets
         the hysteresis state: old contacts must be made again.
     edge_correction : bool
-        Use the log-parabola location along axes where the blob touches the border.
+        Use the log-parabola location along axes where the border cuts the blob.
+    edge_ratio : float
+        A blob that reaches a border row / column counts as cut by it along that axis when
+        the border sample of its marginal pressure profile is at least this fraction of the
+        profile's maximum (below, the lost tail and the centroid's bias are small).
     """
 
     on_threshold_kpa: float = 6.0
@@ -77,6 +81,7 @@ class ContactEstimatorConfig:
     min_taxels: int = 1
     reset_after: float = 0.5
     edge_correction: bool = True
+    edge_ratio: float = 0.2
 
     def __post_init__(self) -> None:
         on, off = self.on_threshold_kpa, self.off_threshold_kpa
@@ -86,6 +91,8 @@ class ContactEstimatorConfig:
             raise ValueError(f"need 0 < off_threshold_kpa <= on_threshold_kpa, got off={off!r} on={on!r} kPa")
         if self.min_taxels < 1:
             raise ValueError(f"min_taxels must be >= 1, got {self.min_taxels!r}")
+        if not 0.0 <= self.edge_ratio <= 1.0:
+            raise ValueError(f"edge_ratio must be in [0, 1], got {self.edge_ratio!r}")
         if not self.reset_after > 0.0:
             raise ValueError(f"reset_after must be > 0 s, got {self.reset_after!r}")
 
@@ -360,12 +367,17 @@ class PadBlobFinder:
         for touch, axis, coord, n_ax in ((touch_r, 2, u, rows), (touch_c, 1, s, cols)):
             if not touch:
                 continue
-            if cfg.edge_correction:
-                marg = W[touch].reshape(len(touch), rows, cols).sum(axis=axis)
+            marg = W[touch].reshape(len(touch), rows, cols).sum(axis=axis)
+            # Cut by the border: the border sample of the marginal profile is a sizeable
+            # fraction of its peak (else the lost tail, and the centroid's bias, is small).
+            cut = (np.maximum(marg[:, 0], marg[:, -1]) >= cfg.edge_ratio * marg.max(axis=1)).tolist()
+            if cfg.edge_correction and any(cut):
                 pos = self.log_parabola_peaks(marg).tolist()
             else:
                 pos = [math.nan] * len(touch)
-            for j, x in zip(touch, pos, strict=True):
+            for j, x, is_cut in zip(touch, pos, cut, strict=True):
+                if not is_cut:
+                    continue
                 if math.isnan(x):
                     edge[j] = "uncorrected"
                 else:

@@ -39,6 +39,9 @@ PARAMS = (
     ParamSpec("max_joint_state_age", 0.05, "Oldest joint state usable for kinematics [s].", low=0.0, high=10.0),
     ParamSpec("min_taxels", 1, "Smallest blob reported as a contact [taxels].", low=1, high=64),
     ParamSpec("edge_correction", True, "Locate blobs cut by the pad border with a log-parabola fit [bool]."),
+    ParamSpec(
+        "edge_ratio", 0.2, "Border-to-peak ratio of a blob's profile above which the border cuts it [1].", low=0.0, high=1.0
+    ),
     ParamSpec("joint_buffer_size", 50, "Joint states kept for time matching [messages].", low=1, high=10000, read_only=True),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
@@ -50,6 +53,7 @@ def _config(values: dict[str, Any]) -> ContactEstimatorConfig:
         off_threshold_kpa=float(values["off_threshold_kpa"]),
         min_taxels=int(values["min_taxels"]),
         edge_correction=bool(values["edge_correction"]),
+        edge_ratio=float(values["edge_ratio"]),
     )
 
 

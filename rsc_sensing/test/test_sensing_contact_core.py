@@ -156,6 +156,18 @@ def test_contact_near_the_edge_is_corrected_for_truncation(u, s):
     assert corrected[0].confidence < 1.0
 
 
+def test_blob_reaching_the_border_with_a_negligible_tail_keeps_its_centroid():
+    # Hertzian disc of 3 mm radius centred 3.8 mm from the pad centre: its rim just reaches
+    # the border taxel, nothing of it is cut.
+    p = render_pad(PAD, [SyntheticContact(0.0038, 0.0, 3.0, 0.003, "hertz")])
+    assert p[-1].max() >= CFG.off_threshold_kpa and p[-1].sum() < 0.2 * p.sum(axis=1).max()
+    c = finder().find(p, 0)[0][0]
+    assert c.edge == ""
+    assert error_mm(c, 0.0038, 0.0) < 0.1
+    with pytest.raises(ValueError, match="edge_ratio"):
+        ContactEstimatorConfig(edge_ratio=1.5)
+
+
 def test_edge_fit_impossible_keeps_centroid_flagged_uncorrected():
     p = np.zeros((PAD.rows, PAD.cols))
     p[0, 3] = 20.0  # a single border taxel: no three-sample profile along the rows
