@@ -584,17 +584,36 @@ class ContactEstimator:
             st.held = 0
         self._last_t = None
 
-    def check_pad(self, name: str, pressures: object) -> tuple[np.ndarray | None, str]:
+    def _validate_one_by_one(
+        self, names: list[str], pads: Mapping[str, object], dropped: dict[str, str]
+    ) -> tuple[list[str], np.ndarray | None]:
+        """Pads of a mixed or bad layout: keep those of a valid size, stacked (k, rows*cols)."""
+        ok: list[str] = []
+        rows: list[np.ndarray] = []
+        for name in names:
+            arr, why = self.check_pad(name, pads[name], check_finite=False)
+            if arr is None:
+                dropped[name] = why
+                self._state[name].held = 0
+            else:
+                ok.append(name)
+                rows.append(arr)
+        return ok, (np.stack(rows) if rows else None)
+
+    def check_pad(self, name: str, pressures: object, check_finite: bool = True) -> tuple[np.ndarray | None, str]:
         """Validate one pad's data: (flat pressures (rows*cols,) [kPa], "") or (None, reason)."""
         pad = self.hand.pad
         if name not in self._state:
             return None, f"unknown pad name {name!r}"
-        arr = np.asarray(pressures, dtype=float)
+        try:
+            arr = np.asarray(pressures, dtype=float)
+        except (TypeError, ValueError) as exc:
+            return None, f"not an array of numbers: {exc}"
         if arr.shape not in ((pad.rows, pad.cols), (pad.rows * pad.cols,)):
             return None, f"wrong size: expected {pad.rows}x{pad.cols}={pad.rows * pad.cols} taxels, got shape {arr.shape}"
         arr = arr.ravel()
         bad = ~np.isfinite(arr)
-        if bad.any():
+        if check_finite and bad.any():
             return None, f"{int(bad.sum())} non-finite taxel(s), first at index {int(np.argmax(bad))}"
         return arr, ""
 
@@ -637,27 +656,30 @@ class ContactEstimator:
         for name in pads:
             if name not in self._state:
                 dropped[str(name)] = f"unknown pad name {name!r}"
-        names: list[str] = []
-        arrays: list[np.ndarray] = []
         n = self.finder.n
-        shapes = ((self.hand.pad.rows, self.hand.pad.cols), (n,))
+        names = []
         for name in self.pad_names:
-            st = self._state[name]
-            if name not in pads:
+            if name in pads:
+                names.append(name)
+            else:
                 dropped[name] = "missing from the frame"
-                st.held = 0
-                continue
-            arr = np.asarray(pads[name], dtype=float)
-            if arr.shape not in shapes:
-                dropped[name] = self.check_pad(name, arr)[1]
-                st.held = 0
-                continue
-            names.append(name)
-            arrays.append(arr.reshape(n))
+                self._state[name].held = 0
+        P: np.ndarray | None = None
+        if names:
+            # Fast path: every pad of the same valid layout, converted in one call.
+            try:
+                P = np.array([pads[nm] for nm in names], dtype=float)
+            except (TypeError, ValueError):
+                P = None
+            if P is not None and P.shape[1:] not in ((self.hand.pad.rows, self.hand.pad.cols), (n,)):
+                P = None
+            if P is None:
+                names, P = self._validate_one_by_one(names, pads, dropped)
+            else:
+                P = P.reshape(len(names), n)
         found: list[PadContact] = []
         geo = _NO_GEOMETRY
-        if arrays:
-            P = np.stack(arrays)
+        if names and P is not None:
             finite = np.isfinite(P).all(axis=1)
             if not finite.all():
                 for i in np.flatnonzero(~finite).tolist():

@@ -261,8 +261,13 @@ def test_bad_pads_are_dropped_with_reasons_and_the_rest_still_estimated():
     inf[0, 0] = np.inf
     frame["f4_proximal"] = inf
     frame["f9_distal"] = np.zeros((8, 8))
+    frame["f3_distal"] = ["x"] * 64
+    frame["f1_distal"] = np.asarray(frame["f1_distal"]).ravel()  # flat layout, mixed with (8, 8)
     out = est.update(frame, q_mid(), 0.0)
-    assert set(est.dropped) == {"f1_proximal", "f2_distal", "f3_proximal", "f4_distal", "f4_proximal", "f9_distal"}
+    assert set(est.dropped) == {
+        "f1_proximal", "f2_distal", "f3_proximal", "f3_distal", "f4_distal", "f4_proximal", "f9_distal"
+    }
+    assert "not an array of numbers" in est.dropped["f3_distal"]
     assert "missing" in est.dropped["f1_proximal"]
     assert "wrong size" in est.dropped["f2_distal"] and "(63,)" in est.dropped["f2_distal"]
     assert "wrong size" in est.dropped["f3_proximal"]
@@ -273,6 +278,11 @@ def test_bad_pads_are_dropped_with_reasons_and_the_rest_still_estimated():
     # The flat layout (rows * cols,) is accepted as well.
     frame2 = {n: np.asarray(v).ravel() for n, v in good_frame().items()}
     assert len(est.update(frame2, q_mid(), 0.01)) == 12 and est.dropped == {}
+    # One NaN among pads of a uniform layout (the one-call conversion path).
+    frame3 = good_frame()
+    frame3["f2_distal"][0, 0] = np.nan
+    assert len(est.update(frame3, q_mid(), 0.02)) == 11
+    assert list(est.dropped) == ["f2_distal"] and "non-finite" in est.dropped["f2_distal"]
 
 
 @pytest.mark.parametrize(
