@@ -9,6 +9,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rsc_msgs</exec_depend>
   <exec_depend>rsc_common</exec_depend>
+  <exec_depend>rsc_description</exec_depend>
+  <exec_depend>rsc_grasp_model</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>

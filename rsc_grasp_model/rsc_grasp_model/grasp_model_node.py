@@ -1,38 +1,197 @@
 """Node ``grasp_model``: contact set + joint states in, grasp model out.
 
-Foundation version: declares the interface; the model core arrives with the grasp-model
-work.
+Subscribes ``contacts`` (rsc_msgs/ContactSet, reliable) and ``joint_states``
+(sensor_msgs/JointState, sensor QoS); publishes ``grasp/model`` (rsc_msgs/GraspModel,
+reliable + transient local) at once when the set of contacting pads changes and at
+``publish_rate`` otherwise, from the newest contact set, stamped with that contact
+set's stamp. The model itself is :class:`rsc_grasp_model.model.GraspModeler`.
+
+It never crashes on a contact set: one that cannot give a model (fewer than two
+contacts, coincident or collinear contacts, NaN, a unit error, an unknown link, a frame
+other than the palm) is published with graspable = false and the reason, and counted.
 """
 
 from __future__ import annotations
 
+import math
+import time
+from collections import Counter
+from typing import Any
+
+import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParamSpec, declare_parameters
-from rsc_common.qos import LATCHED, RELIABLE, SENSOR
+from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
+from rsc_grasp_model.kinematics import HandKinematics
+from rsc_grasp_model.model import GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
+
+PALM_FRAME = "palm"
 
 PARAMS = (
     ParamSpec("publish_rate", 50.0, "Rate of model republication [Hz] (also on every contact-set change).", low=0.1, high=1000.0),
-    ParamSpec("rank_tolerance", 1e-9, "Singular values below tol * max are treated as zero [1].", low=1e-15, high=1e-2),
+    ParamSpec("rank_tolerance", 1e-9, "Singular values of G below tol * max are treated as zero [1].", low=1e-15, high=1e-2),
+    ParamSpec(
+        "actuation_tolerance", 1e-6,
+        "Internal directions with a singular value of J^T V below tol * ||J||_F are uncontrollable [1].",
+        low=1e-12, high=1e-1,
+    ),
+    ParamSpec("min_separation", 1e-3, "Contacts closer than this are the same point (refused) [m].", low=0.0, high=0.1),
+    ParamSpec("collinear_tolerance", 1e-4, "3+ contacts within this of one line are collinear (refused) [m].", low=0.0, high=0.1),
+    ParamSpec("urdf", "", "Gripper URDF path; empty = rsc_description's URDF [path].", read_only=True),
+    ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
 
 
+def _as_stamp_copy(stamp: Any) -> Any:
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=stamp.sec, nanosec=stamp.nanosec)
+
+
+def model_message(result: GraspModelResult, header: Any, version: int) -> GraspModel:
+    """GraspModel message of a core result (row-major matrices, see GraspModel.msg)."""
+    msg = GraspModel()
+    msg.header.stamp = _as_stamp_copy(header.stamp)
+    msg.header.frame_id = PALM_FRAME
+    n = result.positions.shape[0]
+    m = len(result.joint_names)
+    msg.num_contacts = n
+    msg.num_joints = m
+    msg.null_space_dim = result.V.shape[1] if n else 0
+    msg.uncontrollable_dim = result.uncontrollable_dim if n else 0
+    msg.joint_names = list(result.joint_names)
+    msg.contact_pads = list(result.pads) if n else []
+    msg.contact_links = list(result.links) if n else []
+    msg.contact_positions = result.positions.ravel().tolist()
+    msg.contact_frames = result.frames.ravel().tolist()
+    msg.grasp_matrix = result.G.ravel().tolist()
+    msg.hand_jacobian = result.J.ravel().tolist()
+    msg.null_space_basis = result.V.ravel().tolist() if n else []
+    msg.tau_min = result.tau_min.tolist()
+    msg.tau_max = result.tau_max.tolist()
+    msg.graspable = bool(result.graspable)
+    msg.controllable = bool(result.controllable)
+    msg.reason = result.reason
+    msg.contact_set_version = version
+    msg.compute_time_ms = float(result.compute_time_ms)
+    return msg
+
+
 class GraspModelNode(Node):
-    def __init__(self) -> None:
-        super().__init__("grasp_model")
-        self.params = declare_parameters(self, PARAMS)
-        self.pub = self.create_publisher(GraspModel, "grasp/model", LATCHED)
-        self.create_subscription(ContactSet, "contacts", self.on_contacts, RELIABLE)
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("grasp_model", **kwargs)
+        self.params = declare_parameters(self, PARAMS, on_change=self._on_params)
+        urdf = str(self.params["urdf"]) or None
+        self.kin = HandKinematics(urdf)
+        self.modeler = GraspModeler(self.kin)
+        self._apply_tolerances(self.params)
+        self.counts: Counter[str] = Counter()
+        self._last_warn: dict[str, float] = {}
+        self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self.q: np.ndarray | None = None
+        self.latest: ContactSet | None = None
+        self._pads: tuple[str, ...] | None = None
+        self.version = 0
+        self.pub = self.create_publisher(GraspModel, "grasp/model", LATCHED, qos_overriding_options=overridable())
+        self.create_subscription(ContactSet, "contacts", self.on_contacts, RELIABLE, qos_overriding_options=overridable())
+        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
+        self.timer = self.create_timer(1.0 / float(self.params["publish_rate"]), self.on_timer)
+
+    # -- parameters -----------------------------------------------------------------------
+    def _apply_tolerances(self, values: dict[str, Any]) -> None:
+        self.modeler.rank_tolerance = float(values["rank_tolerance"])
+        self.modeler.actuation_tolerance = float(values["actuation_tolerance"])
+        self.modeler.min_separation = float(values["min_separation"])
+        self.modeler.collinear_tolerance = float(values["collinear_tolerance"])
+
+    def _on_params(self, changes: dict[str, Any]) -> str | None:
+        merged = {**self.params, **changes}
+        self.params = merged
+        self._apply_tolerances(merged)
+        if "publish_rate" in changes:
+            self.timer.cancel()
+            self.destroy_timer(self.timer)
+            self.timer = self.create_timer(1.0 / float(merged["publish_rate"]), self.on_timer)
+        return None
+
+    def _warn(self, kind: str, text: str) -> None:
+        """Count a problem; log it unless one of the same kind was logged < warn_period ago."""
+        self.counts[kind] += 1
+        now = time.monotonic()
+        if now - self._last_warn.get(kind, -math.inf) >= float(self.params["warn_period"]):
+            self._last_warn[kind] = now
+            self.get_logger().warning(f"{text} ({kind}: {self.counts[kind]} so far)")
+
+    # -- inputs ---------------------------------------------------------------------------
+    def on_joints(self, msg: JointState) -> None:
+        names = tuple(msg.name)
+        if len(msg.position) != len(names):
+            self._warn("bad_joint_state", f"joint state with {len(names)} names but {len(msg.position)} positions; skipped")
+            return
+        if names not in self._joint_index:
+            where = {n: i for i, n in enumerate(names)}
+            idx = [where.get(n) for n in self.kin.joint_names]
+            self._joint_index[names] = None if None in idx else np.asarray(idx, dtype=int)
+        order = self._joint_index[names]
+        if order is None:
+            missing = sorted(set(self.kin.joint_names) - set(names))
+            self._warn("bad_joint_state", f"joint state lacks joints {missing}; skipped")
+            return
+        q = np.asarray(msg.position, dtype=float)[order]
+        if not np.isfinite(q).all():
+            self._warn("bad_joint_state", "joint state with non-finite positions; skipped")
+            return
+        self.q = q
 
     def on_contacts(self, msg: ContactSet) -> None:
-        pass
+        self.counts["contact_sets"] += 1
+        self.latest = msg
+        pads = tuple(c.pad_name for c in msg.contacts)
+        if pads != self._pads:
+            self._pads = pads
+            self.version += 1
+            self.publish_model()
 
-    def on_joints(self, msg: JointState) -> None:
-        pass
+    def on_timer(self) -> None:
+        if self.latest is not None:
+            self.publish_model()
+
+    # -- model ----------------------------------------------------------------------------
+    def compute(self, msg: ContactSet) -> GraspModelResult:
+        if msg.header.frame_id not in ("", PALM_FRAME):
+            self._warn("bad_contact_set", f"contact set in frame {msg.header.frame_id!r}, expected {PALM_FRAME!r}")
+            return self.modeler.refuse(f"contacts are in frame {msg.header.frame_id!r}, expected {PALM_FRAME!r}")
+        n = len(msg.contacts)
+        pos = np.empty((n, 3))
+        nrm = np.empty((n, 3))
+        for i, c in enumerate(msg.contacts):
+            pos[i] = (c.position.x, c.position.y, c.position.z)
+            nrm[i] = (c.normal.x, c.normal.y, c.normal.z)
+        pads = [c.pad_name for c in msg.contacts]
+        links = [c.link or c.pad_name for c in msg.contacts]
+        if len(set(pads)) != n:
+            self._warn("bad_contact_set", f"contact set lists a pad twice: {pads}")
+            return self.modeler.refuse(f"a pad appears twice in the contact set: {pads}")
+        try:
+            result = self.modeler.update(pos, nrm, links, self.q, pads=pads)
+        except ValueError as exc:
+            self._warn("bad_contact_set", f"contact set refused: {exc}")
+            return self.modeler.refuse(str(exc))
+        if not result.graspable:
+            self.counts["not_graspable"] += 1
+        return result
+
+    def publish_model(self) -> None:
+        msg = self.latest
+        if msg is None:
+            return
+        result = self.compute(msg)
+        self.pub.publish(model_message(result, msg.header, self.version))
+        self.counts["published"] += 1
 
 
 def main(args: list[str] | None = None) -> int:
