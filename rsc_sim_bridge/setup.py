@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "rsc_sim_bridge"
@@ -9,7 +11,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        (f"share/{package_name}/scenarios", sorted(glob(f"{package_name}/scenarios/*.yaml"))),
     ],
+    package_data={package_name: ["scenarios/*.yaml"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="RSC maintainers",

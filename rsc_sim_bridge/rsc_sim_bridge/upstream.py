@@ -1,0 +1,180 @@
+"""Scripted upstream grasp controller: the hand's own grasp routine that RSC sits on.
+
+It closes the chosen fingers until their designated pad touches the object, squeezes to
+a target normal force with the statically consistent torque tau = J_c^T n F (hard-finger
+contact, the pad pushing along the contact normal), then holds that torque. Joints that
+do not carry the grasp are held at their posture by a PD law. The result is
+``tau_base`` (published on ``hand/torque_base``). A normal-force schedule (the paper's
+controlled trials) rescales the held torque over time.
+
+ROS-free; all vectors in JOINT_NAMES order, torques [N m], forces [N].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+
+_J = {n: i for i, n in enumerate(JOINT_NAMES)}
+
+
+def finger_joints(finger: int) -> list[int]:
+    """Indices (JOINT_NAMES order) of finger ``finger``'s joints, proximal first (rot first)."""
+    return [i for i, n in enumerate(JOINT_NAMES) if n.startswith(f"f{finger}_")]
+
+
+def chain_joints(pad: str) -> list[int]:
+    """Joints whose motion moves pad ``pad`` (the rot joint and flexions up to its phalanx)."""
+    finger = int(pad[1])
+    k = ("proximal", "intermediate", "distal").index(pad.split("_", 1)[1]) + 1
+    return [i for i in finger_joints(finger) if JOINT_NAMES[i].endswith("_rot") or int(JOINT_NAMES[i][-1]) <= k]
+
+
+@dataclass
+class FingerGrasp:
+    """One grasping finger: its pad, force target and approach torques."""
+
+    finger: int
+    pad: str
+    target_force: float  # [N]
+    approach: dict[str, float]  # joint name -> closing torque [N m] before contact
+    phase: str = "approach"
+    force: float = 0.0  # [N] commanded normal force
+    unit_tau: np.ndarray = field(default_factory=lambda: np.zeros(len(JOINT_NAMES)))
+    held: np.ndarray | None = None
+    t_touch: float = -1.0
+
+
+class ScriptedUpstream:
+    """The upstream grasp controller.
+
+    Parameters
+    ----------
+    q_hold : ndarray, shape (14,)
+        [rad] posture held by the PD law on joints that do not carry a grasp force.
+    fingers : list of FingerGrasp
+    kp, kd : ndarray, shape (14,)
+        PD gains [N m/rad], [N m s/rad].
+    ramp_time : float
+        [s] squeeze duration from touch to the target force.
+    touch_force : float
+        [N] normal force that ends the approach.
+    force_schedule : list of (t [s], scale [1]), optional
+        Piecewise-linear multiplier of every held grasp torque (1 = the target force).
+    tau_min, tau_max : ndarray, shape (14,)
+        [N m] limits; tau_base is clamped to them.
+    """
+
+    def __init__(
+        self,
+        q_hold: np.ndarray,
+        fingers: list[FingerGrasp],
+        kp: np.ndarray,
+        kd: np.ndarray,
+        tau_min: np.ndarray,
+        tau_max: np.ndarray,
+        ramp_time: float = 0.15,
+        touch_force: float = 0.3,
+        force_schedule: list[tuple[float, float]] | None = None,
+        q_targets: list[tuple[float, np.ndarray]] | None = None,
+    ) -> None:
+        self.q_hold = np.asarray(q_hold, dtype=float).copy()
+        self.fingers = fingers
+        self.kp, self.kd = np.asarray(kp, float), np.asarray(kd, float)
+        self.tau_min, self.tau_max = np.asarray(tau_min, float), np.asarray(tau_max, float)
+        self.ramp_time = float(ramp_time)
+        self.touch_force = float(touch_force)
+        sched = force_schedule or [(0.0, 1.0)]
+        self._st = np.array([s[0] for s in sched], dtype=float)
+        self._sv = np.array([s[1] for s in sched], dtype=float)
+        # Optional posture trajectory of the PD-held joints (manipulation scenario).
+        self._qt = q_targets
+        if q_targets:
+            self._qt_t = np.array([a for a, _ in q_targets], dtype=float)
+            self._qt_q = np.array([b for _, b in q_targets], dtype=float)
+        self.grasp_mask = np.zeros(len(JOINT_NAMES), dtype=bool)
+        self._chain: list[list[int]] = []
+        self._rot: list[list[int]] = []
+        for fg in fingers:
+            if fg.pad not in PAD_NAMES:
+                raise ValueError(f"unknown grasp pad {fg.pad!r}")
+            chain = chain_joints(fg.pad)
+            self._chain.append(chain)
+            self._rot.append([j for j in chain if JOINT_NAMES[j].endswith("_rot")])
+
+    def scale(self, t: float) -> float:
+        return float(np.interp(t, self._st, self._sv))
+
+    def posture(self, t: float) -> np.ndarray:
+        if not self._qt:
+            return self.q_hold
+        ts = self._qt_t
+        i = int(np.searchsorted(ts, t, side="right"))
+        if i <= 0:
+            return self._qt_q[0]
+        if i >= len(ts):
+            return self._qt_q[-1]
+        w = (t - ts[i - 1]) / max(ts[i] - ts[i - 1], 1e-12)
+        return self._qt_q[i - 1] + w * (self._qt_q[i] - self._qt_q[i - 1])
+
+    @property
+    def all_holding(self) -> bool:
+        return all(f.phase == "hold" for f in self.fingers)
+
+    def update(
+        self,
+        t: float,
+        q: np.ndarray,
+        qd: np.ndarray,
+        contacts: dict[str, tuple[np.ndarray, np.ndarray, float]],
+        joint_frames,
+    ) -> np.ndarray:
+        """tau_base [N m] for time ``t``.
+
+        Parameters
+        ----------
+        contacts : dict pad name -> (position (3,), inward normal (3,), normal force [N])
+        joint_frames : callable returning (origins (14, 3), axes (14, 3)); called only
+            while a finger squeezes.
+        """
+        qref = self.posture(t)
+        tau = self.kp * (qref - q) - self.kd * qd
+        frames = None
+        for fg, chain, rot in zip(self.fingers, self._chain, self._rot, strict=True):
+            c = contacts.get(fg.pad)
+            if fg.phase == "approach":
+                if c is not None and c[2] >= self.touch_force:
+                    fg.phase, fg.t_touch, fg.force = "squeeze", t, float(c[2])
+                else:
+                    for name, v in fg.approach.items():
+                        tau[_J[name]] = v
+                    continue
+            if fg.phase == "squeeze":
+                if c is not None:
+                    if frames is None:
+                        frames = joint_frames()
+                    o, a = frames
+                    p, n, _ = c
+                    u = np.zeros(len(JOINT_NAMES))
+                    u[chain] = np.einsum(
+                        "ij,ij->i", np.cross(a[chain], p - o[chain]), np.broadcast_to(n, (len(chain), 3))
+                    )
+                    fg.unit_tau = u
+                frac = min(1.0, (t - fg.t_touch) / self.ramp_time) if self.ramp_time > 0 else 1.0
+                fg.force = self.touch_force + frac * (fg.target_force - self.touch_force)
+                if frac >= 1.0:
+                    fg.phase = "hold"
+                    fg.held = fg.unit_tau * fg.target_force
+            mask = np.zeros(len(JOINT_NAMES), dtype=bool)
+            mask[chain] = fg.unit_tau[chain] != 0
+            # The rot joint is position-held (its static torque is only what friction needs).
+            mask[rot] = False
+            if fg.phase == "hold":
+                grasp = fg.held * self.scale(t)
+            else:
+                grasp = fg.unit_tau * fg.force
+            tau[mask] = grasp[mask]
+        return np.clip(tau, self.tau_min, self.tau_max)
