@@ -66,6 +66,7 @@ class HandKinematics:
         self._q = pin.neutral(self.model)
         self._link_joint: dict[str, int] = {}
         self._support: dict[str, np.ndarray] = {}
+        self._masks: dict[tuple[str, ...], np.ndarray] = {}
 
     # ------------------------------------------------------------------ helpers
     def link_joint(self, link: str) -> int:
@@ -78,8 +79,8 @@ class HandKinematics:
             self._link_joint[link] = jid
         return jid
 
-    def _load(self, q: np.ndarray) -> None:
-        self._q[self._idx_q] = self._check_q(q)
+    def _load(self, q: np.ndarray, checked: bool = False) -> None:
+        self._q[self._idx_q] = q if checked else self._check_q(q)
         # Forward kinematics + all joint Jacobians in one pass (world = palm frame).
         pin.computeJointJacobians(self.model, self.data, self._q)
 
@@ -96,7 +97,9 @@ class HandKinematics:
             self._support[link] = mask
         return mask
 
-    def point_jacobians(self, q: np.ndarray, links: Sequence[str], points: np.ndarray) -> np.ndarray:
+    def point_jacobians(
+        self, q: np.ndarray, links: Sequence[str], points: np.ndarray, checked: bool = False
+    ) -> np.ndarray:
         """Linear Jacobians of points attached to links, palm axes.
 
         Parameters
@@ -107,6 +110,8 @@ class HandKinematics:
             Link carrying each point.
         points : array-like, shape (n, 3)
             [m] points in the palm frame.
+        checked : bool
+            The caller already validated ``q`` (finite, shape (m,)) and ``points``.
 
         Returns
         -------
@@ -115,14 +120,18 @@ class HandKinematics:
         """
         pts = np.asarray(points, dtype=float)
         n = len(links)
-        if pts.shape != (n, 3):
+        if not checked and pts.shape != (n, 3):
             raise ValueError(f"points: expected shape ({n}, 3), got {pts.shape}")
-        self._load(q)
+        self._load(q, checked)
         # data.J: every joint's motion axis as a spatial velocity at the palm origin
         # (WORLD convention). The Jacobian of a point p of a link is, over the joints
         # that support the link, v_p = v_O + w x p = v_O - [p]x w.
         Jw = np.asarray(self.data.J)[:, self._idx_v]
-        mask = np.array([self.support_mask(link) for link in links])  # (n, m)
+        key = tuple(links)
+        mask = self._masks.get(key)
+        if mask is None:
+            mask = np.array([self.support_mask(link) for link in links]).reshape(n, self.m)  # (n, m)
+            self._masks[key] = mask
         lin, ang = Jw[:3], Jw[3:]
         out = np.empty((n, 3, self.m))
         px, py, pz = pts[:, 0, None], pts[:, 1, None], pts[:, 2, None]

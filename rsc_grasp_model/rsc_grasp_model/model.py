@@ -22,6 +22,11 @@ import numpy as np
 
 from rsc_grasp_model.kinematics import HandKinematics
 
+try:  # scipy is pinned in requirements.lock (cvxpy and osqp need it); numpy is the fallback.
+    from scipy.linalg import lapack as _lapack
+except ImportError:  # pragma: no cover
+    _lapack = None
+
 #: Fixed tangent references (palm axes), used when no previous tangent is known.
 _REF_PRIMARY = np.array([0.0, 0.0, 1.0])
 _REF_FALLBACK = np.array([1.0, 0.0, 0.0])
@@ -31,6 +36,16 @@ _MIN_PROJECTION = 0.3
 MAX_CONTACT_DISTANCE = 1.0
 #: Allowed deviation of a normal's length from 1 (it is renormalized within it).
 NORMAL_LENGTH_TOLERANCE = 1e-3
+
+
+def _eigh(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigen-decomposition of a small symmetric matrix, ascending (LAPACK dsyevd directly:
+    numpy's wrapper costs more than the decomposition at these sizes)."""
+    if _lapack is not None:
+        w, v, info = _lapack.dsyevd(S)
+        if info == 0:
+            return w, v
+    return np.linalg.eigh(S)
 
 
 # ---------------------------------------------------------------------- validation
@@ -104,11 +119,13 @@ def contact_frames(normals: np.ndarray, references: np.ndarray | None = None) ->
     ref = np.broadcast_to(_REF_PRIMARY, (n, 3)).copy() if references is None else np.array(references, dtype=float)
     if ref.shape != (n, 3):
         raise ValueError(f"tangent references: expected shape ({n}, 3), got {ref.shape}")
-    ref[~np.all(np.isfinite(ref), axis=1)] = _REF_PRIMARY
+    if not np.isfinite(ref).all():
+        ref[~np.all(np.isfinite(ref), axis=1)] = _REF_PRIMARY
     t1 = ref - np.einsum("ij,ij->i", ref, nr)[:, None] * nr
-    norm = np.linalg.norm(t1, axis=1)
-    weak = norm < _MIN_PROJECTION * np.maximum(np.linalg.norm(ref, axis=1), 1e-300)
-    if np.any(weak):
+    norm = np.sqrt(np.einsum("ij,ij->i", t1, t1))
+    # Weak: the reference is (nearly) parallel to the normal, or zero.
+    weak = norm < np.maximum(_MIN_PROJECTION * np.sqrt(np.einsum("ij,ij->i", ref, ref)), 1e-12)
+    if weak.any():
         for alt in (_REF_PRIMARY, _REF_FALLBACK):
             cand = alt - (nr[weak] @ alt)[:, None] * nr[weak]
             cn = np.linalg.norm(cand, axis=1)
@@ -117,7 +134,7 @@ def contact_frames(normals: np.ndarray, references: np.ndarray | None = None) ->
             t1[idx] = cand[ok]
             norm[idx] = cn[ok]
             weak[idx] = False
-            if not np.any(weak):
+            if not weak.any():
                 break
     t1 /= norm[:, None]
     t2 = np.empty_like(t1)
@@ -257,6 +274,117 @@ def controllable_part(V: np.ndarray, J: np.ndarray, tolerance: float = 1e-6) -> 
     return Vc, sigma
 
 
+def row_space_basis(G: np.ndarray, rank_tolerance: float = 1e-9) -> tuple[np.ndarray, int]:
+    """Orthonormal basis Q, shape (3n, r), of the row space of G (thin SVD), and r = rank G.
+
+    N(G) is the orthogonal complement of span(Q): P_N(G) = I - Q Q^T. The rank uses the
+    same scaled tolerance as :func:`null_space_basis`.
+    """
+    G = np.asarray(G, dtype=float)
+    if G.ndim != 2 or G.shape[0] != 6 or G.shape[1] % 3 != 0:
+        raise ValueError(f"grasp matrix: expected shape (6, 3n), got {G.shape}")
+    if G.shape[1] == 0:
+        return np.zeros((0, 0)), 0
+    lever = float(np.abs(G[3:]).max())
+    Gs = G.copy()
+    if lever > 0.0:
+        Gs[3:] /= lever
+    _, s, vt = np.linalg.svd(Gs, full_matrices=False)
+    rank = int(np.count_nonzero(s > rank_tolerance * s[0])) if s[0] > 0 else 0
+    return vt[:rank].T, rank
+
+
+def centroid_row_space(G: np.ndarray, rank_tolerance: float = 1e-9) -> tuple[np.ndarray, int, float]:
+    """Row space of a grasp matrix built about the contact centroid, from its structure.
+
+    With the reference at the centroid, G G^T = blockdiag(n I_3, M) exactly, where
+    M = sum_i [r_i]x [r_i]x^T is the (unit-mass) inertia tensor of the contact points
+    about their centroid: the force rows are orthogonal to the moment rows and the
+    normals do not matter. So a 3 x 3 eigenproblem replaces the SVD of G:
+    Q = [G_f^T / sqrt(n), G_m^T U_M diag(w)^(-1/2)] over the non-negligible
+    eigenvalues w of M. For any unit axis a through the centroid, a^T M a is the sum of
+    squared distances of the contacts to that axis; its minimum tells how far the
+    contacts are from collinear.
+
+    Parameters
+    ----------
+    G : ndarray, shape (6, 3n)
+        Grasp matrix with reference = mean contact position (as :func:`grasp_matrix`
+        builds it by default).
+    rank_tolerance : float
+        Relative tolerance on the singular values of G with its moment rows scaled by
+        1 / (largest lever arm), as in :func:`null_space_basis`.
+
+    Returns
+    -------
+    Q : ndarray, shape (3n, r)
+        Orthonormal basis of the row space.
+    rank : int
+    rms_line_distance : float
+        [m] root-mean-square distance of the contacts to their best-fit line.
+    """
+    n = G.shape[1] // 3
+    Gf, Gm = G[:3], G[3:]
+    w, U = _eigh(Gm @ Gm.T)
+    lever2 = float(np.max(np.einsum("ij,ij->j", Gm, Gm))) if n else 0.0
+    # Scaled singular values: sqrt(n) for the force block, sqrt(w / lever^2) for the moments.
+    smax = max(float(np.sqrt(n)), float(np.sqrt(max(w[-1], 0.0) / lever2)) if lever2 > 0 else 0.0)
+    keep = w > (rank_tolerance * smax) ** 2 * lever2 if lever2 > 0 else np.zeros(3, dtype=bool)
+    Q = np.empty((3 * n, 3 + int(keep.sum())))
+    Q[:, :3] = Gf.T / np.sqrt(n)
+    Q[:, 3:] = (Gm.T @ U[:, keep]) / np.sqrt(w[keep])
+    rms = float(np.sqrt(max(w[0], 0.0) / n)) if n else 0.0
+    return Q, Q.shape[1], rms
+
+
+def controllable_basis(Q: np.ndarray, J: np.ndarray, tolerance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Controllable part of N(G) from the row-space basis Q of G, without forming N(G).
+
+    Within N(G), the complement of N(G) ∩ N(J^T) is the range of P J, P = I - Q Q^T the
+    projector onto N(G) (x in N(G) is orthogonal to P J exactly when J^T x = 0). Its
+    singular values are those of J^T V for any orthonormal basis V of N(G), so the
+    tolerance means the same as in :func:`controllable_part`.
+
+    Parameters
+    ----------
+    Q : ndarray, shape (3n, r)
+        Orthonormal basis of the row space of G.
+    J : ndarray, shape (3n, m)
+    tolerance : float
+        Keep directions whose singular value exceeds ``tolerance * ||J||_F``.
+
+    Returns
+    -------
+    Vc : ndarray, shape (3n, kc), orthonormal, G Vc = 0
+    sigma : ndarray, descending singular values of P J [m]
+    """
+    n3, m = J.shape
+    A = J - Q @ (Q.T @ J)
+    thr = (tolerance * float(np.sqrt(np.einsum("ij,ij->", J, J)))) ** 2
+    if n3 <= m:
+        w, U = _eigh(A @ A.T)
+        w, U = w[::-1], U[:, ::-1]
+        keep = int(np.count_nonzero(w > thr)) if thr > 0 else 0
+        Vc = U[:, :keep]
+        # Eigenvectors of A A^T with non-zero eigenvalues lie in range(A) ⊂ N(G); remove
+        # the rounding component along the row space.
+        Vc = Vc - Q @ (Q.T @ Vc)
+    else:
+        w, W = _eigh(A.T @ A)
+        w, W = w[::-1], W[:, ::-1]
+        keep = int(np.count_nonzero(w > thr)) if thr > 0 else 0
+        Vc = (A @ W[:, :keep]) / np.sqrt(w[:keep])
+        Vc = Vc - Q @ (Q.T @ Vc)
+    sigma = np.sqrt(np.maximum(w[: min(n3, m)], 0.0))
+    if keep:
+        gram = Vc.T @ Vc
+        if float(np.abs(gram - np.eye(keep)).max()) > 1e-13:
+            # One Cholesky-QR pass (directions near the tolerance lose orthogonality).
+            L = np.linalg.cholesky(gram)
+            Vc = np.linalg.solve(L, Vc.T).T
+    return Vc, sigma
+
+
 # ---------------------------------------------------------------------- result
 @dataclass
 class GraspModelResult:
@@ -268,8 +396,9 @@ class GraspModelResult:
     frames : ndarray, shape (n, 3, 3)   contact frames, columns n, t1, t2
     G : ndarray, shape (6, 3n)          reference = mean contact position
     J : ndarray, shape (3n, m)          [m/rad], tau = J^T f_c (zeros when no joints)
-    V_full : ndarray, shape (3n, k)     basis of N(G)
+    null_dim : int                      k = dim N(G) = 3n - rank G
     V : ndarray, shape (3n, kc)         basis of the controllable part of N(G)
+    V_full : ndarray, shape (3n, k)     basis of N(G) (computed on first access)
     uncontrollable_dim : int            k - kc
     graspable, controllable : bool
     reason : str                        why not graspable / controllable, "" otherwise
@@ -283,7 +412,7 @@ class GraspModelResult:
     frames: np.ndarray
     G: np.ndarray
     J: np.ndarray
-    V_full: np.ndarray
+    null_dim: int
     V: np.ndarray
     tau_min: np.ndarray
     tau_max: np.ndarray
@@ -292,6 +421,15 @@ class GraspModelResult:
     reason: str
     compute_time_ms: float = 0.0
     jacobian_singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rank_tolerance: float = 1e-9
+    _v_full: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def V_full(self) -> np.ndarray:
+        """Orthonormal basis of N(G), shape (3n, null_dim) (diagnostics; not used by the update)."""
+        if self._v_full is None:
+            self._v_full = null_space_basis(self.G, self.rank_tolerance)[0] if self.G.shape[1] else np.zeros((0, 0))
+        return self._v_full
 
     @property
     def n(self) -> int:
@@ -303,7 +441,7 @@ class GraspModelResult:
 
     @property
     def uncontrollable_dim(self) -> int:
-        return int(self.V_full.shape[1] - self.V.shape[1])
+        return int(self.null_dim - self.V.shape[1])
 
 
 def degenerate_result(
@@ -319,7 +457,7 @@ def degenerate_result(
     return GraspModelResult(
         pads=list(pads), links=list(links), joint_names=tuple(joint_names),
         positions=np.zeros((0, 3)), frames=np.zeros((0, 3, 3)), G=np.zeros((6, 0)), J=np.zeros((0, m)),
-        V_full=np.zeros((0, 0)), V=np.zeros((0, 0)), tau_min=np.asarray(tau_min, float), tau_max=np.asarray(tau_max, float),
+        null_dim=0, V=np.zeros((0, 0)), tau_min=np.asarray(tau_min, float), tau_max=np.asarray(tau_max, float),
         graspable=False, controllable=False, reason=reason,
     )
 
@@ -339,8 +477,11 @@ class GraspModeler:
     min_separation : float
         [m] two contacts closer than this are the same point (refused).
     collinear_tolerance : float
-        [m] three or more contacts all within this distance of one line are collinear
-        (refused: the moment about that line cannot be produced, no stable grasp).
+        [m] three or more contacts whose RMS distance to their best-fit line is below
+        this are collinear (refused: the moment about that line cannot be produced, no
+        stable grasp). Two contacts are always on a line: the bidigital grasp of the
+        paper, accepted (rank G = 5, the rotation about the contact line is left to
+        torsional friction, which the hard-finger model ignores).
     """
 
     def __init__(
@@ -357,6 +498,9 @@ class GraspModeler:
         self.min_separation = float(min_separation)
         self.collinear_tolerance = float(collinear_tolerance)
         self._last_t1: dict[str, np.ndarray] = {}
+        self._last_key: tuple[str, ...] | None = None
+        self._last_refs = np.zeros((0, 3))
+        self._checked_links: tuple[str, ...] | None = None
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -365,6 +509,7 @@ class GraspModeler:
     def reset(self) -> None:
         """Forget the tangents of previous updates."""
         self._last_t1.clear()
+        self._last_key = None
 
     def refuse(self, reason: str, pads: Sequence[str] = (), links: Sequence[str] = ()) -> GraspModelResult:
         return degenerate_result(reason, self.kin.joint_names, self.kin.tau_min, self.kin.tau_max, pads, links)
@@ -384,17 +529,6 @@ class GraspModeler:
                 f"contacts {a} and {b} coincide ({np.sqrt(d2[a, b]) * 1e3:.3g} mm apart "
                 f"< {self.min_separation * 1e3:.3g} mm)"
             )
-        if n >= 3:
-            np.fill_diagonal(d2, 0.0)
-            a, b = divmod(int(np.argmax(d2)), n)
-            axis = (positions[b] - positions[a]) / np.sqrt(d2[a, b])
-            rel = positions - positions[a]
-            off = rel - np.outer(rel @ axis, axis)
-            if float(np.einsum("ij,ij->i", off, off).max()) < self.collinear_tolerance**2:
-                return (
-                    f"the {n} contacts are collinear (all within {self.collinear_tolerance * 1e3:.3g} mm of one "
-                    "line): the moment about that line cannot be produced"
-                )
         return ""
 
     def update(
@@ -445,49 +579,68 @@ class GraspModeler:
                 raise ValueError(f"joint positions: expected shape ({self.kin.m},), got {q.shape}")
             if not np.all(np.isfinite(q)):
                 raise ValueError(f"joint positions are not finite: {q.tolist()}")
-        for link in links:
-            self.kin.link_joint(link)  # ValueError for an unknown link
+        links_key = tuple(links)
+        if links_key != self._checked_links:
+            for link in links:
+                self.kin.link_joint(link)  # ValueError for an unknown link
+            self._checked_links = links_key
         problem = self.geometry_problem(p)
         if problem:
             out = self.refuse(problem, pads, links)
             out.compute_time_ms = (time.perf_counter() - t0) * 1e3
             return out
 
-        nan3 = np.full(3, np.nan)
-        refs = np.array([self._last_t1.get(pad, nan3) for pad in pads])
+        key = tuple(pads)
+        if key == self._last_key:
+            refs = self._last_refs
+        else:
+            nan3 = np.full(3, np.nan)
+            refs = np.array([self._last_t1.get(pad, nan3) for pad in pads])
         R = contact_frames(nr, refs)
+        t1 = R[:, :, 1].copy()
         for i, pad in enumerate(pads):
-            self._last_t1[pad] = R[i, :, 1].copy()
+            self._last_t1[pad] = t1[i]
+        self._last_key, self._last_refs = key, t1
         G = grasp_matrix(p, R)
-        V_full, _ = null_space_basis(G, self.rank_tolerance)
+        Q, rank, rms_line = centroid_row_space(G, self.rank_tolerance)
+        if n >= 3 and rms_line < self.collinear_tolerance:
+            out = self.refuse(
+                f"the {n} contacts are collinear (RMS distance to one line {rms_line * 1e3:.3g} mm < "
+                f"{self.collinear_tolerance * 1e3:.3g} mm): the moment about that line cannot be produced",
+                pads, links,
+            )
+            out.compute_time_ms = (time.perf_counter() - t0) * 1e3
+            return out
+        null_dim = 3 * n - rank
         m = self.kin.m
         if q is not None:
-            Jp = self.kin.point_jacobians(q, links, p)  # (n, 3, m), palm axes
-            J = np.einsum("nji,njk->nik", R, Jp).reshape(3 * n, m)
+            Jp = self.kin.point_jacobians(q, links, p, checked=True)  # (n, 3, m), palm axes
+            J = np.matmul(R.transpose(0, 2, 1), Jp).reshape(3 * n, m)
         else:
             J = np.zeros((3 * n, m))
         reason = ""
-        if V_full.shape[1] == 0:
+        sigma = np.zeros(0)
+        if null_dim == 0:
             graspable = False
             reason = "N(G) is trivial: no internal force exists for these contacts"
-            V = V_full
-            sigma = np.zeros(0)
+            V = np.zeros((3 * n, 0))
         else:
             graspable = True
             if q is None:
-                V, sigma = V_full[:, :0], np.zeros(0)
+                V = np.zeros((3 * n, 0))
                 reason = "no joint positions yet: J unknown, no internal force is controllable"
             else:
-                V, sigma = controllable_part(V_full, J, self.actuation_tolerance)
+                V, sigma = controllable_basis(Q, J, self.actuation_tolerance)
                 if V.shape[1] == 0:
                     reason = (
-                        f"all {V_full.shape[1]} internal-force directions lie in N(J^T): "
+                        f"all {null_dim} internal-force directions lie in N(J^T): "
                         "none can be produced by the joints (regrasp)"
                     )
         controllable = graspable and V.shape[1] > 0
         return GraspModelResult(
             pads=pads, links=links, joint_names=self.kin.joint_names, positions=p, frames=R, G=G, J=J,
-            V_full=V_full, V=V, tau_min=self.kin.tau_min, tau_max=self.kin.tau_max,
+            null_dim=null_dim, V=V, tau_min=self.kin.tau_min, tau_max=self.kin.tau_max,
             graspable=graspable, controllable=controllable, reason=reason,
             compute_time_ms=(time.perf_counter() - t0) * 1e3, jacobian_singular_values=sigma,
+            rank_tolerance=self.rank_tolerance,
         )
