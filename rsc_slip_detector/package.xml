@@ -9,6 +9,9 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rsc_msgs</exec_depend>
   <exec_depend>rsc_common</exec_depend>
+  <exec_depend>rsc_description</exec_depend>
+  <exec_depend>rsc_sensing</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>

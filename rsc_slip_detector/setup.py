@@ -1,3 +1,5 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
 package_name = "rsc_slip_detector"
@@ -9,6 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        (f"share/{package_name}/models", sorted(glob("models/*.pt") + glob("models/*.json"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -21,6 +24,11 @@ setup(
             "slip_detector = rsc_slip_detector.slip_detector_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
-        "rsc.commands": [],
+        "rsc.commands": [
+            "train-detector = rsc_slip_detector.cli:train_detector",
+            "eval.detector = rsc_slip_detector.cli:eval_detector",
+            "bench.detector = rsc_slip_detector.cli:bench_detector",
+            "replay = rsc_slip_detector.cli:replay",
+        ],
     },
 )

@@ -1,40 +1,264 @@
 """Node ``slip_detector``: PzE feature frames + joint efforts in, slip state out.
 
-Foundation version: declares the interface; the GRU core arrives with the
-slip-detection work.
+Thin wrapper of the streaming detectors (:mod:`rsc_slip_detector.gru`,
+:mod:`rsc_slip_detector.baseline`): one ``rsc_msgs/SlipState`` per ``PzeFeatures``
+frame, stamped with the frame's sensor stamp. The effort of a frame is the latest joint
+state whose stamp is at or before the frame stamp. A missing, corrupt or mismatched
+model file stops the node at start (exit code 2, reason on stderr).
 """
 
 from __future__ import annotations
 
+import collections
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
+from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, FeatureFrame
+from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
+from rsc_slip_detector.detector import STATUS_INPUT_RESET, DecisionConfig, SlipDecision, StreamingDetector
+from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
 
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
     ParamSpec("model_path", "", "GRU model file; empty = the model shipped in the package share folder.", read_only=True),
     ParamSpec("on_threshold", 0.6, "Slip probability that raises the flag [1].", low=0.0, high=1.0),
     ParamSpec("off_threshold", 0.4, "Slip probability below which the flag falls [1].", low=0.0, high=1.0),
+    ParamSpec("min_on_frames", 1, "Consecutive frames above on_threshold to raise the flag [frames].", low=1, high=1000),
+    ParamSpec("min_off_frames", 2, "Consecutive frames below off_threshold to lower the flag [frames].", low=1, high=1000),
+    ParamSpec("warmup_frames", 3, "Frames after a (re)start with the flag held false [frames].", low=0, high=1000),
+    ParamSpec(
+        "use_model_thresholds",
+        True,
+        "Start from the decision thresholds stored in the model (GRU) or baseline file instead of the parameters above.",
+        read_only=True,
+    ),
+    ParamSpec("effort_max_age", 0.1, "Joint states older than this before a frame count as missing [s].", low=0.0, high=10.0),
+    ParamSpec(
+        "baseline_path",
+        "",
+        "Tuned baseline file (JSON); empty = the one shipped in the package share folder, else built-in defaults.",
+        read_only=True,
+    ),
+    ParamSpec("log_interval", 2.0, "Minimum time between two identical warnings [s].", low=0.0, high=3600.0),
 )
+
+_DECISION_PARAMS = ("on_threshold", "off_threshold", "min_on_frames", "min_off_frames", "warmup_frames")
+
+
+class ModelRefused(ParameterRefused):
+    """The model file named by ``model_path`` cannot be used (node refuses to start)."""
+
+
+def frame_from_msg(msg: PzeFeatures) -> tuple[FeatureFrame, dict[str, Any]]:
+    """The core frame and its layout fields (FeatureConfig keywords) from a message.
+
+    Raises ValueError if the message's array lengths are inconsistent.
+    """
+    c, b = int(msg.num_channels), int(msg.num_bands)
+    if len(msg.log_energy) != c * b or len(msg.channel_valid) != c or len(msg.band_low_hz) != b or len(msg.band_high_hz) != b:
+        raise ValueError(
+            f"inconsistent feature frame: {c} channels x {b} bands but len(log_energy)={len(msg.log_energy)}, "
+            f"len(channel_valid)={len(msg.channel_valid)}, {len(msg.band_low_hz)}/{len(msg.band_high_hz)} band edges"
+        )
+    edges = [float(v) for v in msg.band_low_hz] + ([float(msg.band_high_hz[-1])] if b else [])
+    cfg_fields = {
+        "sample_rate": float(msg.sample_rate),
+        "num_channels": c,
+        "window_samples": int(msg.window_samples),
+        "hop_samples": int(msg.hop_samples),
+        "band_edges_hz": tuple(edges),
+    }
+    frame = FeatureFrame(
+        last_sample_index=int(msg.last_sample_index),
+        stamp=stamp_to_sec(msg.header.stamp),
+        log_energy=np.asarray(msg.log_energy, dtype=np.float32).reshape(c, b),
+        channel_valid=np.asarray(msg.channel_valid, dtype=bool),
+        continuity=int(msg.continuity),
+        status_message=msg.status_message,
+    )
+    return frame, cfg_fields
+
+
+def layout_matches(cfg: FeatureConfig, fields: dict) -> bool:
+    return (
+        cfg.num_channels == fields["num_channels"]
+        and cfg.window_samples == fields["window_samples"]
+        and cfg.hop_samples == fields["hop_samples"]
+        and abs(cfg.sample_rate - fields["sample_rate"]) <= 1e-6 * cfg.sample_rate
+        and len(cfg.band_edges_hz) == len(fields["band_edges_hz"])
+        and np.allclose(cfg.band_edges_hz, fields["band_edges_hz"], rtol=1e-5, atol=1e-3)
+    )
+
+
+def decision_to_msg(d: SlipDecision, stamp: Time, frame_id: str, channel_names: list[str]) -> SlipState:
+    out = SlipState()
+    out.header.stamp = stamp
+    out.header.frame_id = frame_id
+    out.detector = d.detector
+    out.channel_names = list(channel_names)
+    out.probability = d.probability.astype(float).tolist()
+    out.slip = bool(d.slip)
+    out.confidence = float(d.confidence)
+    out.slip_duration = float(d.slip_duration)
+    out.onset_stamp = sec_to_stamp(d.onset_stamp) if d.onset_stamp is not None else Time()
+    out.compute_time_ms = float(d.compute_time_ms)
+    out.status = int(d.status)
+    out.status_message = d.status_message
+    return out
 
 
 class SlipDetectorNode(Node):
     def __init__(self) -> None:
         super().__init__("slip_detector")
-        self.params = declare_parameters(self, PARAMS)
+        self.params = declare_parameters(self, PARAMS, on_change=self._on_change)
+        self.detector: StreamingDetector | None = None
+        self.model_path = ""
+        if self.params["detector"] == "gru":
+            path = self.params["model_path"] or str(default_model_path())
+            try:
+                decision = None if self.params["use_model_thresholds"] else self._decision(self.params)
+                self.detector = GruSlipDetector.load(
+                    path, decision=decision, expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES
+                )
+            except (ModelError, ValueError) as exc:
+                raise ModelRefused(f"parameter 'model_path' ({path!r}): {exc}") from exc
+            self.model_path = path
+            self.get_logger().info(
+                f"GRU model {path}: features {self.detector.feature_config.to_dict()}, "
+                f"decision {self.detector.decision_config}"
+            )
+        else:
+            path = self.params["baseline_path"] or str(default_baseline_path())
+            try:
+                self._decision(self.params)
+                if self.params["baseline_path"] or Path(path).is_file():
+                    self.baseline_params, tuned = load_baseline(path)
+                    self.baseline_path = path
+                else:
+                    self.baseline_params, tuned = BaselineParams(), self._decision(self.params)
+                    self.baseline_path = ""
+            except ValueError as exc:
+                raise ModelRefused(f"parameter 'baseline_path' ({path!r}): {exc}") from exc
+            self.baseline_decision = tuned if self.params["use_model_thresholds"] else self._decision(self.params)
+            self.get_logger().info(
+                f"baseline {self.baseline_path or '(built-in defaults)'}: {self.baseline_params}, {self.baseline_decision}"
+            )
+        self._efforts: collections.deque[tuple[float, np.ndarray]] = collections.deque(maxlen=256)
+        self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0}
+        self._last_log: dict[str, float] = {}
         self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
-        self.create_subscription(PzeFeatures, "tactile/pze/features", self.on_features, SENSOR)
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR)
+        # Joint states first: when both are ready in one wait, the executor serves them in
+        # creation order, so a frame sees the joint state published before it.
+        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
+        self.create_subscription(
+            PzeFeatures, "tactile/pze/features", self.on_features, SENSOR, qos_overriding_options=overridable()
+        )
+
+    @staticmethod
+    def _decision(values: dict[str, Any]) -> DecisionConfig:
+        return DecisionConfig(**{k: values[k] for k in _DECISION_PARAMS})
+
+    def _on_change(self, changes: dict[str, Any]) -> str | None:
+        merged = {**self.params, **changes}
+        if any(k in _DECISION_PARAMS for k in changes):
+            try:
+                dec = self._decision(merged)
+            except ValueError as exc:
+                return str(exc)
+            if self.detector is not None:
+                self.detector.decision_config = dec
+            if self.params["detector"] == "baseline":
+                self.baseline_decision = dec
+        self.params = merged
+        return None
+
+    def _warn(self, key: str, text: str) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now - self._last_log.get(key, -1e18) >= self.params["log_interval"]:
+            self._last_log[key] = now
+            self.get_logger().warn(text)
 
     def on_joints(self, msg: JointState) -> None:
-        pass
+        names = tuple(msg.name)
+        if names not in self._joint_index:
+            pos = {n: i for i, n in enumerate(names)}
+            self._joint_index[names] = (
+                np.array([pos[n] for n in JOINT_NAMES]) if all(n in pos for n in JOINT_NAMES) else None
+            )
+        idx = self._joint_index[names]
+        if idx is None or len(msg.effort) != len(names):
+            self.counters["skipped_joint_states"] += 1
+            self._warn(
+                "joints",
+                f"joint state skipped ({self.counters['skipped_joint_states']} so far): needs efforts of "
+                f"{len(JOINT_NAMES)} joints {JOINT_NAMES[:2]}..., got {len(msg.name)} names, {len(msg.effort)} efforts",
+            )
+            return
+        eff = np.asarray(msg.effort, dtype=float)[idx].astype(np.float32)
+        self._efforts.append((stamp_to_sec(msg.header.stamp), eff))
+
+    def effort_at(self, t: float) -> np.ndarray | None:
+        """Latest buffered effort with stamp <= t (None if none is recent enough)."""
+        best = None
+        for ts, eff in reversed(self._efforts):
+            if ts <= t + 1e-9:
+                best = (ts, eff)
+                break
+        if best is None or t - best[0] > self.params["effort_max_age"]:
+            return None
+        return best[1]
 
     def on_features(self, msg: PzeFeatures) -> None:
-        pass
+        try:
+            frame, fields = frame_from_msg(msg)
+        except ValueError as exc:
+            self.counters["skipped_frames"] += 1
+            self._warn("malformed", f"feature frame skipped ({self.counters['skipped_frames']} so far): {exc}")
+            return
+        if self.detector is None or (
+            self.params["detector"] == "baseline" and not layout_matches(self.detector.feature_config, fields)
+        ):
+            try:
+                cfg = FeatureConfig(**fields)
+                names = list(msg.channel_names) if len(msg.channel_names) == cfg.num_channels else list(PAD_NAMES)
+                self.detector = BaselineSlipDetector(
+                    cfg, self.baseline_params, self.baseline_decision, channel_names=names
+                )
+            except ValueError as exc:
+                self.counters["skipped_frames"] += 1
+                self._warn("layout", f"feature frame skipped: cannot build the baseline for it ({exc})")
+                return
+            self.get_logger().info(f"baseline detector on features {cfg.to_dict()}")
+        elif not layout_matches(self.detector.feature_config, fields):
+            self.counters["skipped_frames"] += 1
+            self._warn(
+                "layout",
+                f"feature frame skipped ({self.counters['skipped_frames']} so far): layout {fields} differs from "
+                f"the model's {self.detector.feature_config.to_dict()} (fix pze_stream's parameters or the model)",
+            )
+            return
+        decision = self.detector.step(frame, self.effort_at(frame.stamp), frame.stamp)
+        self.counters["frames"] += 1
+        if decision.status == STATUS_INPUT_RESET:
+            self.counters["resets"] += 1
+            text = f"slip detector state reset ({self.counters['resets']} so far): {decision.status_message}"
+            if frame.continuity == CONTINUITY_GAP:
+                self._warn("reset", text)
+            else:
+                self.get_logger().info(text)
+        self.pub.publish(decision_to_msg(decision, msg.header.stamp, msg.header.frame_id, list(self.detector.channel_names)))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,156 @@
+"""``./rsc`` commands of the slip detector: train-detector, eval detector, bench detector, replay."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _root() -> Path:
+    return Path(os.environ.get("RSC_ROOT", Path.cwd()))
+
+
+def _write_json(path: str | None, data: dict) -> None:
+    text = json.dumps(data, indent=2)
+    if path:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        Path(path).write_text(text + "\n")
+    print(text if not path else json.dumps(_headline(data), indent=2))
+
+
+def _headline(d: dict) -> dict:
+    keys = ("detector", "onset_delay_ms", "offset_delay_ms", "recall", "false_alarms_per_min", "per_hop_ms")
+    return {k: d[k] for k in keys if k in d} or d
+
+
+def train_detector(argv: list[str]) -> int:
+    """Generate simulator trials, train the GRU slip detector, tune, evaluate, write model + report."""
+    ap = argparse.ArgumentParser(prog="rsc train-detector", description=train_detector.__doc__)
+    ap.add_argument("--quick", action="store_true", help="small run for CI (a few minutes on 2 cores)")
+    ap.add_argument("--out", help="output folder (default: the package's models/ for a full run, "
+                    "build/train-detector-quick for --quick)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--source", choices=("sim", "synthetic"), default="sim",
+                    help="trial generator: the rsc_sim_bridge simulator, or synthetic signals")
+    ap.add_argument("--workers", type=int, default=2, help="processes generating trials")
+    args = ap.parse_args(argv)
+    from rsc_slip_detector.training_run import run_training
+
+    out = Path(args.out) if args.out else (
+        _root() / "build" / "train-detector-quick" if args.quick else _root() / "rsc_slip_detector" / "models"
+    )
+    t0 = time.perf_counter()
+    rep = run_training(out, quick=args.quick, seed=args.seed, source=args.source, workers=args.workers)
+    summary = {
+        "out": str(out),
+        "wall_s": time.perf_counter() - t0,
+        "gru": _headline(rep["gru"]),
+        "baseline": _headline(rep["baseline"]),
+        "model_bytes": rep["model"]["bytes"],
+    }
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def eval_detector(argv: list[str]) -> int:
+    """Evaluate a slip detector (gru or baseline) on held-out simulated trials; JSON report."""
+    ap = argparse.ArgumentParser(prog="rsc eval detector", description=eval_detector.__doc__)
+    ap.add_argument("--json", help="write the report here")
+    ap.add_argument("--detector", choices=("gru", "baseline"), default="gru")
+    ap.add_argument("--model", help="GRU model file (default: the shipped one)")
+    ap.add_argument("--baseline", help="baseline JSON (default: the shipped one)")
+    ap.add_argument("--trials", type=int, default=60, help="held-out trials")
+    ap.add_argument("--seed", type=int, default=0, help="base seed (test split: seed + 2000000 + k)")
+    ap.add_argument("--source", choices=("sim", "synthetic"), default="sim")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    from rsc_slip_detector.evaluation import evaluate, make_detector
+    from rsc_slip_detector.training_run import build_sets
+
+    det = make_detector(args.detector, args.model, args.baseline)
+    sets = build_sets(args.source, "test", args.trials, args.seed, det.feature_config, args.workers, True)
+    rep, _ = evaluate(det, sets, progress=True)
+    rep["source"] = args.source
+    rep["seed"] = args.seed
+    _write_json(args.json, rep)
+    return 0
+
+
+def bench_detector(argv: list[str]) -> int:
+    """Per-hop compute of features + detector for 12 channels at 10 kHz: median, p99, CPU share."""
+    ap = argparse.ArgumentParser(prog="rsc bench detector", description=bench_detector.__doc__)
+    ap.add_argument("--json", help="write the result here")
+    ap.add_argument("--detector", choices=("gru", "baseline"), default="gru")
+    ap.add_argument("--model", help="GRU model file (default: the shipped one)")
+    ap.add_argument("--hops", type=int, default=3000)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    import torch
+
+    from rsc_sensing.pze_features import PzeFeatureExtractor
+    from rsc_slip_detector.evaluation import make_detector
+    from rsc_slip_detector.trials import synthetic_trial
+
+    torch.set_num_threads(1)
+    det = make_detector(args.detector, args.model)
+    cfg = det.feature_config
+    hop = cfg.hop_samples
+    n = (args.hops + cfg.window_samples // hop + 2) * hop
+    tr = synthetic_trial(args.seed, duration=n / cfg.sample_rate + 0.01)
+    x = tr.pze[:n]
+    effort = tr.effort[0]
+    ex = PzeFeatureExtractor(cfg)
+    feat_ms, det_ms, total_ms = [], [], []
+    for i in range(0, n, hop):
+        t0 = time.perf_counter()
+        frames = ex.push(i, x[i : i + hop], i / cfg.sample_rate, cfg.sample_rate)
+        t1 = time.perf_counter()
+        for f in frames:
+            det.step(f, effort)
+        t2 = time.perf_counter()
+        if frames:
+            feat_ms.append((t1 - t0) * 1e3)
+            det_ms.append((t2 - t1) * 1e3)
+            total_ms.append((t2 - t0) * 1e3)
+    tot = np.array(total_ms)
+
+    def stats(v: list[float]) -> dict:
+        a = np.asarray(v)
+        return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "mean": float(a.mean())}
+
+    hop_ms = cfg.hop_s * 1e3
+    result = {
+        "detector": det.name,
+        "channels": cfg.num_channels,
+        "sample_rate_hz": cfg.sample_rate,
+        "window_samples": cfg.window_samples,
+        "hop_samples": hop,
+        "hop_ms": hop_ms,
+        "hops": len(total_ms),
+        "per_hop_ms": stats(total_ms),
+        "features_ms": stats(feat_ms),
+        "detector_ms": stats(det_ms),
+        "cpu_share_at_full_rate": float(tot.mean() / hop_ms),
+        "cpu_share_note": "mean compute per hop / hop duration: fraction of one core at the 10 kHz input rate",
+        "target_per_hop_ms": 0.5,
+        "torch_threads": torch.get_num_threads(),
+    }
+    _write_json(args.json, result)
+    return 0
+
+
+def replay(argv: list[str]) -> int:
+    """Replay a bag through the real pze_stream and slip_detector nodes (or --offline cores) and score it."""
+    from rsc_slip_detector.replay import main as replay_main
+
+    return replay_main(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(train_detector(sys.argv[1:]))

@@ -1,0 +1,134 @@
+"""Run the streaming detectors over labelled trials and score them (DESIGN.md metrics).
+
+Everything here goes through the same one-frame-at-a-time ``step`` the node uses.
+ROS-free.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from rsc_sensing.pze_features import FeatureConfig
+from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
+from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDetector
+from rsc_slip_detector.gru import GruSlipDetector, default_model_path
+from rsc_slip_detector.metrics import aggregate, score_trial
+from rsc_slip_detector.train import score_sets
+from rsc_slip_detector.trials import FrameSet
+
+
+def make_detector(
+    kind: str,
+    model_path: str | Path | None = None,
+    baseline_path: str | Path | None = None,
+    feature_config: FeatureConfig | None = None,
+) -> StreamingDetector:
+    """The GRU from a model file, or the baseline from its tuned file (or defaults)."""
+    if kind == "gru":
+        return GruSlipDetector.load(model_path or default_model_path())
+    if kind == "baseline":
+        path = Path(baseline_path) if baseline_path else default_baseline_path()
+        if baseline_path or path.is_file():
+            params, dec = load_baseline(path)
+        else:
+            params, dec = BaselineParams(), DecisionConfig()
+        return BaselineSlipDetector(feature_config or FeatureConfig(), params, dec)
+    raise ValueError(f"detector must be 'gru' or 'baseline', got {kind!r}")
+
+
+def run_detector(det: StreamingDetector, fs: FrameSet) -> list[SlipDecision]:
+    """Decisions of ``det`` over one trial, from a fresh state."""
+    det.reset()
+    return [det.step(f, fs.effort[k]) for k, f in enumerate(fs.frames)]
+
+
+def evaluate(
+    det: StreamingDetector, sets: Sequence[FrameSet], progress: bool = False
+) -> tuple[dict, list[list[SlipDecision]]]:
+    """Report of ``det`` over ``sets`` (aggregate of :func:`metrics.score_trial`)."""
+    scores, all_dec = [], []
+    for fs in tqdm(sets, desc=f"evaluate {det.name}", unit="trial", disable=not progress):
+        dec = run_detector(det, fs)
+        all_dec.append(dec)
+        tr = fs.trial
+        flags = np.array([d.slip for d in dec], bool)
+        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario))
+    rep = aggregate(scores, det.name)
+    ct = np.array([d.compute_time_ms for dd in all_dec for d in dd])
+    rep["compute_ms_per_frame"] = {"median": float(np.median(ct)), "p99": float(np.percentile(ct, 99))} if ct.size else {}
+    return rep, all_dec
+
+
+def baseline_probabilities(feature_config: FeatureConfig, params: BaselineParams, sets: Sequence[FrameSet]) -> list:
+    """Grasp probability sequences of the baseline (adaptive floor follows its own output)."""
+    out = []
+    det = BaselineSlipDetector(feature_config, params)
+    for fs in sets:
+        det.reset()
+        p = []
+        for k, f in enumerate(fs.frames):
+            p.append(float(det.step(f, fs.effort[k]).probability.max()))
+        out.append(np.array(p))
+    return out
+
+
+def tune_baseline(
+    feature_config: FeatureConfig, sets: Sequence[FrameSet], warmup_frames: int = 3, progress: bool = False
+) -> tuple[BaselineParams, DecisionConfig, list[dict]]:
+    """Grid over the baseline's z threshold and floor time constant, and its hysteresis.
+
+    Same rule as the GRU's tuning: recall >= 99 % and <= 1 false alarm per minute on the
+    validation trials, then the smallest onset p95 + offset median.
+    """
+    results = []
+    grid = list(itertools.product((3.0, 4.0, 5.0, 6.0, 8.0), (0.1, 0.3, 1.0)))
+    for z, tau in tqdm(grid, desc="tune baseline", unit="setting", disable=not progress):
+        params = BaselineParams(z_threshold=z, floor_time_constant=tau)
+        p = baseline_probabilities(feature_config, params, sets)
+        for on, off, n_on, n_off in itertools.product((0.5, 0.7, 0.9), (0.3, 0.5), (1, 2, 3), (1, 2, 4)):
+            if off > on:
+                continue
+            dec = DecisionConfig(on, off, n_on, n_off, warmup_frames)
+            rep = score_sets(p, sets, dec, "baseline")
+            results.append({"params": params.to_dict(), "decision": asdict(dec), "report": rep})
+
+    def cost(r: dict) -> float:
+        a, b = r["onset_delay_ms"]["p95"], r["offset_delay_ms"]["median"]
+        return math.inf if a is None or b is None else a + abs(b)
+
+    ok = [g for g in results if (g["report"]["recall"] or 0) >= 0.99 and (g["report"]["false_alarms_per_min_all"] or 0) <= 1.0]
+    best = min(ok, key=lambda g: cost(g["report"])) if ok else min(
+        results, key=lambda g: (-(g["report"]["recall"] or 0), g["report"]["false_alarms_per_min_all"] or 0, cost(g["report"]))
+    )
+    summary = [
+        {
+            "params": g["params"],
+            "decision": g["decision"],
+            "recall": g["report"]["recall"],
+            "onset_p95_ms": g["report"]["onset_delay_ms"]["p95"],
+            "offset_median_ms": g["report"]["offset_delay_ms"]["median"],
+            "false_alarms_per_min_all": g["report"]["false_alarms_per_min_all"],
+        }
+        for g in results
+    ]
+    return BaselineParams(**best["params"]), DecisionConfig(**best["decision"]), summary
+
+
+def detection_timeline(fs: FrameSet, decisions: Sequence[SlipDecision]) -> dict[str, np.ndarray]:
+    """Arrays for plots: stamp, grasp probability, flag, truth at frames."""
+    return {
+        "stamp": fs.stamp,
+        "p": np.array([d.probability.max() for d in decisions]),
+        "slip": np.array([d.slip for d in decisions]),
+        "truth": fs.labels.any(axis=1),
+    }
+
+
+DetectorFactory = Callable[[], StreamingDetector]

@@ -1,0 +1,269 @@
+"""The history-aware GRU slip detector (torch, CPU, one thread) and its model file.
+
+Input of one step (one feature frame), in this order:
+``log_energy`` (C x B, row-major) | joint effort (J) [N m] | effort change since the
+previous frame (J) [N m], normalized with the training mean and standard deviation.
+Output: C logits (per-pad slip). The hidden state is kept between steps; one frame is
+processed at a time, causally.
+
+Model file (``torch.save`` of a plain dict, loaded with ``weights_only=True``)::
+
+    {"format": "rsc-slip-gru", "version": 1,
+     "metadata": {"feature_config": {...}, "channel_names": [...], "joint_names": [...],
+                  "architecture": {"input_size", "hidden_size", "num_layers", "output_size"},
+                  "decision": {...}, "training": {...}},
+     "state_dict": {...}}
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from rsc_sensing.pze_features import FeatureConfig
+from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
+
+FORMAT = "rsc-slip-gru"
+VERSION = 1
+MAX_MODEL_BYTES = 1_000_000
+
+
+class ModelError(ValueError):
+    """A model file is missing, unreadable, or does not match what is expected."""
+
+
+def input_size(num_channels: int, num_bands: int, num_joints: int) -> int:
+    return num_channels * num_bands + 2 * num_joints
+
+
+class SlipGRUNet(nn.Module):
+    """Normalization, stacked GRU, linear head (one logit per channel).
+
+    Parameters
+    ----------
+    input_size : int
+        C * B + 2 J.
+    hidden_size, num_layers : int
+        GRU width and depth.
+    output_size : int
+        C.
+    """
+
+    def __init__(self, input_size: int, hidden_size: int, num_layers: int, output_size: int) -> None:
+        super().__init__()
+        self.register_buffer("in_mean", torch.zeros(input_size))
+        self.register_buffer("in_std", torch.ones(input_size))
+        self.gru = nn.GRU(input_size, hidden_size, num_layers=num_layers, batch_first=True)
+        self.head = nn.Linear(hidden_size, output_size)
+
+    def forward(self, x: torch.Tensor, h: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """x: (batch, time, input_size) -> logits (batch, time, C), hidden (layers, batch, H)."""
+        z = (x - self.in_mean) / self.in_std
+        y, h = self.gru(z, h)
+        return self.head(y), h
+
+
+def assemble_inputs(log_energy: np.ndarray, effort: np.ndarray, d_effort: np.ndarray) -> np.ndarray:
+    """Stack the inputs of a sequence: (T, C, B), (T, J), (T, J) -> (T, C*B + 2J) float32."""
+    le = np.asarray(log_energy, dtype=np.float32)
+    return np.concatenate(
+        [le.reshape(le.shape[0], -1), np.asarray(effort, np.float32), np.asarray(d_effort, np.float32)], axis=1
+    )
+
+
+def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, DecisionConfig]:
+    if not isinstance(meta, dict):
+        raise ModelError(f"model file {path}: metadata is missing")
+    try:
+        fcfg = FeatureConfig.from_dict(meta["feature_config"])
+        arch = {k: int(meta["architecture"][k]) for k in ("input_size", "hidden_size", "num_layers", "output_size")}
+        dec = DecisionConfig(**meta.get("decision", {}))
+        channels = list(meta["channel_names"])
+        joints = list(meta["joint_names"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelError(f"model file {path}: invalid metadata ({exc})") from exc
+    if len(channels) != fcfg.num_channels:
+        raise ModelError(
+            f"model file {path}: {len(channels)} channel names for {fcfg.num_channels} feature channels"
+        )
+    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints))
+    if arch["input_size"] != expect_in or arch["output_size"] != fcfg.num_channels:
+        raise ModelError(
+            f"model file {path}: architecture {arch} does not match the feature layout "
+            f"(input {expect_in} = {fcfg.num_channels} ch x {fcfg.num_bands} bands + 2 x {len(joints)} joints, "
+            f"output {fcfg.num_channels})"
+        )
+    return fcfg, arch, dec
+
+
+class GruSlipDetector(StreamingDetector):
+    """Streaming GRU detector. Build with :meth:`load` (or from a trained network).
+
+    Parameters
+    ----------
+    net : SlipGRUNet
+    metadata : dict
+        As stored in the model file.
+    decision : DecisionConfig, optional
+        Overrides the decision config of the metadata.
+    """
+
+    name = "gru"
+
+    def __init__(self, net: SlipGRUNet, metadata: dict, decision: DecisionConfig | None = None) -> None:
+        fcfg, _arch, dec = _check_metadata(metadata, Path("<memory>"))
+        super().__init__(fcfg, decision or dec, metadata["channel_names"], metadata["joint_names"])
+        torch.set_num_threads(1)
+        self.net = net.eval()
+        self.metadata = metadata
+        self._h: torch.Tensor | None = None
+        # Effort fed when no joint state is known: the training mean (normalizes to 0).
+        n_le = fcfg.num_channels * fcfg.num_bands
+        self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
+        self._x = torch.zeros(1, 1, net.gru.input_size)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | Path,
+        decision: DecisionConfig | None = None,
+        expect_config: FeatureConfig | None = None,
+        expect_channels: Sequence[str] | None = None,
+        expect_joints: Sequence[str] | None = None,
+    ) -> GruSlipDetector:
+        """Load and check a model file.
+
+        Raises
+        ------
+        ModelError
+            Missing, unreadable or corrupt file; inconsistent metadata; weights that do
+            not fit the architecture; or a feature layout, channel or joint list that
+            differs from the ``expect_*`` arguments given.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"model file {path} does not exist")
+        size = path.stat().st_size
+        if size > MAX_MODEL_BYTES:
+            raise ModelError(f"model file {path} is {size} bytes, more than the {MAX_MODEL_BYTES} allowed")
+        try:
+            blob = torch.load(io.BytesIO(path.read_bytes()), map_location="cpu", weights_only=True)
+        except Exception as exc:  # torch raises many types on a corrupt file
+            first = (str(exc).strip().splitlines() or [""])[0][:160]
+            raise ModelError(f"model file {path} is corrupt or not a torch file ({type(exc).__name__}: {first})") from exc
+        if not isinstance(blob, dict) or blob.get("format") != FORMAT:
+            raise ModelError(f"model file {path} is not an {FORMAT!r} model")
+        if blob.get("version") != VERSION:
+            raise ModelError(f"model file {path} has format version {blob.get('version')!r}, expected {VERSION}")
+        meta = blob.get("metadata")
+        fcfg, arch, _dec = _check_metadata(meta, path)
+        if expect_config is not None and expect_config != fcfg:
+            raise ModelError(
+                f"model file {path} was trained on features {fcfg.to_dict()}, but the stream gives {expect_config.to_dict()}"
+            )
+        if expect_channels is not None and list(expect_channels) != list(meta["channel_names"]):
+            raise ModelError(f"model file {path}: channels {meta['channel_names']} differ from {list(expect_channels)}")
+        if expect_joints is not None and list(expect_joints) != list(meta["joint_names"]):
+            raise ModelError(f"model file {path}: joints {meta['joint_names']} differ from {list(expect_joints)}")
+        net = SlipGRUNet(arch["input_size"], arch["hidden_size"], arch["num_layers"], arch["output_size"])
+        try:
+            net.load_state_dict(blob["state_dict"], strict=True)
+        except (KeyError, RuntimeError, TypeError) as exc:
+            raise ModelError(f"model file {path}: weights do not fit the architecture {arch} ({exc})") from exc
+        for name, t in net.state_dict().items():
+            if not torch.isfinite(t).all():
+                raise ModelError(f"model file {path}: non-finite values in {name}")
+        det = cls(net, meta, decision)
+        det.path = path
+        return det
+
+    def _reset_model(self) -> None:
+        self._h = None
+
+    @torch.inference_mode()
+    def _probabilities(
+        self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None, d_effort: np.ndarray
+    ) -> np.ndarray:
+        fcfg = self.feature_config
+        n_le = fcfg.num_channels * fcfg.num_bands
+        x = self._x[0, 0]
+        le = torch.from_numpy(np.ascontiguousarray(log_energy, dtype=np.float32).reshape(-1))
+        # An invalid channel is fed its training mean (normalized 0), like a silent average pad.
+        if not valid.all():
+            mask = torch.from_numpy(np.repeat(~valid, fcfg.num_bands))
+            le = torch.where(mask, self.net.in_mean[:n_le], le)
+        x[:n_le] = le
+        nj = len(self.joint_names)
+        x[n_le : n_le + nj] = torch.from_numpy(effort if effort is not None else self._neutral_effort)
+        x[n_le + nj :] = torch.from_numpy(np.asarray(d_effort, np.float32))
+        logits, self._h = self.net(self._x, self._h)
+        return torch.sigmoid(logits[0, 0]).numpy().copy()
+
+
+def save_model(
+    path: str | Path,
+    net: SlipGRUNet,
+    feature_config: FeatureConfig,
+    channel_names: Sequence[str],
+    joint_names: Sequence[str],
+    decision: DecisionConfig,
+    training: dict,
+) -> str:
+    """Write a model file; return the sha256 of its bytes."""
+    arch = {
+        "input_size": net.gru.input_size,
+        "hidden_size": net.gru.hidden_size,
+        "num_layers": net.gru.num_layers,
+        "output_size": net.head.out_features,
+    }
+    meta = {
+        "feature_config": feature_config.to_dict(),
+        "channel_names": list(channel_names),
+        "joint_names": list(joint_names),
+        "architecture": arch,
+        "decision": {
+            "on_threshold": decision.on_threshold,
+            "off_threshold": decision.off_threshold,
+            "min_on_frames": decision.min_on_frames,
+            "min_off_frames": decision.min_off_frames,
+            "warmup_frames": decision.warmup_frames,
+        },
+        "training": training,
+    }
+    _check_metadata(meta, Path(path))
+    buf = io.BytesIO()
+    state = {k: v.detach().clone().contiguous() for k, v in net.state_dict().items()}
+    torch.save({"format": FORMAT, "version": VERSION, "metadata": meta, "state_dict": state}, buf)
+    data = buf.getvalue()
+    try:  # the file must load the way GruSlipDetector.load reads it (plain types only)
+        torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types
+        raise ModelError(f"model metadata is not loadable with weights_only=True: {exc}") from exc
+    if len(data) > MAX_MODEL_BYTES:
+        raise ModelError(f"model would be {len(data)} bytes, more than {MAX_MODEL_BYTES}")
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_bytes(data)
+    return hashlib.sha256(data).hexdigest()
+
+
+def default_model_path() -> Path:
+    """The model shipped with the package (share/rsc_slip_detector/models, else the source tree)."""
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+        try:
+            p = Path(get_package_share_directory("rsc_slip_detector")) / "models" / "slip_gru.pt"
+            if p.is_file():
+                return p
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    return Path(__file__).resolve().parent.parent / "models" / "slip_gru.pt"

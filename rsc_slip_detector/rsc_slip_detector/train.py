@@ -1,0 +1,218 @@
+"""Training of the GRU detector and tuning of its decision thresholds. ROS-free.
+
+Sequences are whole trials, cut into consecutive chunks trained with truncated
+back-propagation through time while the hidden state is carried across the chunks of a
+trial (as in streaming, where the state starts at zero at the trial start). Loss: binary
+cross-entropy per pad and frame. The hysteresis thresholds are then chosen on the
+validation trials (never on the held-out test trials).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from rsc_sensing.pze_features import FeatureConfig
+from rsc_slip_detector.detector import DecisionConfig, Hysteresis
+from rsc_slip_detector.gru import SlipGRUNet, assemble_inputs, input_size
+from rsc_slip_detector.metrics import aggregate, score_trial
+from rsc_slip_detector.trials import FrameSet
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    hidden_size: int = 64
+    num_layers: int = 2
+    epochs: int = 30
+    batch_size: int = 16
+    chunk_frames: int = 128
+    lr: float = 3e-3
+    weight_decay: float = 1e-5
+    pos_weight: float = 3.0
+    gain_jitter: float = 0.3  # [log10 units] per-trial, per-channel feature offset (sensor gain)
+    seed: int = 0
+
+
+def _xy(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
+    return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort), fs.labels.astype(np.float32)
+
+
+def normalization(sets: Sequence[FrameSet]) -> tuple[np.ndarray, np.ndarray]:
+    x = np.concatenate([_xy(s)[0] for s in sets], axis=0).astype(np.float64)
+    mean = x.mean(axis=0)
+    std = x.std(axis=0)
+    return mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32)
+
+
+def train_gru(
+    train_sets: Sequence[FrameSet],
+    val_sets: Sequence[FrameSet],
+    feature_config: FeatureConfig,
+    num_joints: int,
+    cfg: TrainConfig,
+    progress: bool = True,
+) -> tuple[SlipGRUNet, dict]:
+    """Train a :class:`SlipGRUNet`; return it (best validation loss) and the history."""
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    c, b = feature_config.num_channels, feature_config.num_bands
+    net = SlipGRUNet(input_size(c, b, num_joints), cfg.hidden_size, cfg.num_layers, c)
+    mean, std = normalization(train_sets)
+    net.in_mean.copy_(torch.from_numpy(mean))
+    net.in_std.copy_(torch.from_numpy(std))
+    opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1))
+    loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
+    data = [_xy(s) for s in train_sets]
+    val = [_xy(s) for s in val_sets]
+    n_le = c * b
+    history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
+    best = (math.inf, None)
+    bar = tqdm(range(cfg.epochs), desc="train GRU", unit="epoch", disable=not progress)
+    for _epoch in bar:
+        t_ep = time.perf_counter()
+        net.train()
+        order = rng.permutation(len(data))
+        total, count = 0.0, 0
+        for start in range(0, len(order), cfg.batch_size):
+            batch = [data[i] for i in order[start : start + cfg.batch_size]]
+            t_max = max(x.shape[0] for x, _ in batch)
+            xb = np.zeros((len(batch), t_max, data[0][0].shape[1]), np.float32)
+            yb = np.zeros((len(batch), t_max, c), np.float32)
+            mb = np.zeros((len(batch), t_max, 1), np.float32)
+            for k, (x, y) in enumerate(batch):
+                xb[k, : len(x)] = x
+                # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
+                xb[k, : len(x), :n_le] += np.repeat(rng.normal(0, cfg.gain_jitter, c), b)[None, :].astype(np.float32)
+                yb[k, : len(y)] = y
+                mb[k, : len(y)] = 1.0
+            xt, yt, mt = torch.from_numpy(xb), torch.from_numpy(yb), torch.from_numpy(mb)
+            h = None
+            for s0 in range(0, t_max, cfg.chunk_frames):
+                sl = slice(s0, s0 + cfg.chunk_frames)
+                logits, h = net(xt[:, sl], h)
+                h = h.detach()
+                m = mt[:, sl]
+                n = float(m.sum()) * c
+                if n == 0:
+                    continue
+                loss = (loss_fn(logits, yt[:, sl]) * m).sum() / n
+                opt.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+                opt.step()
+                total += float(loss.detach()) * n
+                count += n
+        sched.step()
+        vl = validation_loss(net, val, c, cfg.pos_weight)
+        history["train_loss"].append(total / max(count, 1))
+        history["val_loss"].append(vl)
+        history["epoch_s"].append(time.perf_counter() - t_ep)
+        if vl < best[0]:
+            best = (vl, {k: v.detach().clone() for k, v in net.state_dict().items()})
+        bar.set_postfix(train=f"{history['train_loss'][-1]:.4f}", val=f"{vl:.4f}")
+    if best[1] is not None:
+        net.load_state_dict(best[1])
+    history["best_val_loss"] = best[0]
+    return net.eval(), history
+
+
+@torch.no_grad()
+def validation_loss(net: SlipGRUNet, val: Sequence[tuple[np.ndarray, np.ndarray]], c: int, pos_weight: float) -> float:
+    net.eval()
+    loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(pos_weight), reduction="sum")
+    total, n = 0.0, 0
+    for x, y in val:
+        logits, _ = net(torch.from_numpy(x)[None])
+        total += float(loss_fn(logits[0], torch.from_numpy(y)))
+        n += y.size
+    return total / max(n, 1)
+
+
+@torch.no_grad()
+def sequence_probabilities(net: SlipGRUNet, fs: FrameSet) -> np.ndarray:
+    """Per-frame, per-channel probabilities (F, C) of a whole trial in one forward pass.
+
+    Equal (to float rounding) to streaming the frames one by one through the detector
+    when every channel is valid; used to tune thresholds fast.
+    """
+    x, _ = _xy(fs)
+    logits, _ = net(torch.from_numpy(x)[None])
+    return torch.sigmoid(logits[0]).numpy()
+
+
+def decide(p_grasp: np.ndarray, stamp: np.ndarray, dec: DecisionConfig) -> np.ndarray:
+    """Flag sequence of the shared hysteresis (warm-up included) from grasp probabilities."""
+    h = Hysteresis(dec)
+    out = np.zeros(len(p_grasp), bool)
+    for k, (p, t) in enumerate(zip(p_grasp, stamp, strict=True)):
+        out[k] = False if k < dec.warmup_frames else h.update(float(p), float(t))
+    return out
+
+
+def score_sets(p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], dec: DecisionConfig, name: str) -> dict:
+    scores = []
+    for p, fs in zip(p_grasp, sets, strict=True):
+        flags = decide(p, fs.stamp, dec)
+        tr = fs.trial
+        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario))
+    return aggregate(scores, name)
+
+
+def tune_decision(
+    p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], name: str, warmup_frames: int = 3
+) -> tuple[DecisionConfig, list[dict]]:
+    """Choose the hysteresis on validation trials.
+
+    Among the settings with recall >= 99 % and at most 1 false alarm per minute (all
+    trials), the one with the smallest onset p95 + offset median; else the one with the
+    best recall, then the fewest false alarms.
+    """
+    grid = []
+    for on, off, n_on, n_off in itertools.product(
+        (0.4, 0.5, 0.6, 0.7, 0.8, 0.9), (0.2, 0.3, 0.4, 0.5, 0.6), (1, 2, 3), (1, 2, 3, 5)
+    ):
+        if off > on:
+            continue
+        dec = DecisionConfig(on, off, n_on, n_off, warmup_frames)
+        rep = score_sets(p_grasp, sets, dec, name)
+        grid.append({"decision": asdict(dec), "report": rep})
+
+    def cost(r: dict) -> float:
+        on_p95 = r["onset_delay_ms"]["p95"]
+        off_med = r["offset_delay_ms"]["median"]
+        if on_p95 is None or off_med is None:
+            return math.inf
+        return on_p95 + abs(off_med)
+
+    ok = [
+        g
+        for g in grid
+        if (g["report"]["recall"] or 0) >= 0.99 and (g["report"]["false_alarms_per_min_all"] or 0.0) <= 1.0
+    ]
+    if ok:
+        best = min(ok, key=lambda g: cost(g["report"]))
+    else:
+        best = min(
+            grid,
+            key=lambda g: (-(g["report"]["recall"] or 0), g["report"]["false_alarms_per_min_all"] or 0, cost(g["report"])),
+        )
+    summary = [
+        {
+            "decision": g["decision"],
+            "recall": g["report"]["recall"],
+            "onset_p95_ms": g["report"]["onset_delay_ms"]["p95"],
+            "offset_median_ms": g["report"]["offset_delay_ms"]["median"],
+            "false_alarms_per_min_all": g["report"]["false_alarms_per_min_all"],
+        }
+        for g in grid
+    ]
+    return DecisionConfig(**best["decision"]), summary

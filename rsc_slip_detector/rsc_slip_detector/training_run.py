@@ -1,0 +1,201 @@
+"""``./rsc train-detector``: data generation, training, tuning, held-out evaluation, report.
+
+Writes into ``out``: ``slip_gru.pt`` (model + metadata), ``baseline.json`` (tuned
+baseline), ``training_report.json`` and ``report/*.png``. ROS-free.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import time
+from dataclasses import asdict, dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pze_features import FeatureConfig
+from rsc_slip_detector.baseline import BaselineSlipDetector, save_baseline
+from rsc_slip_detector.dataset import generate, specs
+from rsc_slip_detector.evaluation import detection_timeline, evaluate, tune_baseline
+from rsc_slip_detector.gru import GruSlipDetector, save_model
+from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
+from rsc_slip_detector.trials import FrameSet, frame_dataset
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    n_train: int
+    n_val: int
+    n_test: int
+    train: TrainConfig
+
+
+PLANS = {
+    "quick": RunPlan(n_train=40, n_val=10, n_test=20, train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
+    "full": RunPlan(n_train=400, n_val=60, n_test=120, train=TrainConfig(epochs=30, hidden_size=64, num_layers=2)),
+}
+
+
+def _git_commit() -> str:
+    try:
+        root = os.environ.get("RSC_ROOT", ".")
+        return subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _frames(trial, config: FeatureConfig) -> FrameSet:
+    return frame_dataset(trial, config)
+
+
+def build_sets(
+    source: str, split: str, count: int, seed: int, config: FeatureConfig, workers: int, progress: bool
+) -> list[FrameSet]:
+    return generate(
+        specs(source, split, count, seed), workers=workers, desc=f"{split} trials ({source})", progress=progress,
+        convert=partial(_frames, config=config),
+    )
+
+
+def run_training(
+    out: Path,
+    quick: bool = False,
+    seed: int = 0,
+    source: str = "sim",
+    workers: int = 2,
+    feature_config: FeatureConfig | None = None,
+    progress: bool = True,
+    plan: RunPlan | None = None,
+) -> dict:
+    """The whole pipeline; returns the report (also written to ``out``)."""
+    t_start = time.perf_counter()
+    torch.set_num_threads(1)
+    plan = plan or PLANS["quick" if quick else "full"]
+    fcfg = feature_config or FeatureConfig()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+
+    t = time.perf_counter()
+    train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress)
+    val_sets = build_sets(source, "val", plan.n_val, seed, fcfg, workers, progress)
+    test_sets = build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress)
+    timings["data_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    tcfg = TrainConfig(**{**asdict(plan.train), "seed": seed})
+    net, history = train_gru(train_sets, val_sets, fcfg, len(JOINT_NAMES), tcfg, progress=progress)
+    timings["train_s"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in val_sets]
+    decision, grid = tune_decision(p_val, val_sets, "gru")
+    b_params, b_decision, b_grid = tune_baseline(fcfg, val_sets, progress=progress)
+    timings["tune_s"] = time.perf_counter() - t
+
+    provenance = {
+        "source": source,
+        "seed": seed,
+        "plan": "quick" if quick else "full",
+        "trials": {"train": plan.n_train, "val": plan.n_val, "test": plan.n_test},
+        "train_config": asdict(tcfg),
+        "best_val_loss": history["best_val_loss"],
+        "git_commit": _git_commit(),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "torch": str(torch.__version__),
+        "python": platform.python_version(),
+    }
+    model_path = out / "slip_gru.pt"
+    sha = save_model(model_path, net, fcfg, PAD_NAMES, JOINT_NAMES, decision, provenance)
+    save_baseline(out / "baseline.json", b_params, b_decision, {**provenance, "tuned_on": "val"})
+
+    t = time.perf_counter()
+    gru = GruSlipDetector.load(model_path)
+    gru_rep, gru_dec = evaluate(gru, test_sets, progress=progress)
+    base = BaselineSlipDetector(fcfg, b_params, b_decision)
+    base_rep, base_dec = evaluate(base, test_sets, progress=progress)
+    timings["eval_s"] = time.perf_counter() - t
+    timings["total_s"] = time.perf_counter() - t_start
+
+    report = {
+        "gru": gru_rep,
+        "baseline": base_rep,
+        "model": {"path": str(model_path), "sha256": sha, "bytes": model_path.stat().st_size,
+                  "decision": asdict(decision), "feature_config": fcfg.to_dict()},
+        "baseline_params": {"params": b_params.to_dict(), "decision": asdict(b_decision)},
+        "history": history,
+        "provenance": provenance,
+        "timings_s": timings,
+        "decision_grid": grid,
+        "baseline_grid": b_grid,
+    }
+    (out / "training_report.json").write_text(json.dumps(report, indent=2) + "\n")
+    plot_report(out / "report", report, test_sets, gru_dec, base_dec)
+    return report
+
+
+def plot_report(folder: Path, report: dict, test_sets: list[FrameSet], gru_dec: list, base_dec: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    h = report["history"]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(h["train_loss"], label="train")
+    ax.plot(h["val_loss"], label="validation")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("BCE per pad-frame")
+    ax.legend()
+    ax.set_title("GRU training")
+    fig.tight_layout()
+    fig.savefig(folder / "training_loss.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.5))
+    for ax, key, title in zip(axes, ("onset", "offset"), ("onset delay", "offset delay"), strict=True):
+        for name, decs in (("gru", gru_dec), ("baseline", base_dec)):
+            vals = _delays(test_sets, decs, key)
+            if vals.size:
+                ax.hist(vals, bins=30, alpha=0.6, label=f"{name} (median {np.median(vals):.1f} ms)")
+        ax.set_xlabel(f"{title} [ms]")
+        ax.legend(fontsize=8)
+    fig.suptitle("held-out trials")
+    fig.tight_layout()
+    fig.savefig(folder / "delays.png", dpi=110)
+    plt.close(fig)
+
+    idx = [k for k, fs in enumerate(test_sets) if fs.labels.any()][:3]
+    if idx:
+        fig, axes = plt.subplots(len(idx), 1, figsize=(9, 2.4 * len(idx)), squeeze=False)
+        for ax, k in zip(axes[:, 0], idx, strict=True):
+            tl = detection_timeline(test_sets[k], gru_dec[k])
+            tb = detection_timeline(test_sets[k], base_dec[k])
+            ax.fill_between(tl["stamp"], 0, tl["truth"], color="0.85", step="post", label="truth slip")
+            ax.plot(tl["stamp"], tl["p"], lw=0.8, label="GRU p (max pad)")
+            ax.step(tl["stamp"], tl["slip"] * 1.05, where="post", lw=1.2, label="GRU flag")
+            ax.step(tb["stamp"], tb["slip"] * 1.1, where="post", lw=1.0, ls="--", label="baseline flag")
+            ax.set_ylim(-0.05, 1.2)
+            ax.set_title(f"{test_sets[k].trial.scenario} seed {test_sets[k].trial.seed}", fontsize=9)
+        axes[0, 0].legend(fontsize=7, loc="upper left")
+        axes[-1, 0].set_xlabel("sensor time [s]")
+        fig.tight_layout()
+        fig.savefig(folder / "examples.png", dpi=110)
+        plt.close(fig)
+
+
+def _delays(sets: list[FrameSet], decs: list, key: str) -> np.ndarray:
+    from rsc_slip_detector.metrics import score_trial
+
+    out = []
+    for fs, dec in zip(sets, decs, strict=True):
+        s = score_trial(fs.stamp, np.array([d.slip for d in dec]), fs.trial.truth_t, fs.trial.truth_slip)
+        out += s.onset_delays if key == "onset" else s.offset_delays
+    return np.asarray(out) * 1e3

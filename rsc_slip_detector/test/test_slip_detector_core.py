@@ -1,0 +1,172 @@
+"""Detector cores without ROS: causality, hysteresis, resets, degraded input, metrics."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pze_features import (
+    CONTINUITY_GAP,
+    CONTINUITY_REORDERED,
+    FeatureConfig,
+    PzeFeatureExtractor,
+    extract_all,
+)
+from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector
+from rsc_slip_detector.detector import (
+    STATUS_DEGRADED,
+    STATUS_INPUT_RESET,
+    STATUS_OK,
+    STATUS_WARMING_UP,
+    DecisionConfig,
+    Hysteresis,
+)
+from rsc_slip_detector.gru import GruSlipDetector, SlipGRUNet, input_size, save_model
+from rsc_slip_detector.metrics import intervals, score_trial, truth_events
+from rsc_slip_detector.train import sequence_probabilities
+from rsc_slip_detector.trials import frame_dataset, synthetic_trial
+
+CFG = FeatureConfig()
+J = len(JOINT_NAMES)
+
+
+def random_gru(tmp_path, seed: int = 0) -> GruSlipDetector:
+    torch.manual_seed(seed)
+    net = SlipGRUNet(input_size(12, CFG.num_bands, J), 32, 2, 12)
+    net.in_mean.fill_(-6.0)
+    net.in_mean[12 * CFG.num_bands :] = 0.0
+    path = tmp_path / f"gru{seed}.pt"
+    save_model(path, net, CFG, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
+    return GruSlipDetector.load(path)
+
+
+def decisions_equal(a, b) -> bool:
+    return len(a) == len(b) and all(
+        x.last_sample_index == y.last_sample_index
+        and np.array_equal(x.probability, y.probability)
+        and x.slip == y.slip
+        and x.status == y.status
+        for x, y in zip(a, b, strict=True)
+    )
+
+
+@pytest.mark.parametrize("kind", ["gru", "baseline"])
+def test_chunked_stream_gives_exactly_the_whole_stream_decisions_and_future_never_changes_the_past(kind, tmp_path):
+    tr = synthetic_trial(7)
+    x = tr.pze
+    eff = tr.effort[0]
+
+    def detector():
+        return random_gru(tmp_path) if kind == "gru" else BaselineSlipDetector(CFG)
+
+    whole_frames = extract_all(x, CFG)
+    whole = detector().run(whole_frames, np.tile(eff, (len(whole_frames), 1)))
+    # Frame by frame from irregular chunks, one decision per frame as it appears.
+    ex, det, streamed = PzeFeatureExtractor(CFG), detector(), []
+    rng = np.random.default_rng(3)
+    i = 0
+    while i < len(x):
+        n = int(rng.integers(1, 120))
+        for f in ex.push(i, x[i : i + n], i / CFG.sample_rate, CFG.sample_rate):
+            streamed.append(det.step(f, eff))
+        i += n
+    assert decisions_equal(whole, streamed)
+    # A different future leaves every earlier decision bit-identical.
+    k = 6000
+    y = x.copy()
+    y[k:] = rng.normal(0, 0.05, y[k:].shape)
+    other_frames = extract_all(y, CFG)
+    other = detector().run(other_frames, np.tile(eff, (len(other_frames), 1)))
+    past = [d for d in whole if d.last_sample_index < k]
+    assert past and decisions_equal(past, [d for d in other if d.last_sample_index < k])
+    assert not decisions_equal(whole, other)
+
+
+def test_streaming_gru_equals_the_sequence_forward_pass(tmp_path):
+    det = random_gru(tmp_path, seed=1)
+    fs = frame_dataset(synthetic_trial(2), CFG)
+    streamed = np.stack([det.step(f, fs.effort[k]).probability for k, f in enumerate(fs.frames)])
+    whole = sequence_probabilities(det.net, fs)
+    np.testing.assert_allclose(streamed, whole, atol=2e-5)
+
+
+def test_hysteresis_thresholds_and_minimum_frames():
+    h = Hysteresis(DecisionConfig(on_threshold=0.6, off_threshold=0.4, min_on_frames=2, min_off_frames=3, warmup_frames=0))
+    seq = [0.7, 0.3, 0.7, 0.7, 0.5, 0.3, 0.3, 0.5, 0.3, 0.3, 0.3, 0.9]
+    flags = [h.update(p, 0.1 * k) for k, p in enumerate(seq)]
+    assert flags == [False, False, False, True, True, True, True, True, True, True, False, False]
+    with pytest.raises(ValueError, match="off_threshold <= on_threshold"):
+        DecisionConfig(on_threshold=0.3, off_threshold=0.5)
+
+
+def test_baseline_detects_synthetic_slip_and_stays_quiet_without_slip():
+    det = BaselineSlipDetector(CFG, BaselineParams(z_threshold=8.0, floor_time_constant=1.0))
+    for seed in range(4):
+        fs = frame_dataset(synthetic_trial(seed, slip=True), CFG)
+        dec = det.run(fs.frames, fs.effort)
+        det.reset()
+        sc = score_trial(fs.stamp, np.array([d.slip for d in dec]), fs.trial.truth_t, fs.trial.truth_slip)
+        assert sc.events == 1 and sc.detected == 1 and sc.false_alarms == 0
+        assert 0.0 <= sc.onset_delays[0] < 0.015
+        first = next(d for d in dec if d.slip)
+        assert first.onset_stamp == first.stamp and first.slip_duration == 0.0 and first.confidence >= 0.6
+        fs = frame_dataset(synthetic_trial(100 + seed, slip=False), CFG)
+        assert not any(d.slip for d in det.run(fs.frames, fs.effort))
+        det.reset()
+
+
+@pytest.mark.parametrize("kind", ["gru", "baseline"])
+def test_gap_resets_state_invalid_channels_degrade_and_the_detector_recovers(kind, tmp_path):
+    det = random_gru(tmp_path) if kind == "gru" else BaselineSlipDetector(CFG)
+    frames = extract_all(synthetic_trial(4).pze, CFG)
+    eff = np.zeros(J)
+    out = [det.step(f, eff) for f in frames[:50]]
+    assert out[0].status == STATUS_INPUT_RESET  # first frame of the stream (RESET)
+    assert [d.status for d in out[1:3]] == [STATUS_WARMING_UP] * 2 and out[3].status == STATUS_OK
+    # A gap: state reset, warm-up, then exactly what a fresh detector gives.
+    g = dataclasses.replace(frames[50], continuity=CONTINUITY_GAP, status_message="gap of 7 samples")
+    after = [det.step(g, eff)] + [det.step(f, eff) for f in frames[51:80]]
+    assert after[0].status == STATUS_INPUT_RESET and "gap of 7 samples" in after[0].status_message
+    fresh_det = random_gru(tmp_path) if kind == "gru" else BaselineSlipDetector(CFG)
+    fresh = [fresh_det.step(g, eff)] + [fresh_det.step(f, eff) for f in frames[51:80]]
+    assert decisions_equal(after, fresh)
+    # Reordered chunk: reported, no reset.
+    r = det.step(dataclasses.replace(frames[80], continuity=CONTINUITY_REORDERED, status_message="dropped"), eff)
+    assert r.status == STATUS_OK and "dropped" in r.status_message
+    # Invalid channel: probability 0 there, degraded, named.
+    valid = np.ones(12, bool)
+    valid[5] = False
+    d = det.step(dataclasses.replace(frames[81], channel_valid=valid), eff)
+    assert d.status == STATUS_DEGRADED and d.probability[5] == 0.0 and PAD_NAMES[5] in d.status_message
+    # No effort: degraded, still a decision; clean data again: OK.
+    assert det.step(frames[82], None).status == STATUS_DEGRADED
+    assert det.step(frames[83], eff).status == STATUS_OK
+
+
+def test_bad_shapes_raise_value_errors_naming_them(tmp_path):
+    det = random_gru(tmp_path)
+    f = extract_all(synthetic_trial(1).pze, CFG)[0]
+    with pytest.raises(ValueError, match=r"log_energy has shape \(12, 3\)"):
+        det.step(dataclasses.replace(f, log_energy=f.log_energy[:, :3]), np.zeros(J))
+    with pytest.raises(ValueError, match=r"effort has shape \(13,\)"):
+        det.step(f, np.zeros(13))
+
+
+def test_metrics_follow_the_design_definitions():
+    t = np.arange(0, 2.0, 0.001)
+    truth = (t >= 0.5) & (t < 0.8)
+    truth |= (t >= 0.82) & (t < 0.9)  # chatter 20 ms after: same event
+    assert truth_events(t, truth) == [(0.5, pytest.approx(0.899))]
+    dt = np.arange(0, 2.0, 0.0016)
+    det = ((dt >= 0.506) & (dt < 0.92)) | ((dt >= 1.5) & (dt < 1.52))
+    s = score_trial(dt, det, t, truth)
+    assert s.events == 1 and s.detected == 1 and s.false_alarms == 1
+    assert s.onset_delays[0] == pytest.approx(0.5072 - 0.5, abs=1e-9)
+    assert s.offset_delays[0] == pytest.approx(0.92 - 0.899, abs=2e-3)
+    miss = score_trial(dt, dt < 0, t, truth)
+    assert miss.detected == 0 and miss.false_alarms == 0
+    assert intervals(np.arange(5.0), np.array([0, 1, 1, 0, 1], bool)) == [(1.0, 3.0), (4.0, 4.0)]

@@ -1,0 +1,96 @@
+"""The shipped model file, and refusal of missing, corrupt or mismatched models (core and node)."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+import torch
+
+from rsc_common.testing import start_node, stop_process
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pze_features import FeatureConfig
+from rsc_slip_detector.baseline import default_baseline_path, load_baseline
+from rsc_slip_detector.detector import DecisionConfig
+from rsc_slip_detector.gru import (
+    MAX_MODEL_BYTES,
+    GruSlipDetector,
+    ModelError,
+    SlipGRUNet,
+    default_model_path,
+    input_size,
+    save_model,
+)
+
+
+def test_shipped_model_is_small_complete_and_loads():
+    path = default_model_path()
+    assert path.is_file(), path
+    assert path.stat().st_size < MAX_MODEL_BYTES
+    det = GruSlipDetector.load(path, expect_config=FeatureConfig(), expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
+    meta = det.metadata
+    assert set(meta) >= {"feature_config", "channel_names", "joint_names", "architecture", "decision", "training"}
+    assert {"source", "seed", "git_commit", "train_config", "trials"} <= set(meta["training"])
+    assert det.feature_config == FeatureConfig()
+    params, dec = load_baseline(default_baseline_path())
+    assert 0 <= dec.off_threshold <= dec.on_threshold <= 1 and params.z_threshold > 0
+
+
+def _tiny(tmp_path, name="m.pt", channels=PAD_NAMES, cfg=None):
+    cfg = cfg or FeatureConfig()
+    net = SlipGRUNet(input_size(len(channels), cfg.num_bands, len(JOINT_NAMES)), 8, 1, len(channels))
+    path = tmp_path / name
+    save_model(path, net, cfg, channels, JOINT_NAMES, DecisionConfig(), {"source": "test"})
+    return path
+
+
+def test_missing_corrupt_and_mismatched_models_raise_model_errors(tmp_path):
+    with pytest.raises(ModelError, match="does not exist"):
+        GruSlipDetector.load(tmp_path / "none.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"\x00not a model at all")
+    with pytest.raises(ModelError, match="corrupt"):
+        GruSlipDetector.load(bad)
+    good = _tiny(tmp_path)
+    trunc = tmp_path / "trunc.pt"
+    trunc.write_bytes(good.read_bytes()[:-200])
+    with pytest.raises(ModelError, match="corrupt"):
+        GruSlipDetector.load(trunc)
+    with pytest.raises(ModelError, match="trained on features"):
+        GruSlipDetector.load(good, expect_config=FeatureConfig(window_samples=128))
+    other = _tiny(tmp_path, "rev.pt", channels=tuple(reversed(PAD_NAMES)))
+    with pytest.raises(ModelError, match="channels"):
+        GruSlipDetector.load(other, expect_channels=PAD_NAMES)
+    blob = torch.load(good, weights_only=True)
+    blob["metadata"]["architecture"]["hidden_size"] = 16  # weights are 8 wide
+    wrong = tmp_path / "wrong.pt"
+    buf = io.BytesIO()
+    torch.save(blob, buf)
+    wrong.write_bytes(buf.getvalue())
+    with pytest.raises(ModelError, match="weights do not fit"):
+        GruSlipDetector.load(wrong)
+    blob["metadata"]["architecture"]["input_size"] = 3
+    torch.save(blob, wrong)
+    with pytest.raises(ModelError, match="does not match the feature layout"):
+        GruSlipDetector.load(wrong)
+
+
+@pytest.mark.parametrize("case", ["missing", "corrupt", "mismatched"])
+def test_node_refuses_to_start_with_a_clear_message(case, tmp_path):
+    if case == "missing":
+        path, fragment = tmp_path / "absent.pt", "does not exist"
+    elif case == "corrupt":
+        path, fragment = tmp_path / "corrupt.pt", "corrupt"
+        path.write_bytes(b"PK\x03\x04 garbage")
+    else:
+        path, fragment = _tiny(tmp_path, channels=tuple(reversed(PAD_NAMES))), "differ"
+    log = tmp_path / "node.log"
+    proc = start_node("rsc_slip_detector", "slip_detector", ["-p", f"model_path:={path}"], log_path=log)
+    try:
+        code = proc.wait(timeout=30.0)
+    finally:
+        stop_process(proc)
+    text = log.read_text()
+    assert code == 2, text
+    assert "refused to start" in text and "model_path" in text and fragment in text, text
+    assert "Traceback" not in text

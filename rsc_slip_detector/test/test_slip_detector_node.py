@@ -1,0 +1,137 @@
+"""The slip_detector executable: one SlipState per frame, equal to the core; bad input
+is logged, counted and survived; a gap resets the state and the detector recovers."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from rsc_common.conversions import sec_to_stamp
+from rsc_common.testing import start_node, stop_process, wait_for
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_msgs.msg import PzeFeatures, SlipState
+from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, extract_all
+from rsc_slip_detector.evaluation import make_detector
+from rsc_slip_detector.trials import synthetic_trial
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+RELIABLE_ARGS = []
+for topic, kind in (("/tactile/pze/features", "subscription"), ("/joint_states", "subscription")):
+    RELIABLE_ARGS += ["-p", f"qos_overrides.{topic}.{kind}.reliability:=reliable",
+                      "-p", f"qos_overrides.{topic}.{kind}.depth:=1000"]
+
+
+@pytest.fixture
+def probe():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("slip_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def features_msg(f, cfg: FeatureConfig) -> PzeFeatures:
+    m = PzeFeatures()
+    m.header.stamp = sec_to_stamp(f.stamp)
+    m.header.frame_id = "palm"
+    m.last_sample_index = f.last_sample_index
+    m.window_samples, m.hop_samples, m.sample_rate = cfg.window_samples, cfg.hop_samples, cfg.sample_rate
+    m.num_channels, m.num_bands = cfg.num_channels, cfg.num_bands
+    m.channel_names = list(PAD_NAMES)
+    m.band_low_hz = cfg.band_low_hz.tolist()
+    m.band_high_hz = cfg.band_high_hz.tolist()
+    m.log_energy = f.log_energy.ravel().astype(float).tolist()
+    m.channel_valid = f.channel_valid.tolist()
+    m.continuity = f.continuity
+    m.status_message = f.status_message
+    return m
+
+
+@pytest.mark.parametrize("kind", ["gru", "baseline"])
+def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe, tmp_path):
+    node, ex = probe
+    cfg = FeatureConfig()
+    tr = synthetic_trial(11)
+    frames = extract_all(tr.pze, cfg, t0=100.0)
+    gap_at = 300
+    frames[gap_at] = dataclasses.replace(frames[gap_at], continuity=CONTINUITY_GAP, status_message="gap of 5 samples")
+    effort = np.linspace(-0.3, 0.3, len(JOINT_NAMES)).astype(np.float32)
+    det = make_detector(kind)
+    expected = [det.step(f, effort, round(f.stamp * 1e9) / 1e9) for f in frames]
+
+    got: list[SlipState] = []
+    fpub = node.create_publisher(PzeFeatures, "tactile/pze/features", QOS)
+    jpub = node.create_publisher(JointState, "joint_states", QOS)
+    node.create_subscription(SlipState, "slip/state", got.append, QOS)
+    log = tmp_path / "slip_detector.log"
+    proc = start_node("rsc_slip_detector", "slip_detector", [*RELIABLE_ARGS, "-p", f"detector:={kind}"], log_path=log)
+    spin = lambda: ex.spin_once(timeout_sec=0.02)  # noqa: E731
+    try:
+        assert wait_for(lambda: fpub.get_subscription_count() > 0 and jpub.get_subscription_count() > 0
+                        and node.count_publishers("slip/state") > 0, 30.0, spin), log.read_text()
+        bad_js = JointState(name=["f1_rot"], effort=[1.0])
+        bad_js.header.stamp = sec_to_stamp(99.0)
+        jpub.publish(bad_js)  # missing joints: skipped
+        js = JointState(name=list(JOINT_NAMES), effort=effort.astype(float).tolist())
+        # Prime until a decision shows the joint state arrived (a message published while
+        # the reader is still matching the writer can be lost); the RESET-flagged first
+        # frame of the real stream then resets the detector completely.
+        for _ in range(50):
+            js.header.stamp = sec_to_stamp(99.99)
+            jpub.publish(js)
+            n = len(got)
+            fpub.publish(features_msg(frames[0], cfg))
+            assert wait_for(lambda n=n: len(got) > n, 20.0, spin), log.read_text()
+            if "no valid joint effort" not in got[-1].status_message:
+                break
+        else:
+            raise AssertionError("joint states never reached the detector")
+        got.clear()
+        fpub.publish(features_msg(frames[0], cfg))
+        assert wait_for(lambda: len(got) == 1, 20.0, spin), log.read_text()
+        broken = features_msg(frames[1], cfg)
+        broken.log_energy = broken.log_energy[:-1]  # malformed: skipped, not a crash
+        fpub.publish(broken)
+        for f in frames[1:]:
+            fpub.publish(features_msg(f, cfg))
+            js.header.stamp = sec_to_stamp(f.stamp)
+            jpub.publish(js)
+            spin()
+        assert wait_for(lambda: len(got) >= len(frames), 60.0, spin), (len(got), log.read_text())
+        assert proc.poll() is None
+        # Let the node go idle: a SIGINT that lands inside rclpy's message conversion
+        # surfaces as a RuntimeError from take_message instead of a clean shutdown.
+        n = len(got)
+        wait_for(lambda: False, 0.3, spin)
+        assert len(got) == n
+    finally:
+        code = stop_process(proc)
+    text = log.read_text()
+    assert code == 0, text
+    assert len(got) == len(frames)
+    for g, e, f in zip(got, expected, frames, strict=True):
+        assert g.header.stamp == sec_to_stamp(f.stamp)
+        assert g.slip == e.slip and g.status == e.status, (f.last_sample_index, g.status_message, e.status_message)
+        np.testing.assert_array_equal(np.asarray(g.probability, np.float32), e.probability)
+        assert g.detector == kind and list(g.channel_names) == list(PAD_NAMES)
+    assert got[gap_at].status == SlipState.STATUS_INPUT_RESET
+    assert got[gap_at + 10].status == SlipState.STATUS_OK  # recovered on the next clean frames
+    assert any(g.slip for g in got)
+    rise = next(g for g in got if g.slip)
+    assert rise.onset_stamp == rise.header.stamp
+    for fragment in ("feature frame skipped", "joint state skipped", "state reset"):
+        assert fragment in text, f"{fragment!r} not logged:\n{text}"
