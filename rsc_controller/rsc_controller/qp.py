@@ -35,6 +35,11 @@ from enum import IntEnum
 import numpy as np
 import proxsuite
 
+try:  # pinned in requirements.lock (cvxpy and osqp need it); numpy is the fallback.
+    from scipy.linalg import lapack as _lapack
+except ImportError:  # pragma: no cover
+    _lapack = None
+
 _PQ = proxsuite.proxqp
 
 
@@ -108,9 +113,9 @@ def qp_matrices(
     Vr = V.reshape(n, 3, k)
     An = Vr[:, 0, :]
     At = Vr[:, 1:, :].reshape(2 * n, k)
-    Anc = An - An.mean(axis=0)
-    H = 2.0 * (At.T @ At + (Anc.T @ Anc) / n)
     g = -An.sum(axis=0)
+    Anc = An + g / n  # centred normal rows
+    H = 2.0 * (At.T @ At + (Anc.T @ Anc) / n)
     m = J.shape[1]
     C = np.empty((m + n, k))
     C[:m] = J.T @ V
@@ -141,11 +146,29 @@ def validate_problem(V: np.ndarray, J: np.ndarray, tau_min: np.ndarray, tau_max:
     m = J.shape[1]
     if tau_min.shape != (m,) or tau_max.shape != (m,):
         raise ValueError(f"tau_min {tau_min.shape} / tau_max {tau_max.shape}: expected shape ({m},)")
-    for what, arr in (("V", V), ("J", J), ("tau_min", tau_min), ("tau_max", tau_max)):
-        if not np.isfinite(arr).all():
-            raise ValueError(f"{what} has non-finite entries")
-    if np.any(tau_min > 0.0) or np.any(tau_max < 0.0):
+    # One reduction for the common case; the details only when something is wrong.
+    if not np.isfinite(V.sum() + J.sum() + tau_min.sum() + tau_max.sum()):
+        for what, arr in (("V", V), ("J", J), ("tau_min", tau_min), ("tau_max", tau_max)):
+            if not np.isfinite(arr).all():
+                raise ValueError(f"{what} has non-finite entries")
+    if tau_min.max() > 0.0 or tau_max.min() < 0.0:
         raise ValueError("torque box must contain 0 (tau_min <= 0 <= tau_max) so that f0 = 0 is feasible")
+
+
+def _full_column_rank(M: np.ndarray, tol: float) -> bool:
+    """Cholesky of M^T M succeeds with diag ratio above ``tol`` (LAPACK directly when scipy is there)."""
+    S = M.T @ M
+    if _lapack is not None:
+        c, info = _lapack.dpotrf(S, lower=1)
+        if info != 0:
+            return False
+        d = np.diagonal(c)
+    else:
+        try:
+            d = np.diagonal(np.linalg.cholesky(S))
+        except np.linalg.LinAlgError:
+            return False
+    return bool(d.min() > tol * d.max())
 
 
 class ProfileQP:
@@ -237,12 +260,7 @@ class ProfileQP:
             return self._fail(QPStatus.DEGENERATE, n3, 0, t0, "no controllable internal-force direction (k = 0)")
         H, g, C, lo, hi = qp_matrices(V, J, tau_min, tau_max)
         m = J.shape[1]
-        JV = C[:m]
-        try:
-            d = np.diag(np.linalg.cholesky(JV.T @ JV))
-            bounded = float(d.min()) > self.rank_tolerance * float(d.max())
-        except np.linalg.LinAlgError:
-            bounded = False
+        bounded = _full_column_rank(C[:m], self.rank_tolerance)
         if not bounded:
             return self._fail(
                 QPStatus.DEGENERATE, n3, k, t0,
@@ -275,7 +293,7 @@ class ProfileQP:
         else:
             status, msg = QPStatus.NOT_RUN, f"proxsuite status {st}"
         f_raw = V @ lam
-        norm = float(np.linalg.norm(f_raw))
+        norm = float(np.sqrt(f_raw @ f_raw))
         if status == QPStatus.SOLVED and norm < self.zero_tolerance:
             status, msg = QPStatus.DEGENERATE, "zero profile: no internal force raises the normal loads"
         if status == QPStatus.SOLVED:
@@ -287,7 +305,8 @@ class ProfileQP:
             self._key = None
             f0 = np.zeros(n3)
         return ProfileResult(
-            status=status, f0=f0, f0_raw=f_raw, lam=lam, objective=profile_objective(f_raw),
+            # The paper's objective is minus the proxsuite one.
+            status=status, f0=f0, f0_raw=f_raw, lam=lam, objective=-float(0.5 * lam @ H @ lam + g @ lam),
             iterations=int(info.iter), solve_time_ms=(time.perf_counter() - t0) * 1e3,
             primal_residual=float(info.pri_res), dual_residual=float(info.dua_res), message=msg, z=np.array(res.z),
         )

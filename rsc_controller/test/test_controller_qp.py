@@ -133,6 +133,7 @@ def test_proxsuite_equals_cvxpy_clarabel(case: str) -> None:
     res = ProfileQP().solve(V, J, lo, hi, key=1)
     assert res.status == QPStatus.SOLVED, res.message
     ref = cvxpy_reference(G, J, lo, hi, exclude)
+    assert res.objective == pytest.approx(profile_objective(res.f0_raw), rel=1e-12, abs=1e-12)
     assert profile_objective(res.f0_raw) == pytest.approx(profile_objective(ref), rel=1e-6)
     np.testing.assert_allclose(res.f0_raw, ref, rtol=0, atol=1e-6 * np.linalg.norm(ref))
 
