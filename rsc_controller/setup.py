@@ -21,6 +21,8 @@ setup(
             "internal_force_controller = rsc_controller.internal_force_controller_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
-        "rsc.commands": [],
+        "rsc.commands": [
+            "bench.grasp = rsc_controller.bench:main",
+        ],
     },
 )

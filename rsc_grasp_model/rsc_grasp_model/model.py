@@ -34,6 +34,8 @@ _REF_FALLBACK = np.array([1.0, 0.0, 0.0])
 _MIN_PROJECTION = 0.3
 #: [m] contact positions farther than this from the palm origin are a unit error.
 MAX_CONTACT_DISTANCE = 1.0
+#: Smallest relative eigenvalue threshold usable on a Gram matrix (see centroid_row_space).
+_GRAM_FLOOR = 1e-13
 #: Allowed deviation of a normal's length from 1 (it is renormalized within it).
 NORMAL_LENGTH_TOLERANCE = 1e-3
 
@@ -313,7 +315,8 @@ def centroid_row_space(G: np.ndarray, rank_tolerance: float = 1e-9) -> tuple[np.
         builds it by default).
     rank_tolerance : float
         Relative tolerance on the singular values of G with its moment rows scaled by
-        1 / (largest lever arm), as in :func:`null_space_basis`.
+        1 / (largest lever arm), as in :func:`null_space_basis`; effectively at least
+        ~3e-7 here (see the note on the Gram floor in the code).
 
     Returns
     -------
@@ -329,7 +332,11 @@ def centroid_row_space(G: np.ndarray, rank_tolerance: float = 1e-9) -> tuple[np.
     lever2 = float(np.max(np.einsum("ij,ij->j", Gm, Gm))) if n else 0.0
     # Scaled singular values: sqrt(n) for the force block, sqrt(w / lever^2) for the moments.
     smax = max(float(np.sqrt(n)), float(np.sqrt(max(w[-1], 0.0) / lever2)) if lever2 > 0 else 0.0)
-    keep = w > (rank_tolerance * smax) ** 2 * lever2 if lever2 > 0 else np.zeros(3, dtype=bool)
+    # Eigenvalues of a Gram matrix carry an absolute error ~ eps * w_max: the relative
+    # threshold on them cannot go below ~1e-13 (singular values: ~3e-7) without
+    # counting rounding noise as rank (two contacts would flicker between rank 5 and 6).
+    rel = max(rank_tolerance**2, _GRAM_FLOOR)
+    keep = w > rel * smax**2 * lever2 if lever2 > 0 else np.zeros(3, dtype=bool)
     Q = np.empty((3 * n, 3 + int(keep.sum())))
     Q[:, :3] = Gf.T / np.sqrt(n)
     Q[:, 3:] = (Gm.T @ U[:, keep]) / np.sqrt(w[keep])
@@ -360,7 +367,7 @@ def controllable_basis(Q: np.ndarray, J: np.ndarray, tolerance: float = 1e-6) ->
     """
     n3, m = J.shape
     A = J - Q @ (Q.T @ J)
-    thr = (tolerance * float(np.sqrt(np.einsum("ij,ij->", J, J)))) ** 2
+    thr = max(tolerance**2, _GRAM_FLOOR) * float(np.einsum("ij,ij->", J, J))
     if n3 <= m:
         w, U = _eigh(A @ A.T)
         w, U = w[::-1], U[:, ::-1]

@@ -125,6 +125,23 @@ def test_antipodal_one_direction_along_the_line(kin: HandKinematics) -> None:
     np.testing.assert_allclose(F[0], -F[1], atol=1e-12)
 
 
+def test_rank_decisions_do_not_flicker(kin: HandKinematics) -> None:
+    """Two contacts on a moving hand: always rank G = 5, one internal direction."""
+    gm = GraspModeler(kin)
+    rng = np.random.default_rng(4)
+    for n in (2, 3, 12):
+        g = fx.all_pads_grasp(kin, n)
+        q = g.q.copy()
+        dims = set()
+        for _ in range(300):
+            q = q + rng.normal(scale=2e-4, size=14)
+            pos, nrm, _ = kin.pad_contacts(q, g.pads)
+            r = gm.update(pos, nrm, g.pads, q)
+            dims.add((r.null_dim, r.k))
+        assert len(dims) == 1, (n, dims)
+        assert dims.pop()[0] == (1 if n == 2 else 3 * n - 6)
+
+
 def test_paper_three_finger_cylinder_null_space() -> None:
     p, nr = fx.cylinder_grasp(fx.PAPER_THREE_FINGER_ANGLES)
     R = contact_frames(nr)
