@@ -71,12 +71,13 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
     t = [10.0]
     last_slip = [0.0]
 
-    def feed(slip: bool | None) -> None:
+    def feed(slip: bool | None, contacts: bool = True) -> None:
         t[0] += 0.01
         js = JointState(name=list(JOINT_NAMES), position=grasp.q.tolist())
         js.header.stamp = sec_to_stamp(t[0])
         pub_j.publish(js)
-        pub_c.publish(contact_set(t[0], grasp))
+        if contacts:
+            pub_c.publish(contact_set(t[0], grasp))
         base = TorqueCommand(joint_names=list(JOINT_NAMES), effort=tau_base.tolist(), source="upstream")
         base.header.stamp = sec_to_stamp(t[0])
         pub_b.publish(base)
@@ -140,6 +141,15 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
         assert st.watchdog_active and st.alpha == 0.0
         # No fresh slip state: commands carry the tau_base stamps, newer than any slip state.
         assert stamp_to_ns(cmds[-1].header.stamp) > stamp_to_ns(sec_to_stamp(last_slip[0]))
+
+        # 3. Slip states again, but no more contact sets: grasp_model stops republishing
+        #    (contact_timeout), the model goes stale, the watchdog says so.
+        n_before = len(status)
+
+        def model_stale() -> bool:
+            return any(s.watchdog_active and "grasp model is" in s.watchdog_reason for s in status[n_before:])
+
+        assert wait_for(model_stale, 30.0, spin=lambda: feed(True, contacts=False)), "stale model not detected"
         assert gm.poll() is None and ctrl.poll() is None
     finally:
         node.destroy_node()

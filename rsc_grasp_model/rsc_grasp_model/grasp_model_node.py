@@ -4,7 +4,9 @@ Subscribes ``contacts`` (rsc_msgs/ContactSet, reliable) and ``joint_states``
 (sensor_msgs/JointState, sensor QoS); publishes ``grasp/model`` (rsc_msgs/GraspModel,
 reliable + transient local) at once when the set of contacting pads changes and at
 ``publish_rate`` otherwise, from the newest contact set, stamped with that contact
-set's stamp. The model itself is :class:`rsc_grasp_model.model.GraspModeler`.
+set's stamp, as long as that contact set is younger than ``contact_timeout`` (an old
+set republished would look fresh to the controller). The model itself is
+:class:`rsc_grasp_model.model.GraspModeler`.
 
 It never crashes on a contact set: one that cannot give a model (fewer than two
 contacts, coincident or collinear contacts, NaN, a unit error, an unknown link, a frame
@@ -41,6 +43,11 @@ PARAMS = (
     ),
     ParamSpec("min_separation", 1e-3, "Contacts closer than this are the same point (refused) [m].", low=0.0, high=0.1),
     ParamSpec("collinear_tolerance", 1e-4, "3+ contacts within this of one line are collinear (refused) [m].", low=0.0, high=0.1),
+    ParamSpec(
+        "contact_timeout", 0.25,
+        "Stop republishing when the newest contact set is older than this (the controller's watchdog then trips) [s].",
+        low=0.001, high=3600.0,
+    ),
     ParamSpec("urdf", "", "Gripper URDF path; empty = rsc_description's URDF [path].", read_only=True),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
@@ -94,6 +101,7 @@ class GraspModelNode(Node):
         self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
         self.q: np.ndarray | None = None
         self.latest: ContactSet | None = None
+        self.latest_time = 0.0
         self._pads: tuple[str, ...] | None = None
         self.version = 0
         self.pub = self.create_publisher(GraspModel, "grasp/model", LATCHED, qos_overriding_options=overridable())
@@ -150,15 +158,24 @@ class GraspModelNode(Node):
     def on_contacts(self, msg: ContactSet) -> None:
         self.counts["contact_sets"] += 1
         self.latest = msg
+        self.latest_time = self._now()
         pads = tuple(c.pad_name for c in msg.contacts)
         if pads != self._pads:
             self._pads = pads
             self.version += 1
             self.publish_model()
 
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def on_timer(self) -> None:
-        if self.latest is not None:
-            self.publish_model()
+        if self.latest is None:
+            return
+        if self._now() - self.latest_time > float(self.params["contact_timeout"]):
+            # Republishing an old contact set would look fresh downstream.
+            self.counts["contacts_stale"] += 1
+            return
+        self.publish_model()
 
     # -- model ----------------------------------------------------------------------------
     def compute(self, msg: ContactSet) -> GraspModelResult:
