@@ -25,6 +25,9 @@ setup(
             "sim_bridge = rsc_sim_bridge.sim_bridge_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
-        "rsc.commands": [],
+        "rsc.commands": [
+            "sim = rsc_sim_bridge.cli:sim",
+            "bench.sim = rsc_sim_bridge.cli:bench",
+        ],
     },
 )

@@ -1,50 +1,374 @@
-"""Node ``sim_bridge``: the simulated gripper and bench, as a hardware driver would appear.
+"""Node ``sim_bridge``: the simulated gripper and traction bench, as a hardware driver.
 
-Foundation version: declares the interface and publishes /clock; the simulator core
-arrives with the simulation work.
+Publishes ``/clock`` (rosgraph_msgs/Clock), ``joint_states`` (sensor_msgs/JointState,
+effort = measured torque), ``tactile/pze/raw`` (rsc_msgs/PzeChunk, one chunk of 10 x 12
+samples per physics step), ``tactile/pzr/frames`` (rsc_msgs/PzrFrame, ~100 Hz),
+``bench/state`` (rsc_msgs/BenchState, ground truth: the control path never reads it) and
+``hand/torque_base`` (rsc_msgs/TorqueCommand, the scripted upstream grasp). Subscribes
+``hand/torque_command``: applied while its arrival is at most ``command_freshness`` of sim
+time old, else tau_base; a command with wrong joint names or lengths or a non-finite
+value is rejected with a warning, counted, and never applied.
+
+Time modes: ``lockstep`` steps as fast as it can; with ``sync_period`` > 0 it waits after
+each period of sim time (at most ``sync_timeout`` wall seconds, then warns) until a torque
+command stamped at or after the start of that period has arrived, so a closed loop sees
+the same sim-time latency whatever the machine load. ``realtime`` follows the wall clock
+(times ``real_time_factor``). The physics and signals are the core's
+(:class:`rsc_sim_bridge.sim.Simulation`); this module only converts and wires.
 """
 
 from __future__ import annotations
 
+import array
+import importlib
+import math
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
 from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from rsc_common.conversions import sec_to_stamp
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParamSpec, declare_parameters
-from rsc_common.qos import RELIABLE, SENSOR
+from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
+from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_description.hand import JOINT_NAMES
 from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
+from rsc_sim_bridge import messages as M
+from rsc_sim_bridge.sim import Simulation, StepOutput
 
 PARAMS = (
     ParamSpec("scenario", "tri_asym_10N", "Scenario name or YAML path.", read_only=True),
     ParamSpec("seed", 0, "Seed of every random draw of the scenario [1].", low=0, high=2**31 - 1, read_only=True),
     ParamSpec("time_step", 0.001, "Physics step [s].", low=1e-4, high=0.01, read_only=True),
     ParamSpec("time_mode", "lockstep", "Time mode.", choices=("lockstep", "realtime"), read_only=True),
+    ParamSpec(
+        "sync_period",
+        0.0,
+        "Lockstep: sim time between waits for a torque command, 0 = never wait [s].",
+        low=0.0,
+        high=1.0,
+        read_only=True,
+    ),
+    ParamSpec("sync_timeout", 1.0, "Lockstep: longest wall-clock wait for a torque command [s].", low=0.001, high=60.0),
+    ParamSpec(
+        "command_freshness",
+        0.02,
+        "A torque command is applied for this much sim time after arrival [s].",
+        low=0.0,
+        high=10.0,
+    ),
+    ParamSpec(
+        "real_time_factor", 1.0, "Realtime mode: sim seconds per wall second [1].", low=0.01, high=100.0, read_only=True
+    ),
+    ParamSpec("duration", 0.0, "Sim time to run; 0 = the scenario's duration [s].", low=0.0, high=1e6, read_only=True),
+    ParamSpec(
+        "exit_on_end",
+        False,
+        "Exit with code 0 when the duration is reached (else hold still, publish nothing).",
+        read_only=True,
+    ),
+    ParamSpec(
+        "record_dir",
+        "",
+        "Write every published topic to this rosbag2/MCAP folder; empty = no recording [path].",
+        read_only=True,
+    ),
+    ParamSpec("tactile", True, "Synthesize PzE and PzR.", read_only=True),
+    ParamSpec("gui", False, "Open the PyBullet GUI.", read_only=True),
+    ParamSpec("joint_state_every", 1, "Publish joint_states every n physics steps [1].", low=1, high=1000),
+    ParamSpec("bench_every", 1, "Publish bench/state every n physics steps [1].", low=1, high=1000),
+    ParamSpec("base_every", 1, "Publish hand/torque_base every n physics steps [1].", low=1, high=1000),
+    ParamSpec(
+        "max_steps_per_tick", 20, "Steps per executor callback before serving subscriptions [1].", low=1, high=10000
+    ),
+    ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
 
 
-class SimBridgeNode(Node):
+class RclpyTypes:
+    """Message back-end of :mod:`rsc_sim_bridge.messages` on rclpy classes."""
+
     def __init__(self) -> None:
-        super().__init__("sim_bridge")
+        self._cache: dict[str, Any] = {}
+
+    def __call__(self, typename: str) -> Any:
+        t = self._cache.get(typename)
+        if t is None:
+            pkg, _, name = typename.split("/")
+            t = self._cache[typename] = getattr(importlib.import_module(f"{pkg}.msg"), name)
+        return t
+
+    @staticmethod
+    def f64(x: np.ndarray) -> array.array:
+        return array.array("d", np.ascontiguousarray(x, dtype=np.float64).tobytes())
+
+    @staticmethod
+    def f32(x: np.ndarray) -> array.array:
+        return array.array("f", np.ascontiguousarray(x, dtype=np.float32).tobytes())
+
+
+def check_command(msg: TorqueCommand) -> tuple[np.ndarray | None, str]:
+    """Torque vector in JOINT_NAMES order of a command, or (None, reason)."""
+    names = list(msg.joint_names)
+    eff = np.asarray(msg.effort, dtype=float)
+    if len(names) != len(eff):
+        return None, f"{len(names)} joint names but {len(eff)} efforts"
+    if sorted(names) != sorted(JOINT_NAMES):
+        missing = sorted(set(JOINT_NAMES) - set(names))
+        extra = sorted(set(names) - set(JOINT_NAMES))
+        return (
+            None,
+            f"joint names must be exactly the hand's {len(JOINT_NAMES)} joints (missing {missing}, unknown or repeated {extra or 'duplicates'})",
+        )
+    if not np.all(np.isfinite(eff)):
+        return None, "non-finite effort"
+    order = [names.index(n) for n in JOINT_NAMES]
+    return eff[order], ""
+
+
+class SimBridgeNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("sim_bridge", **kwargs)
         self.params = declare_parameters(self, PARAMS)
+        p = self.params
+        try:
+            self.sim = Simulation(
+                p["scenario"], p["seed"], gui=p["gui"], time_step=p["time_step"], tactile=p["tactile"]
+            )
+        except (ValueError, FileNotFoundError) as exc:
+            raise ParameterRefused(f"parameter 'scenario' = {p['scenario']!r}: {exc}") from exc
+        self.T = RclpyTypes()
+        qo = overridable()
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.joint_pub = self.create_publisher(JointState, "joint_states", SENSOR)
-        self.pze_pub = self.create_publisher(PzeChunk, "tactile/pze/raw", SENSOR)
-        self.pzr_pub = self.create_publisher(PzrFrame, "tactile/pzr/frames", SENSOR)
-        self.bench_pub = self.create_publisher(BenchState, "bench/state", RELIABLE)
-        self.base_pub = self.create_publisher(TorqueCommand, "hand/torque_base", RELIABLE)
-        self.create_subscription(TorqueCommand, "hand/torque_command", self.on_command, RELIABLE)
-        self.t = 0.0
-        self.create_timer(self.params["time_step"], self.step)
+        self.joint_pub = self.create_publisher(JointState, "joint_states", SENSOR, qos_overriding_options=qo)
+        self.pze_pub = self.create_publisher(PzeChunk, "tactile/pze/raw", SENSOR, qos_overriding_options=qo)
+        self.pzr_pub = self.create_publisher(PzrFrame, "tactile/pzr/frames", SENSOR, qos_overriding_options=qo)
+        self.bench_pub = self.create_publisher(BenchState, "bench/state", RELIABLE, qos_overriding_options=qo)
+        self.base_pub = self.create_publisher(TorqueCommand, "hand/torque_base", RELIABLE, qos_overriding_options=qo)
+        self.create_subscription(
+            TorqueCommand, "hand/torque_command", self.on_command, RELIABLE, qos_overriding_options=qo
+        )
+        self.duration = p["duration"] or self.sim.duration
+        self.n_steps = round(self.duration / self.sim.dt)
+        self.sync_steps = round(p["sync_period"] / self.sim.dt) if p["sync_period"] > 0 else 0
+        self.cmd: np.ndarray | None = None
+        self.cmd_arrival = -math.inf  # sim time of arrival
+        self.cmd_stamp = -math.inf  # header stamp [s] of the newest valid command
+        self.rejected = 0
+        self.sync_timeouts = 0
+        self._waiting_since: float | None = None
+        self._warned: dict[str, float] = {}
+        self.done = False
+        self._last_base: TorqueCommand | None = None
+        self.busy = 0.0  # wall time spent stepping and publishing [s]
+        self.recorder = None
+        if p["record_dir"]:
+            from rsc_sim_bridge.recording import BagWriter
+
+            try:
+                self.recorder = BagWriter(p["record_dir"], M.TOPICS)
+            except ValueError as exc:
+                raise ParameterRefused(f"parameter 'record_dir': {exc}") from exc
+            self._next_commit = 0.25
+        self.wall0 = time.monotonic()
+        period = 0.0 if p["time_mode"] == "lockstep" else self.sim.dt / p["real_time_factor"]
+        self.timer = self.create_timer(period, self.tick)
+        self.get_logger().info(
+            f"scenario {self.sim.scenario.name!r} seed {self.sim.seed}, {p['time_mode']}, {self.duration:g} s, "
+            f"sync_period {p['sync_period']:g} s"
+        )
+
+    # ------------------------------------------------------------------ input
+    def _warn(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._warned.get(kind, -math.inf) >= self.params["warn_period"]:
+            self._warned[kind] = now
+            self.get_logger().warning(text)
 
     def on_command(self, msg: TorqueCommand) -> None:
-        pass
+        tau, why = check_command(msg)
+        if tau is None:
+            self.rejected += 1
+            self._warn("command", f"rejected torque command #{self.rejected} from {msg.source!r}: {why}")
+            return
+        self.cmd = tau
+        self.cmd_arrival = self.sim.t
+        self.cmd_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self._waiting_since is not None and self.timer.is_canceled():
+            self.timer.reset()
 
-    def step(self) -> None:
-        self.t += self.params["time_step"]
-        self.clock_pub.publish(Clock(clock=sec_to_stamp(self.t)))
+    # ------------------------------------------------------------------ stepping
+    def _sync_ready(self) -> bool:
+        """Lockstep: may the next step run? (False: wait for a command.)
+
+        Before the first step, wait (bounded) until a torque-command publisher is
+        matched, so the loop is closed before the clock starts.
+        """
+        k = self.sim.k
+        if not self.sync_steps:
+            return True
+        if k == 0:
+            if (
+                self.count_publishers(self.resolve_topic_name("hand/torque_command")) > 0
+                and self.count_subscribers(self.resolve_topic_name("hand/torque_base")) > 0
+            ):
+                return self._stop_waiting()
+            return self._wait_or_timeout("a torque-command publisher and a torque-base subscriber")
+        if k % self.sync_steps:
+            return True
+        start = (k - self.sync_steps) * self.sim.dt
+        if self.cmd_stamp >= start - 1e-9:
+            return self._stop_waiting()
+        return self._wait_or_timeout(f"a torque command stamped >= {start:.3f} s")
+
+    def _stop_waiting(self) -> bool:
+        self._waiting_since = None
+        return True
+
+    def _wait_or_timeout(self, what: str) -> bool:
+        now = time.monotonic()
+        if self._waiting_since is None:
+            self._waiting_since = now
+        if now - self._waiting_since >= self.params["sync_timeout"]:
+            self.sync_timeouts += 1
+            self._warn("sync", f"no {what} within {self.params['sync_timeout']} s (wall); continuing")
+            self._waiting_since = None
+            return True
+        return False
+
+    def tick(self) -> None:
+        if self.done:
+            return
+        w0 = time.monotonic()
+        p = self.params
+        if p["time_mode"] == "realtime":
+            due = int((w0 - self.wall0) * p["real_time_factor"] / self.sim.dt) - self.sim.k
+            n = max(0, min(due, p["max_steps_per_tick"]))
+        else:
+            n = p["max_steps_per_tick"]
+        for _ in range(n):
+            if self.sim.k >= self.n_steps:
+                self.finish()
+                break
+            if not self._sync_ready():
+                # Park the timer: the command callback (or the next wall check) resumes it.
+                self.timer.cancel()
+                self._resume_later()
+                break
+            fresh = self.cmd is not None and self.sim.t - self.cmd_arrival <= p["command_freshness"]
+            out = self.sim.step(self.cmd if fresh else None)
+            self.publish(out)
+        self.busy += time.monotonic() - w0
+
+    def _resume_later(self) -> None:
+        # A one-shot wall timer re-checks the sync timeout while parked.
+        def wake() -> None:
+            self._wake.cancel()
+            # While the loop is parked, repeat the newest base torque (same stamp): a
+            # controller that missed it while discovering still gets its input.
+            if self._last_base is not None:
+                self.base_pub.publish(self._last_base)
+            if self.timer.is_canceled():
+                self.timer.reset()
+
+        if getattr(self, "_wake", None) is not None:
+            self._wake.cancel()
+            self.destroy_timer(self._wake)
+        self._wake = self.create_timer(min(0.01, self.params["sync_timeout"]), wake)
+
+    def publish(self, out: StepOutput) -> None:
+        T, p, k = self.T, self.params, out.step
+        msgs: list[tuple[str, Any, Any]] = [
+            ("/clock", self.clock_pub, M.clock(T, out)),
+            ("/tactile/pze/raw", self.pze_pub, M.pze_chunk(T, out)),
+        ]
+        if k % p["joint_state_every"] == 0:
+            msgs.append(("/joint_states", self.joint_pub, M.joint_state(T, out)))
+        if out.pzr is not None:
+            msgs.append(("/tactile/pzr/frames", self.pzr_pub, M.pzr_frame(T, out, self.sim.hand)))
+        if k % p["bench_every"] == 0:
+            msgs.append(("/bench/state", self.bench_pub, M.bench_state(T, out, self.sim.scenario.name, self.sim.seed)))
+        if k % p["base_every"] == 0:
+            self._last_base = M.torque_command(T, out.t, out.tau_base, "upstream")
+            msgs.append(("/hand/torque_base", self.base_pub, self._last_base))
+        t_ns = round(out.t * 1e9)
+        for topic, pub, msg in msgs:
+            pub.publish(msg)
+            if self.recorder is not None:
+                self.recorder.write(topic, t_ns, serialize_message(msg))
+        if self.recorder is not None and out.t >= self._next_commit:
+            self.recorder.commit()
+            self._next_commit += 0.25
+
+    def finish(self) -> None:
+        self.done = True
+        self.timer.cancel()
+        self.close_recorder()
+        self.get_logger().info(
+            f"scenario done at t = {self.sim.t:.3f} s ({self.rejected} rejected commands, {self.sync_timeouts} sync timeouts)"
+        )
+        if self.params["exit_on_end"]:
+            self.context.try_shutdown()
+
+    def close_recorder(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
+
+    def destroy_node(self) -> None:
+        self.close_recorder()
+        self.sim.close()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
     return run_node(SimBridgeNode, args)
+
+
+def bench_node(scenario: str, duration: float) -> dict:
+    """Run the node in-process (no subscribers) in lockstep (sync_period 0) and in realtime.
+
+    Returns realtime factors: lockstep = sim s / wall s running flat out; realtime:
+    ``achieved`` (paced, ~real_time_factor) and ``capacity_factor`` = sim s / wall s spent
+    stepping and publishing, i.e. how much faster than real time it could run.
+    """
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    res: dict = {}
+    for mode in ("lockstep", "realtime"):
+        ctx = Context()
+        rclpy.init(context=ctx)
+        try:
+            node = SimBridgeNode(
+                context=ctx,
+                parameter_overrides=[
+                    Parameter("scenario", value=scenario),
+                    Parameter("time_mode", value=mode),
+                    Parameter("duration", value=float(duration)),
+                    Parameter("exit_on_end", value=False),
+                ],
+            )
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            w0 = time.perf_counter()
+            while not node.done:
+                ex.spin_once(timeout_sec=0.1)
+            wall = time.perf_counter() - w0
+            sim_t = node.sim.t
+            res[mode] = {
+                "realtime_factor": sim_t / wall,
+                "capacity_factor": sim_t / max(node.busy, 1e-9),
+                "simulated_s": sim_t,
+                "wall_s": wall,
+            }
+            ex.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=ctx)
+    return res

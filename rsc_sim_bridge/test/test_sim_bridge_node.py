@@ -1,0 +1,168 @@
+"""The sim_bridge executable as its own process: topics, lockstep sync, command checks, exit."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from rsc_common.conversions import stamp_to_sec
+from rsc_common.qos import RELIABLE, SENSOR
+from rsc_common.testing import start_node, stop_process, wait_for
+from rsc_description import JOINT_NAMES, PAD_NAMES
+from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
+from rsc_sim_bridge.recording import read_bag_mcap, read_bag_rosbags
+from rsc_sim_bridge.sim_bridge_node import check_command
+
+
+@pytest.fixture
+def probe():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("sim_bridge_probe", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _cmd(t: float, effort, names=JOINT_NAMES, source: str = "test") -> TorqueCommand:
+    msg = TorqueCommand(joint_names=list(names), effort=[float(e) for e in effort], source=source)
+    ns = round(t * 1e9)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = ns // 10**9, ns % 10**9
+    return msg
+
+
+def test_sim_bridge_command_validation():
+    good, why = check_command(_cmd(0.0, np.arange(14.0)))
+    assert why == "" and np.array_equal(good, np.arange(14.0))
+    perm = list(reversed(JOINT_NAMES))
+    tau, _ = check_command(_cmd(0.0, np.arange(14.0)[::-1], names=perm))
+    assert np.array_equal(tau, np.arange(14.0))
+    for bad in (
+        _cmd(0.0, np.zeros(13), names=JOINT_NAMES[:13]),
+        _cmd(0.0, np.zeros(13)),
+        _cmd(0.0, [np.nan] + [0.0] * 13),
+        _cmd(0.0, np.zeros(14), names=["x"] * 14),
+    ):
+        tau, why = check_command(bad)
+        assert tau is None and why
+
+
+def test_sim_bridge_lockstep_closed_loop_records_and_exits(probe, tmp_path):
+    """sync_period 2 ms: the bridge waits for the loop's commands; a bad command is never applied."""
+    node, ex = probe
+    bag = tmp_path / "bag"
+    proc = start_node(
+        "rsc_sim_bridge",
+        "sim_bridge",
+        [
+            "-p",
+            "scenario:=sym2_intermediate_20N",
+            "-p",
+            "sync_period:=0.002",
+            "-p",
+            "sync_timeout:=10.0",
+            "-p",
+            "duration:=0.56",
+            "-p",
+            "exit_on_end:=true",
+            "-p",
+            f"record_dir:={bag}",
+        ],
+        log_path=tmp_path / "sim_bridge.log",
+    )
+    got: dict[str, list] = {"pze": [], "joint": [], "pzr": [], "bench": [], "base": [], "clock": []}
+    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+    node.create_subscription(PzeChunk, "tactile/pze/raw", got["pze"].append, deep)
+    node.create_subscription(JointState, "joint_states", got["joint"].append, deep)
+    node.create_subscription(PzrFrame, "tactile/pzr/frames", got["pzr"].append, SENSOR)
+    node.create_subscription(BenchState, "bench/state", got["bench"].append, RELIABLE)
+    node.create_subscription(Clock, "/clock", got["clock"].append, 10)
+    pub = node.create_publisher(TorqueCommand, "hand/torque_command", RELIABLE)
+    zero = np.zeros(len(JOINT_NAMES))
+
+    def on_base(msg: TorqueCommand) -> None:
+        got["base"].append(msg)
+        t = stamp_to_sec(msg.header.stamp)
+        # Closed loop: after 0.45 s answer with a bad command, then with zero torque.
+        if 0.45 <= t < 0.5:
+            pub.publish(_cmd(t, [np.nan] * 14, source="bad"))
+        effort = zero if t >= 0.5 else np.asarray(msg.effort)
+        pub.publish(_cmd(t, effort))
+
+    node.create_subscription(TorqueCommand, "hand/torque_base", on_base, RELIABLE)
+    try:
+        assert wait_for(lambda: proc.poll() is not None, timeout=120.0, spin=lambda: ex.spin_once(timeout_sec=0.01))
+        assert proc.returncode == 0, (tmp_path / "sim_bridge.log").read_text()
+        for _ in range(50):
+            ex.spin_once(timeout_sec=0.01)
+    finally:
+        stop_process(proc)
+    log = (tmp_path / "sim_bridge.log").read_text()
+    assert "rejected torque command" in log and "0 sync timeouts" in log
+    assert got["pze"] and got["bench"] and got["joint"] and got["pzr"]
+    chunk = got["pze"][-1]
+    assert chunk.num_samples == 10 and chunk.num_channels == 12 and list(chunk.channel_names) == list(PAD_NAMES)
+    assert len(chunk.data) == 120 and chunk.sample_rate == 10000.0
+    assert stamp_to_sec(chunk.header.stamp) == pytest.approx(chunk.first_sample_index / 10000.0)
+    # Before 0.45 s the loop echoes tau_base, after 0.5 s it commands zero: effort follows
+    # (measured torque = applied + noise); the NaN command never shows up.
+    js = [m for m in got["joint"] if 0.53 < stamp_to_sec(m.header.stamp) < 0.56]
+    assert js and max(np.abs(np.asarray(m.effort)).max() for m in js) < 0.05
+    early = [m for m in got["joint"] if 0.3 < stamp_to_sec(m.header.stamp) < 0.44]
+    assert early and max(np.abs(np.asarray(m.effort)).max() for m in early) > 0.2
+    assert all(np.all(np.isfinite(m.effort)) for m in got["joint"])
+    # The node's bag has every topic, readable by both readers, up to the end.
+    a, b = read_bag_rosbags(bag), read_bag_mcap(bag)
+    assert len(a["/tactile/pze/raw"]) == len(b["/tactile/pze/raw"]) == 560
+    assert len(a["/bench/state"]) == 560 and len(a["/tactile/pzr/frames"]) == 56
+
+
+def test_sim_bridge_realtime_follows_the_wall_clock(probe, tmp_path):
+    node, ex = probe
+    proc = start_node(
+        "rsc_sim_bridge",
+        "sim_bridge",
+        [
+            "-p",
+            "time_mode:=realtime",
+            "-p",
+            "scenario:=tri_asym_10N",
+            "-p",
+            "duration:=600.0",
+            "-p",
+            "tactile:=false",
+            "-p",
+            "bench_every:=10",
+            "-p",
+            "joint_state_every:=10",
+            "-p",
+            "base_every:=10",
+        ],
+        log_path=tmp_path / "sim_bridge.log",
+    )
+    clocks: list[float] = []
+    node.create_subscription(Clock, "/clock", lambda m: clocks.append(stamp_to_sec(m.clock)), 10)
+    try:
+        assert wait_for(lambda: len(clocks) > 0, timeout=30.0, spin=lambda: ex.spin_once(timeout_sec=0.01))
+        t0, w0 = clocks[-1], time.monotonic()
+        wait_for(lambda: time.monotonic() - w0 > 1.0, timeout=5.0, spin=lambda: ex.spin_once(timeout_sec=0.01))
+        rate = (clocks[-1] - t0) / (time.monotonic() - w0)
+        # Paced by the wall clock: never ahead of it; behind it only by what a loaded
+        # 2-core machine costs (the capacity is measured by ./rsc bench sim).
+        assert 0.4 < rate < 1.1, f"sim seconds per wall second {rate:.2f}"
+    finally:
+        assert stop_process(proc) == 0
