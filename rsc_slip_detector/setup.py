@@ -27,6 +27,7 @@ setup(
         "rsc.commands": [
             "train-detector = rsc_slip_detector.cli:train_detector",
             "eval.detector = rsc_slip_detector.cli:eval_detector",
+            "eval.tradeoff = rsc_slip_detector.cli:eval_tradeoff",
             "bench.detector = rsc_slip_detector.cli:bench_detector",
             "replay = rsc_slip_detector.cli:replay",
         ],

@@ -152,5 +152,88 @@ def replay(argv: list[str]) -> int:
     return replay_main(argv)
 
 
+
+TRADEOFF_CONFIGS: tuple[tuple[int, int, tuple[float, ...]], ...] = (
+    (32, 8, (30.0, 400.0, 700.0, 1300.0, 2500.0)),  # 312 Hz bins: the 30-300 Hz band would be empty
+    (64, 8, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (64, 16, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (64, 32, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (128, 16, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (128, 32, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (256, 64, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+)
+
+
+def eval_tradeoff(argv: list[str]) -> int:
+    """Measure onset/offset delay and false alarms versus FFT window and hop (baseline + small GRUs)."""
+    ap = argparse.ArgumentParser(prog="rsc eval tradeoff", description=eval_tradeoff.__doc__)
+    ap.add_argument("--json", help="write the result here")
+    ap.add_argument("--train-trials", type=int, default=60, help="GRU training trials per configuration")
+    ap.add_argument("--val-trials", type=int, default=20)
+    ap.add_argument("--test-trials", type=int, default=40)
+    ap.add_argument("--epochs", type=int, default=8)
+    ap.add_argument("--no-gru", action="store_true", help="baseline only")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--source", choices=("sim", "synthetic"), default="sim")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    import torch
+
+    from rsc_description.hand import JOINT_NAMES
+    from rsc_sensing.pze_features import FeatureConfig
+    from rsc_slip_detector.baseline import BaselineSlipDetector
+    from rsc_slip_detector.dataset import generate, specs
+    from rsc_slip_detector.detector import DecisionConfig
+    from rsc_slip_detector.evaluation import evaluate, tune_baseline
+    from rsc_slip_detector.gru import GruSlipDetector
+    from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
+    from rsc_slip_detector.trials import frame_dataset
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    raw = {split: generate(specs(args.source, split, n, args.seed), workers=args.workers, desc=f"{split} trials")
+           for split, n in (("train", 0 if args.no_gru else args.train_trials), ("val", args.val_trials),
+                            ("test", args.test_trials))}
+    rows = []
+    for window, hop, edges in TRADEOFF_CONFIGS:
+        cfg = FeatureConfig(window_samples=window, hop_samples=hop, band_edges_hz=edges)
+        sets = {k: [frame_dataset(tr, cfg) for tr in v] for k, v in raw.items()}
+        row: dict = {"window_samples": window, "hop_samples": hop, "window_ms": cfg.window_s * 1e3,
+                     "hop_ms": cfg.hop_s * 1e3, "band_edges_hz": list(edges)}
+        params, dec, _ = tune_baseline(cfg, sets["val"])
+        rep, _ = evaluate(BaselineSlipDetector(cfg, params, dec), sets["test"])
+        row["baseline"] = _brief(rep)
+        if not args.no_gru:
+            net, _hist = train_gru(sets["train"], sets["val"], cfg, len(JOINT_NAMES),
+                                  TrainConfig(epochs=args.epochs, seed=args.seed), progress=True)
+            p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in sets["val"]]
+            gdec, _ = tune_decision(p_val, sets["val"], "gru")
+            meta = {"feature_config": cfg.to_dict(), "channel_names": list(BaselineSlipDetector(cfg).channel_names),
+                    "joint_names": list(JOINT_NAMES),
+                    "architecture": {"input_size": net.gru.input_size, "hidden_size": net.gru.hidden_size,
+                                     "num_layers": net.gru.num_layers, "output_size": net.head.out_features},
+                    "decision": {k: getattr(gdec, k) for k in DecisionConfig.__dataclass_fields__}}
+            rep, _ = evaluate(GruSlipDetector(net, meta), sets["test"])
+            row["gru"] = _brief(rep)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    result = {"configs": rows, "source": args.source, "seed": args.seed,
+              "trials": {k: len(v) for k, v in raw.items()}, "gru_epochs": None if args.no_gru else args.epochs,
+              "wall_s": time.perf_counter() - t0,
+              "note": "baseline tuned and GRU trained per configuration on the train/val splits; scored on test"}
+    _write_json(args.json, result)
+    return 0
+
+
+def _brief(rep: dict) -> dict:
+    return {
+        "onset_delay_ms": {k: rep["onset_delay_ms"][k] for k in ("median", "p95")},
+        "offset_delay_ms": {"median": rep["offset_delay_ms"]["median"]},
+        "recall": rep["recall"],
+        "false_alarms_per_min": rep["false_alarms_per_min"],
+        "compute_ms_per_frame": rep.get("compute_ms_per_frame", {}),
+    }
+
+
 if __name__ == "__main__":
     sys.exit(train_detector(sys.argv[1:]))

@@ -7,7 +7,6 @@ ROS-free.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -20,7 +19,7 @@ from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, def
 from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDetector
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.metrics import aggregate, score_trial
-from rsc_slip_detector.train import score_sets
+from rsc_slip_detector.train import pick_setting, score_sets
 from rsc_slip_detector.trials import FrameSet
 
 
@@ -59,7 +58,7 @@ def evaluate(
         all_dec.append(dec)
         tr = fs.trial
         flags = np.array([d.slip for d in dec], bool)
-        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario))
+        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario, t_start=tr.score_start))
     rep = aggregate(scores, det.name)
     ct = np.array([d.compute_time_ms for dd in all_dec for d in dd])
     rep["compute_ms_per_frame"] = {"median": float(np.median(ct)), "p99": float(np.percentile(ct, 99))} if ct.size else {}
@@ -99,14 +98,7 @@ def tune_baseline(
             rep = score_sets(p, sets, dec, "baseline")
             results.append({"params": params.to_dict(), "decision": asdict(dec), "report": rep})
 
-    def cost(r: dict) -> float:
-        a, b = r["onset_delay_ms"]["p95"], r["offset_delay_ms"]["median"]
-        return math.inf if a is None or b is None else a + abs(b)
-
-    ok = [g for g in results if (g["report"]["recall"] or 0) >= 0.99 and (g["report"]["false_alarms_per_min_all"] or 0) <= 1.0]
-    best = min(ok, key=lambda g: cost(g["report"])) if ok else min(
-        results, key=lambda g: (-(g["report"]["recall"] or 0), g["report"]["false_alarms_per_min_all"] or 0, cost(g["report"]))
-    )
+    best = pick_setting(results)
     summary = [
         {
             "params": g["params"],

@@ -10,6 +10,11 @@
   matching detection - onset. Offset delay: end of the last matching detection - offset.
 - False alarm: a detection that matches no event (no truth slip within 50 ms of it).
   Rate per minute of scored sensor time.
+- Scoring starts at ``t_start`` (simulated trials: 0.2 s, after the fingers have closed
+  on the object held by the fixture; the contacts' making is a > 1 mm/s relative motion
+  but not a slip of the grasp). Events starting earlier and detections that start
+  earlier are not scored. An event still running at the end of the recording has no
+  offset delay.
 """
 
 from __future__ import annotations
@@ -83,6 +88,7 @@ def score_trial(
     truth_slipping: np.ndarray,
     scenario: str = "",
     tolerance: float = TOLERANCE,
+    t_start: float = 0.0,
 ) -> TrialScore:
     """Score one trial's decisions against its ground truth (see module docstring).
 
@@ -97,12 +103,15 @@ def score_trial(
         Grasp-level truth (any pad > 1 mm/s).
     """
     dec_t = np.asarray(decision_t, dtype=float)
-    det = intervals(dec_t, decision_slip)
+    det = [d for d in intervals(dec_t, decision_slip) if d[0] >= t_start]
     ev = truth_events(truth_t, truth_slipping)
+    t_end = float(np.asarray(truth_t)[-1]) if len(truth_t) else 0.0
     # Score only truth inside the decision time span (a replay can start late).
     if dec_t.size:
-        ev = [e for e in ev if e[0] >= dec_t[0] and e[0] <= dec_t[-1]]
-    s = TrialScore(events=len(ev), duration=float(dec_t[-1] - dec_t[0]) if dec_t.size > 1 else 0.0, scenario=scenario)
+        t_end = min(t_end, float(dec_t[-1]))
+        ev = [e for e in ev if e[0] >= max(dec_t[0], t_start) and e[0] <= dec_t[-1]]
+    span = float(dec_t[-1] - max(dec_t[0], t_start)) if dec_t.size > 1 else 0.0
+    s = TrialScore(events=len(ev), duration=max(span, 0.0), scenario=scenario)
     matched = [False] * len(det)
     for on, off in ev:
         hits = [j for j, (a, b) in enumerate(det) if a <= off + tolerance and b >= on - tolerance]
@@ -112,7 +121,8 @@ def score_trial(
         for j in hits:
             matched[j] = True
         s.onset_delays.append(det[hits[0]][0] - on)
-        s.offset_delays.append(det[hits[-1]][1] - off)
+        if off < t_end - 1e-3:  # the event ended inside the recording
+            s.offset_delays.append(det[hits[-1]][1] - off)
     s.false_alarms = matched.count(False)
     return s
 

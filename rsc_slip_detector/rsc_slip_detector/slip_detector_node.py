@@ -9,7 +9,6 @@ model file stops the node at start (exit code 2, reason on stderr).
 
 from __future__ import annotations
 
-import collections
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +25,13 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, FeatureFrame
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
-from rsc_slip_detector.detector import STATUS_INPUT_RESET, DecisionConfig, SlipDecision, StreamingDetector
+from rsc_slip_detector.detector import (
+    STATUS_INPUT_RESET,
+    DecisionConfig,
+    EffortBuffer,
+    SlipDecision,
+    StreamingDetector,
+)
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
 
 PARAMS = (
@@ -154,8 +159,7 @@ class SlipDetectorNode(Node):
             self.get_logger().info(
                 f"baseline {self.baseline_path or '(built-in defaults)'}: {self.baseline_params}, {self.baseline_decision}"
             )
-        self._efforts: collections.deque[tuple[float, np.ndarray]] = collections.deque(maxlen=256)
-        self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self.efforts = EffortBuffer(JOINT_NAMES, self.params["effort_max_age"])
         self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0}
         self._last_log: dict[str, float] = {}
         self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
@@ -182,6 +186,7 @@ class SlipDetectorNode(Node):
             if self.params["detector"] == "baseline":
                 self.baseline_decision = dec
         self.params = merged
+        self.efforts.max_age = float(merged["effort_max_age"])
         return None
 
     def _warn(self, key: str, text: str) -> None:
@@ -191,34 +196,13 @@ class SlipDetectorNode(Node):
             self.get_logger().warn(text)
 
     def on_joints(self, msg: JointState) -> None:
-        names = tuple(msg.name)
-        if names not in self._joint_index:
-            pos = {n: i for i, n in enumerate(names)}
-            self._joint_index[names] = (
-                np.array([pos[n] for n in JOINT_NAMES]) if all(n in pos for n in JOINT_NAMES) else None
-            )
-        idx = self._joint_index[names]
-        if idx is None or len(msg.effort) != len(names):
+        if not self.efforts.add(msg.name, msg.effort, stamp_to_sec(msg.header.stamp)):
             self.counters["skipped_joint_states"] += 1
             self._warn(
                 "joints",
                 f"joint state skipped ({self.counters['skipped_joint_states']} so far): needs efforts of "
                 f"{len(JOINT_NAMES)} joints {JOINT_NAMES[:2]}..., got {len(msg.name)} names, {len(msg.effort)} efforts",
             )
-            return
-        eff = np.asarray(msg.effort, dtype=float)[idx].astype(np.float32)
-        self._efforts.append((stamp_to_sec(msg.header.stamp), eff))
-
-    def effort_at(self, t: float) -> np.ndarray | None:
-        """Latest buffered effort with stamp <= t (None if none is recent enough)."""
-        best = None
-        for ts, eff in reversed(self._efforts):
-            if ts <= t + 1e-9:
-                best = (ts, eff)
-                break
-        if best is None or t - best[0] > self.params["effort_max_age"]:
-            return None
-        return best[1]
 
     def on_features(self, msg: PzeFeatures) -> None:
         try:
@@ -249,7 +233,7 @@ class SlipDetectorNode(Node):
                 f"the model's {self.detector.feature_config.to_dict()} (fix pze_stream's parameters or the model)",
             )
             return
-        decision = self.detector.step(frame, self.effort_at(frame.stamp), frame.stamp)
+        decision = self.detector.step(frame, self.efforts.at(frame.stamp), frame.stamp)
         self.counters["frames"] += 1
         if decision.status == STATUS_INPUT_RESET:
             self.counters["resets"] += 1

@@ -45,6 +45,11 @@ def _xy(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
     return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort), fs.labels.astype(np.float32)
 
 
+def _weight(fs: FrameSet) -> np.ndarray:
+    """Loss weight per frame, shape (F, 1): 0 before the trial's scoring start."""
+    return (fs.stamp >= fs.trial.score_start).astype(np.float32)[:, None]
+
+
 def normalization(sets: Sequence[FrameSet]) -> tuple[np.ndarray, np.ndarray]:
     x = np.concatenate([_xy(s)[0] for s in sets], axis=0).astype(np.float64)
     mean = x.mean(axis=0)
@@ -71,8 +76,8 @@ def train_gru(
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1))
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
-    data = [_xy(s) for s in train_sets]
-    val = [_xy(s) for s in val_sets]
+    data = [(*_xy(s), _weight(s)) for s in train_sets]
+    val = [(*_xy(s), _weight(s)) for s in val_sets]
     n_le = c * b
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
@@ -84,16 +89,16 @@ def train_gru(
         total, count = 0.0, 0
         for start in range(0, len(order), cfg.batch_size):
             batch = [data[i] for i in order[start : start + cfg.batch_size]]
-            t_max = max(x.shape[0] for x, _ in batch)
+            t_max = max(x.shape[0] for x, _, _ in batch)
             xb = np.zeros((len(batch), t_max, data[0][0].shape[1]), np.float32)
             yb = np.zeros((len(batch), t_max, c), np.float32)
             mb = np.zeros((len(batch), t_max, 1), np.float32)
-            for k, (x, y) in enumerate(batch):
+            for k, (x, y, w) in enumerate(batch):
                 xb[k, : len(x)] = x
                 # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
                 xb[k, : len(x), :n_le] += np.repeat(rng.normal(0, cfg.gain_jitter, c), b)[None, :].astype(np.float32)
                 yb[k, : len(y)] = y
-                mb[k, : len(y)] = 1.0
+                mb[k, : len(y)] = w
             xt, yt, mt = torch.from_numpy(xb), torch.from_numpy(yb), torch.from_numpy(mb)
             h = None
             for s0 in range(0, t_max, cfg.chunk_frames):
@@ -126,15 +131,17 @@ def train_gru(
 
 
 @torch.no_grad()
-def validation_loss(net: SlipGRUNet, val: Sequence[tuple[np.ndarray, np.ndarray]], c: int, pos_weight: float) -> float:
+def validation_loss(
+    net: SlipGRUNet, val: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], c: int, pos_weight: float
+) -> float:
     net.eval()
-    loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(pos_weight), reduction="sum")
-    total, n = 0.0, 0
-    for x, y in val:
+    loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(pos_weight), reduction="none")
+    total, n = 0.0, 0.0
+    for x, y, w in val:
         logits, _ = net(torch.from_numpy(x)[None])
-        total += float(loss_fn(logits[0], torch.from_numpy(y)))
-        n += y.size
-    return total / max(n, 1)
+        total += float((loss_fn(logits[0], torch.from_numpy(y)) * torch.from_numpy(w)).sum())
+        n += float(w.sum()) * c
+    return total / max(n, 1.0)
 
 
 @torch.no_grad()
@@ -163,8 +170,39 @@ def score_sets(p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], dec: Dec
     for p, fs in zip(p_grasp, sets, strict=True):
         flags = decide(p, fs.stamp, dec)
         tr = fs.trial
-        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario))
+        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario, t_start=tr.score_start))
     return aggregate(scores, name)
+
+
+def _cost(r: dict) -> float:
+    on_p95 = r["onset_delay_ms"]["p95"]
+    off_med = r["offset_delay_ms"]["median"]
+    if on_p95 is None or off_med is None:
+        return math.inf
+    return on_p95 + abs(off_med)
+
+
+def pick_setting(grid: Sequence[dict]) -> dict:
+    """The tuning rule shared by the GRU and the baseline (on validation trials).
+
+    1. recall >= 99 % and <= 1 false alarm per minute: smallest onset p95 + |offset median|;
+    2. else, among settings with <= 1 false alarm per minute: best recall, then that cost;
+    3. else: fewest false alarms, then best recall.
+    """
+
+    def fa(g: dict) -> float:
+        return g["report"]["false_alarms_per_min_all"] or 0.0
+
+    def rec(g: dict) -> float:
+        return g["report"]["recall"] or 0.0
+
+    ok = [g for g in grid if rec(g) >= 0.99 and fa(g) <= 1.0]
+    if ok:
+        return min(ok, key=lambda g: _cost(g["report"]))
+    quiet = [g for g in grid if fa(g) <= 1.0]
+    if quiet:
+        return min(quiet, key=lambda g: (-round(rec(g), 3), _cost(g["report"])))
+    return min(grid, key=lambda g: (fa(g), -rec(g)))
 
 
 def tune_decision(
@@ -186,25 +224,7 @@ def tune_decision(
         rep = score_sets(p_grasp, sets, dec, name)
         grid.append({"decision": asdict(dec), "report": rep})
 
-    def cost(r: dict) -> float:
-        on_p95 = r["onset_delay_ms"]["p95"]
-        off_med = r["offset_delay_ms"]["median"]
-        if on_p95 is None or off_med is None:
-            return math.inf
-        return on_p95 + abs(off_med)
-
-    ok = [
-        g
-        for g in grid
-        if (g["report"]["recall"] or 0) >= 0.99 and (g["report"]["false_alarms_per_min_all"] or 0.0) <= 1.0
-    ]
-    if ok:
-        best = min(ok, key=lambda g: cost(g["report"]))
-    else:
-        best = min(
-            grid,
-            key=lambda g: (-(g["report"]["recall"] or 0), g["report"]["false_alarms_per_min_all"] or 0, cost(g["report"])),
-        )
+    best = pick_setting(grid)
     summary = [
         {
             "decision": g["decision"],

@@ -38,7 +38,7 @@ class RunPlan:
 
 PLANS = {
     "quick": RunPlan(n_train=40, n_val=10, n_test=20, train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
-    "full": RunPlan(n_train=400, n_val=60, n_test=120, train=TrainConfig(epochs=30, hidden_size=64, num_layers=2)),
+    "full": RunPlan(n_train=300, n_val=50, n_test=100, train=TrainConfig(epochs=25, hidden_size=64, num_layers=2)),
 }
 
 
@@ -196,6 +196,7 @@ def _delays(sets: list[FrameSet], decs: list, key: str) -> np.ndarray:
 
     out = []
     for fs, dec in zip(sets, decs, strict=True):
-        s = score_trial(fs.stamp, np.array([d.slip for d in dec]), fs.trial.truth_t, fs.trial.truth_slip)
+        s = score_trial(fs.stamp, np.array([d.slip for d in dec]), fs.trial.truth_t, fs.trial.truth_slip,
+                        t_start=fs.trial.score_start)
         out += s.onset_delays if key == "onset" else s.offset_delays
     return np.asarray(out) * 1e3

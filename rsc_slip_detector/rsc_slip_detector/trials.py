@@ -44,6 +44,8 @@ class Trial:
     scenario : str
     seed : int
     first_sample_index : int
+    score_start : float
+        [s] sensor time from which detections are scored and trained on.
     """
 
     pze: np.ndarray
@@ -56,6 +58,7 @@ class Trial:
     scenario: str = ""
     seed: int = 0
     first_sample_index: int = 0
+    score_start: float = 0.0  # [s] scoring and training loss start here (see metrics)
     info: dict = field(default_factory=dict)
 
     @property

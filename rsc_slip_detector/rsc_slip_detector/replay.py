@@ -1,0 +1,355 @@
+"""``./rsc replay BAG``: a recorded bag through the real nodes (or the cores) and its score.
+
+ROS mode starts the real ``pze_stream`` and ``slip_detector`` executables (resolved as
+``ros2 run`` does), plays the bag's ``tactile/pze/raw`` and ``joint_states`` into them
+(serialized bytes as recorded, RELIABLE QoS overrides with deep queues), collects
+``slip/state`` and scores it against the bag's ``bench/state`` ground truth.
+``--fast`` (default) paces the player on the echo: after each PzE chunk it waits for
+the slip states of the frames that chunk completes, so nothing is lost or reordered;
+``--rate R`` plays at R x bag time instead.
+
+Offline mode (``--offline``) runs the same cores (PzeFeatureExtractor, the detector,
+EffortBuffer) on the same messages, without ROS processes; both modes give the same
+per-frame decisions (tested).
+
+Before the bag, the player primes the pipeline (a joint state + short zero chunks until
+a slip state with a valid effort comes back), then sends a one-channel chunk, which
+pze_stream rejects with a reset: the bag then starts a fresh stream in both nodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
+from rsc_slip_detector.detector import EffortBuffer
+from rsc_slip_detector.metrics import aggregate, intervals, score_trial
+
+RAW, JOINTS, BENCH, SLIP, FEATURES = "tactile/pze/raw", "joint_states", "bench/state", "slip/state", "tactile/pze/features"
+#: [s] after the first ground-truth sample: grasp closing, not scored (see metrics.py).
+SCORE_START = 0.2
+
+
+@dataclass
+class BagData:
+    """The messages of a bag that replay needs (decoded) plus the raw bytes to publish."""
+
+    path: Path
+    # (kind, stamp [s], raw CDR bytes, decoded message), in bag order, kind in {"pze", "joints"}
+    stream: list[tuple[str, float, bytes, object]] = field(default_factory=list)
+    truth_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    truth_slip: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    scenario: str = ""
+    seed: int = 0
+
+
+def _topic_kind(topic: str) -> str | None:
+    t = topic.lstrip("/")
+    for name, kind in ((RAW, "pze"), (JOINTS, "joints"), (BENCH, "bench")):
+        if t == name or t.endswith("/" + name):
+            return kind
+    return None
+
+
+def mcap_files(bag: Path) -> list[Path]:
+    bag = Path(bag)
+    if bag.is_file() and bag.suffix == ".mcap":
+        return [bag]
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in {bag} (expected a rosbag2 folder with metadata.yaml and .mcap)")
+    return files
+
+
+def read_bag(bag: str | Path) -> BagData:
+    """Decode the PzE chunks, joint states and bench states of a rosbag2 MCAP bag."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    data = BagData(Path(bag))
+    tt: list[float] = []
+    ts: list[bool] = []
+    for f in mcap_files(Path(bag)):
+        with open(f, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            for _schema, channel, message, msg in reader.iter_decoded_messages(log_time_order=True):
+                kind = _topic_kind(channel.topic)
+                if kind is None:
+                    continue
+                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                if kind == "bench":
+                    tt.append(stamp)
+                    ts.append(bool(msg.slipping))
+                    data.scenario = str(msg.scenario)
+                    data.seed = int(msg.seed)
+                else:
+                    data.stream.append((kind, stamp, bytes(message.data), msg))
+    order = np.argsort(np.asarray(tt), kind="stable")
+    data.truth_t = np.asarray(tt)[order]
+    data.truth_slip = np.asarray(ts, bool)[order]
+    if not any(k == "pze" for k, *_ in data.stream):
+        raise ValueError(f"bag {bag} has no {RAW} messages")
+    return data
+
+
+def _chunk_arrays(msg) -> tuple[int, np.ndarray, int, float, float]:
+    t0 = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return int(msg.first_sample_index), np.asarray(msg.data, dtype=np.float32), int(msg.num_channels), t0, float(msg.sample_rate)
+
+
+def _ns(t: float) -> int:
+    return round(t * 1e9)
+
+
+def offline_decisions(data: BagData, detector) -> list[tuple[int, bool, float]]:
+    """(stamp [ns], slip, max probability) per frame, through the cores only.
+
+    Mirrors the nodes exactly: malformed chunks skipped, chunk stamps in ns, frame stamps
+    rounded to ns before the detector sees them, efforts by stamp (EffortBuffer).
+    """
+    ex = PzeFeatureExtractor(detector.feature_config)
+    efforts = EffortBuffer(detector.joint_names, 0.1)
+    detector.reset()
+    out = []
+    for kind, stamp, _raw, msg in data.stream:
+        if kind == "joints":
+            efforts.add(list(msg.name), list(msg.effort), stamp)
+            continue
+        first, flat, c, t0, rate = _chunk_arrays(msg)
+        if len(flat) != int(msg.num_samples) * c or len(msg.channel_names) != c:
+            continue
+        for f in ex.push_interleaved(first, flat, c, t0, rate):
+            ns = _ns(f.stamp)
+            t = ns * 1e-9
+            f.stamp = t
+            d = detector.step(f, efforts.at(t), t)
+            out.append((ns, bool(d.slip), float(d.probability.max())))
+    return out
+
+
+def _frames_per_chunk(data: BagData, config: FeatureConfig) -> list[int]:
+    ex = PzeFeatureExtractor(config)
+    counts = []
+    for kind, _stamp, _raw, msg in data.stream:
+        if kind != "pze":
+            counts.append(0)
+            continue
+        first, flat, c, t0, rate = _chunk_arrays(msg)
+        if len(flat) != int(msg.num_samples) * c or len(msg.channel_names) != c:
+            counts.append(0)
+            continue
+        counts.append(len(ex.push_interleaved(first, flat, c, t0, rate)))
+    return counts
+
+
+def ros_decisions(
+    data: BagData,
+    detector_kind: str,
+    config: FeatureConfig,
+    rate: float | None = None,
+    log_dir: Path | None = None,
+    extra_args: list[str] | None = None,
+    timeout: float = 30.0,
+    max_ahead: int = 40,
+) -> tuple[list[tuple[int, bool, float]], dict]:
+    """Play the bag into the real nodes; (stamp ns, slip, max p) per received slip state."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from rsc_common.conversions import sec_to_stamp
+    from rsc_common.testing import start_node, stop_process, wait_for
+    from rsc_msgs.msg import PzeChunk, SlipState
+
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+
+    def overrides(topic: str, kind: str) -> list[str]:
+        return ["-p", f"qos_overrides./{topic}.{kind}.reliability:=reliable",
+                "-p", f"qos_overrides./{topic}.{kind}.depth:=5000"]
+
+    stream_args = [*overrides(RAW, "subscription"), *overrides(FEATURES, "publisher"),
+                   "-p", f"window_samples:={config.window_samples}", "-p", f"hop_samples:={config.hop_samples}",
+                   "-p", f"band_edges_hz:={list(config.band_edges_hz)}"]
+    det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"),
+                "-p", f"detector:={detector_kind}", *(extra_args or [])]
+    log_dir = Path(log_dir) if log_dir else None
+    if log_dir:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node("rsc_replay_player", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    got: list = []
+    raw_pub = node.create_publisher(PzeChunk, RAW, qos)
+    js_pub = node.create_publisher(JointState, JOINTS, qos)
+    node.create_subscription(SlipState, SLIP, got.append, qos)
+    procs = []
+    info: dict = {"lost_frames": 0, "timeouts": 0}
+    try:
+        procs.append(start_node("rsc_sensing", "pze_stream", stream_args,
+                                log_path=log_dir / "pze_stream.log" if log_dir else None))
+        procs.append(start_node("rsc_slip_detector", "slip_detector", det_args,
+                                log_path=log_dir / "slip_detector.log" if log_dir else None))
+
+        def spin() -> None:
+            ex.spin_once(timeout_sec=0.005)
+
+        def alive() -> None:
+            for p in procs:
+                if p.poll() is not None:
+                    raise RuntimeError(f"a node exited early with code {p.returncode} (see logs in {log_dir})")
+
+        ok = wait_for(lambda: raw_pub.get_subscription_count() > 0 and js_pub.get_subscription_count() > 0
+                      and node.count_publishers(SLIP) > 0, timeout, spin)
+        alive()
+        if not ok:
+            raise RuntimeError("the nodes did not connect in time")
+        # Prime until a slip state with a valid effort comes back.
+        first_js = next((m for k, _s, _r, m in data.stream if k == "joints"), None)
+        first_pze = next(m for k, _s, _r, m in data.stream if k == "pze")
+        n_ch = int(first_pze.num_channels)
+        n_prime = config.window_samples + config.hop_samples
+        t_prime = max(0.0, first_pze.header.stamp.sec + first_pze.header.stamp.nanosec * 1e-9 - 1.0)
+
+        def chunk(first: int, n: int, c: int, t0: float) -> PzeChunk:
+            m = PzeChunk()
+            m.header.stamp = sec_to_stamp(t0)
+            m.header.frame_id = first_pze.header.frame_id
+            m.sample_rate = float(first_pze.sample_rate)
+            m.first_sample_index = first
+            m.num_channels, m.num_samples = c, n
+            m.channel_names = list(first_pze.channel_names)[:c]
+            m.data = [0.0] * (n * c)
+            return m
+
+        # (A message sent while a reader is still matching the writer can be lost: retry.)
+        deadline = time.monotonic() + timeout
+        attempt = 0
+        while True:
+            if time.monotonic() > deadline:
+                alive()
+                raise RuntimeError("no slip state with a valid joint effort came back while priming the pipeline")
+            if first_js is not None:
+                js = JointState(name=list(first_js.name), effort=list(first_js.effort))
+                js.header.stamp.sec, js.header.stamp.nanosec = first_js.header.stamp.sec, first_js.header.stamp.nanosec
+                js_pub.publish(js)
+            n0 = len(got)
+            raw_pub.publish(chunk(attempt * 10 * n_prime, n_prime, n_ch, t_prime))
+            attempt += 1
+            if not wait_for(lambda n0=n0: len(got) > n0, 0.5, spin):
+                alive()
+                continue
+            wait_for(lambda: False, 0.01, spin)
+            if first_js is None or "no valid joint effort" not in got[-1].status_message:
+                break
+        info["priming_attempts"] = attempt
+        raw_pub.publish(chunk(0, 1, 1, t_prime))  # rejected by pze_stream: both nodes restart clean
+        wait_for(lambda: False, 0.05, spin)
+        got.clear()
+
+        counts = _frames_per_chunk(data, config)
+        expected = 0
+        sent: list[int] = []  # frames expected after each message sent
+        t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
+        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
+            if rate:
+                lag = (stamp - t_bag0) / rate - (time.perf_counter() - t_wall0)
+                if lag > 0:
+                    wait_for(lambda: False, lag, spin)
+            elif len(sent) > max_ahead:
+                # Echo pacing: at most max_ahead messages in flight (the detector keeps
+                # the last 256 joint states, so the efforts a frame needs are still there).
+                need = sent[-max_ahead - 1]
+                if len(got) < need and not wait_for(lambda n=need: len(got) >= n, timeout, spin):
+                    info["timeouts"] += 1
+                    alive()
+            (raw_pub if kind == "pze" else js_pub).publish(raw)
+            expected += n_frames
+            sent.append(expected)
+            spin()
+        wait_for(lambda: len(got) >= expected, timeout, spin)
+        wait_for(lambda: False, 0.2, spin)  # idle before SIGINT
+        info["expected_frames"] = expected
+        info["received_frames"] = len(got)
+        info["lost_frames"] = max(0, expected - len(got))
+    finally:
+        codes = [stop_process(p) for p in procs]
+        info["exit_codes"] = codes
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    out = [(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, bool(m.slip),
+            float(max(m.probability)) if len(m.probability) else 0.0) for m in got]
+    return out, info
+
+
+def score(data: BagData, decisions: list[tuple[int, bool, float]], detector: str) -> dict:
+    t = np.array([d[0] for d in decisions], dtype=float) * 1e-9
+    s = np.array([d[1] for d in decisions], bool)
+    t_start = (float(data.truth_t[0]) + SCORE_START) if data.truth_t.size else 0.0
+    sc = score_trial(t, s, data.truth_t, data.truth_slip, data.scenario, t_start=t_start)
+    rep = aggregate([sc], detector)
+    rep["detections"] = [list(iv) for iv in intervals(t, s)]
+    rep["frames"] = len(decisions)
+    return rep
+
+
+def iter_flags(decisions) -> Iterator[tuple[int, bool]]:
+    return ((ns, slip) for ns, slip, _p in decisions)
+
+
+def main(argv: list[str]) -> int:
+    """Replay a bag through the real pze_stream and slip_detector nodes (or --offline cores) and score it."""
+    ap = argparse.ArgumentParser(prog="rsc replay", description=main.__doc__)
+    ap.add_argument("bag", help="rosbag2 folder (metadata.yaml + .mcap) or an .mcap file")
+    pace = ap.add_mutually_exclusive_group()
+    pace.add_argument("--rate", type=float, help="play at RATE x bag time")
+    pace.add_argument("--fast", action="store_true", help="as fast as the nodes answer (default)")
+    ap.add_argument("--detector", choices=("gru", "baseline"), default="gru")
+    ap.add_argument("--offline", action="store_true", help="run the cores without ROS processes")
+    ap.add_argument("--model", help="GRU model file (default: the shipped one)")
+    ap.add_argument("--json", help="write the report here")
+    ap.add_argument("--log-dir", help="node logs (default: build/replay-logs)")
+    args = ap.parse_args(argv)
+    if args.rate is not None and args.rate <= 0:
+        ap.error("--rate must be > 0")
+    from rsc_slip_detector.evaluation import make_detector
+
+    t0 = time.perf_counter()
+    data = read_bag(args.bag)
+    det = make_detector(args.detector, args.model)
+    if args.offline:
+        decisions, info = offline_decisions(data, det), {"mode": "offline"}
+    else:
+        root = Path(os.environ.get("RSC_ROOT", "."))
+        extra = ["-p", f"model_path:={Path(args.model).resolve()}"] if args.model else []
+        decisions, info = ros_decisions(data, args.detector, det.feature_config, args.rate,
+                                        Path(args.log_dir) if args.log_dir else root / "build" / "replay-logs", extra)
+        info["mode"] = "ros"
+    rep = score(data, decisions, det.name)
+    rep.update({"bag": str(args.bag), "scenario": data.scenario, "seed": data.seed, "replay": info,
+                "wall_s": time.perf_counter() - t0,
+                "pacing": "offline" if args.offline else (f"rate {args.rate}" if args.rate else "fast (echo-paced)")})
+    text = json.dumps(rep, indent=2)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(text + "\n")
+    print(text)
+    return 0 if info.get("lost_frames", 0) == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
