@@ -15,6 +15,16 @@ import pinocchio as pin
 
 from rsc_description import JOINT_NAMES, urdf_path
 
+#: Levi-Civita symbol: skew(v)[i] = [v_i]x = -(LEVI_CIVITA @ v_i).
+LEVI_CIVITA = np.zeros((3, 3, 3))
+LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
+LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices [v_i]x of the rows of ``v`` (shape (n, 3)), shape (n, 3, 3)."""
+    return -(LEVI_CIVITA @ v.T).transpose(2, 0, 1)
+
 
 class HandKinematics:
     """Contact-point Jacobians and pad frames of the gripper.
@@ -133,11 +143,7 @@ class HandKinematics:
             mask = np.array([self.support_mask(link) for link in links]).reshape(n, self.m)  # (n, m)
             self._masks[key] = mask
         lin, ang = Jw[:3], Jw[3:]
-        out = np.empty((n, 3, self.m))
-        px, py, pz = pts[:, 0, None], pts[:, 1, None], pts[:, 2, None]
-        out[:, 0] = lin[0] - (py * ang[2] - pz * ang[1])
-        out[:, 1] = lin[1] - (pz * ang[0] - px * ang[2])
-        out[:, 2] = lin[2] - (px * ang[1] - py * ang[0])
+        out = lin - skew(pts) @ ang  # (n, 3, m)
         out *= mask[:, None, :]
         return out
 

@@ -14,13 +14,14 @@ f_i = (f_n, f_t1, f_t2) is expressed in that frame; f_c in R^{3n} stacks them.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rsc_grasp_model.kinematics import HandKinematics
+from rsc_grasp_model.kinematics import LEVI_CIVITA, HandKinematics, skew
 
 try:  # scipy is pinned in requirements.lock (cvxpy and osqp need it); numpy is the fallback.
     from scipy.linalg import lapack as _lapack
@@ -36,6 +37,8 @@ _MIN_PROJECTION = 0.3
 MAX_CONTACT_DISTANCE = 1.0
 #: Smallest relative eigenvalue threshold usable on a Gram matrix (see centroid_row_space).
 _GRAM_FLOOR = 1e-13
+#: Below this ratio of kept eigenvalues the controllable basis is re-orthonormalized.
+_CLEANUP_RATIO = 1e-4
 #: Allowed deviation of a normal's length from 1 (it is renormalized within it).
 NORMAL_LENGTH_TOLERANCE = 1e-3
 
@@ -73,14 +76,15 @@ def validate_contacts(positions: np.ndarray, normals: np.ndarray) -> tuple[np.nd
         raise ValueError(f"contact positions: expected shape (n, 3), got {p.shape}")
     if nr.shape != p.shape:
         raise ValueError(f"contact normals: expected shape {p.shape} like the positions, got {nr.shape}")
-    if not (np.isfinite(p).all() and np.isfinite(nr).all()):
+    if not math.isfinite(p.sum() + nr.sum()):
         for what, arr in (("position", p), ("normal", nr)):
             bad = ~np.all(np.isfinite(arr), axis=1)
             if np.any(bad):
                 i = int(np.argmax(bad))
                 raise ValueError(f"contact {i} {what} is not finite: {arr[i].tolist()}")
-    dist = np.sqrt(np.einsum("ij,ij->i", p, p))
-    if dist.max(initial=0.0) > MAX_CONTACT_DISTANCE:
+    d2 = np.einsum("ij,ij->i", p, p)
+    if d2.max(initial=0.0) > MAX_CONTACT_DISTANCE**2:
+        dist = np.sqrt(d2)
         i = int(np.argmax(dist))
         raise ValueError(
             f"contact {i} position {p[i].tolist()} is {dist[i]:.3g} m from the palm origin "
@@ -88,7 +92,7 @@ def validate_contacts(positions: np.ndarray, normals: np.ndarray) -> tuple[np.nd
         )
     length = np.sqrt(np.einsum("ij,ij->i", nr, nr))
     off = np.abs(length - 1.0)
-    if off.max(initial=0.0) > NORMAL_LENGTH_TOLERANCE:
+    if off.size and off.max() > NORMAL_LENGTH_TOLERANCE:
         i = int(np.argmax(off))
         raise ValueError(f"contact {i} normal {nr[i].tolist()} has length {length[i]:.6g}, expected a unit vector")
     return p, nr / length[:, None]
@@ -139,10 +143,7 @@ def contact_frames(normals: np.ndarray, references: np.ndarray | None = None) ->
             if not weak.any():
                 break
     t1 /= norm[:, None]
-    t2 = np.empty_like(t1)
-    t2[:, 0] = nr[:, 1] * t1[:, 2] - nr[:, 2] * t1[:, 1]
-    t2[:, 1] = nr[:, 2] * t1[:, 0] - nr[:, 0] * t1[:, 2]
-    t2[:, 2] = nr[:, 0] * t1[:, 1] - nr[:, 1] * t1[:, 0]
+    t2 = np.einsum("abd,ib,id->ia", LEVI_CIVITA, nr, t1)  # n x t1
     R = np.empty((n, 3, 3))
     R[:, :, 0] = nr
     R[:, :, 1] = t1
@@ -176,15 +177,10 @@ def grasp_matrix(positions: np.ndarray, frames: np.ndarray, reference: np.ndarra
     ref = p.mean(axis=0) if reference is None else np.asarray(reference, dtype=float)
     if ref.shape != (3,):
         raise ValueError(f"reference point: expected shape (3,), got {ref.shape}")
-    r = p - ref
-    # Column c of block i: (R_i e_c ; r_i x R_i e_c).
-    Rt = R.transpose(1, 0, 2)  # (3 components, n, 3 columns)
-    rx, ry, rz = r[:, 0, None], r[:, 1, None], r[:, 2, None]
+    # Block i: (R_i ; [r_i]x R_i), laid out as (row, contact, column).
     G = np.empty((6, n, 3))
-    G[:3] = Rt
-    G[3] = ry * Rt[2] - rz * Rt[1]
-    G[4] = rz * Rt[0] - rx * Rt[2]
-    G[5] = rx * Rt[1] - ry * Rt[0]
+    G[:3] = R.transpose(1, 0, 2)
+    G[3:] = (skew(p - ref) @ R).transpose(1, 0, 2)
     return G.reshape(6, 3 * n)
 
 
@@ -368,27 +364,19 @@ def controllable_basis(Q: np.ndarray, J: np.ndarray, tolerance: float = 1e-6) ->
     n3, m = J.shape
     A = J - Q @ (Q.T @ J)
     thr = max(tolerance**2, _GRAM_FLOOR) * float(np.einsum("ij,ij->", J, J))
-    if n3 <= m:
-        w, U = _eigh(A @ A.T)
-        w, U = w[::-1], U[:, ::-1]
-        keep = int(np.count_nonzero(w > thr)) if thr > 0 else 0
-        Vc = U[:, :keep]
-        # Eigenvectors of A A^T with non-zero eigenvalues lie in range(A) ⊂ N(G); remove
-        # the rounding component along the row space.
+    small = n3 <= m
+    w, U = _eigh(A @ A.T if small else A.T @ A)  # ascending
+    keep = int(np.count_nonzero(w > thr)) if thr > 0 else 0
+    sel = U[:, w.size - keep:][:, ::-1]  # strongest first
+    wk = w[w.size - keep:][::-1]
+    sigma = np.sqrt(np.maximum(w[::-1][: min(n3, m)], 0.0))
+    Vc = sel if small else (A @ sel) / np.sqrt(wk)
+    # Rounding: orthonormality and G Vc = 0 hold to ~eps * w_max / w_min_kept. Clean up
+    # (project out the row space, one Cholesky-QR pass) only when that ratio is large.
+    if keep and wk[-1] < _CLEANUP_RATIO * wk[0]:
         Vc = Vc - Q @ (Q.T @ Vc)
-    else:
-        w, W = _eigh(A.T @ A)
-        w, W = w[::-1], W[:, ::-1]
-        keep = int(np.count_nonzero(w > thr)) if thr > 0 else 0
-        Vc = (A @ W[:, :keep]) / np.sqrt(w[:keep])
-        Vc = Vc - Q @ (Q.T @ Vc)
-    sigma = np.sqrt(np.maximum(w[: min(n3, m)], 0.0))
-    if keep:
-        gram = Vc.T @ Vc
-        if float(np.abs(gram - np.eye(keep)).max()) > 1e-13:
-            # One Cholesky-QR pass (directions near the tolerance lose orthogonality).
-            L = np.linalg.cholesky(gram)
-            Vc = np.linalg.solve(L, Vc.T).T
+        L = np.linalg.cholesky(Vc.T @ Vc)
+        Vc = np.linalg.solve(L, Vc.T).T
     return Vc, sigma
 
 
@@ -584,7 +572,7 @@ class GraspModeler:
             q = np.asarray(q, dtype=float)
             if q.shape != (self.kin.m,):
                 raise ValueError(f"joint positions: expected shape ({self.kin.m},), got {q.shape}")
-            if not np.all(np.isfinite(q)):
+            if not math.isfinite(q.sum()):
                 raise ValueError(f"joint positions are not finite: {q.tolist()}")
         links_key = tuple(links)
         if links_key != self._checked_links:
@@ -601,13 +589,14 @@ class GraspModeler:
         if key == self._last_key:
             refs = self._last_refs
         else:
+            # The contact set changed: file the tangents of the previous one by pad, then
+            # gather this set's references (NaN for pads never seen).
+            if self._last_key is not None:
+                self._last_t1.update(zip(self._last_key, self._last_refs, strict=True))
             nan3 = np.full(3, np.nan)
-            refs = np.array([self._last_t1.get(pad, nan3) for pad in pads])
+            refs = np.array([self._last_t1.get(pad, nan3) for pad in pads]).reshape(n, 3)
         R = contact_frames(nr, refs)
-        t1 = R[:, :, 1].copy()
-        for i, pad in enumerate(pads):
-            self._last_t1[pad] = t1[i]
-        self._last_key, self._last_refs = key, t1
+        self._last_key, self._last_refs = key, R[:, :, 1].copy()
         G = grasp_matrix(p, R)
         Q, rank, rms_line = centroid_row_space(G, self.rank_tolerance)
         if n >= 3 and rms_line < self.collinear_tolerance:

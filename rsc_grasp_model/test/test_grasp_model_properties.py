@@ -78,3 +78,27 @@ def test_controllable_part_random_matrices() -> None:
         np.testing.assert_allclose(Vc.T @ Vc, np.eye(Vc.shape[1]), atol=1e-10)
         # span(Vc) is inside span(V).
         np.testing.assert_allclose(V @ (V.T @ Vc), Vc, atol=1e-10)
+
+
+def test_controllable_basis_matches_controllable_part() -> None:
+    """The fast path (row space + P J) spans what the SVD path spans, including
+    ill-conditioned Jacobians that need the re-orthonormalization."""
+    from rsc_grasp_model.model import controllable_basis, row_space_basis
+
+    rng = np.random.default_rng(21)
+    for trial in range(40):
+        n = int(rng.integers(2, 12))
+        p, nr = random_contacts(int(rng.integers(0, 2**31)), n)
+        G = grasp_matrix(p, contact_frames(nr))
+        V, _ = null_space_basis(G)
+        Q, _ = row_space_basis(G)
+        m = int(rng.integers(1, 20))
+        J = rng.normal(size=(3 * n, m))
+        if trial % 2:
+            J[:, 0] *= 1e-5  # a direction the joints barely feel: ill-conditioned but kept
+        Vc, _ = controllable_basis(Q, J)
+        Vp, _ = controllable_part(V, J)
+        assert Vc.shape == Vp.shape
+        np.testing.assert_allclose(Vc.T @ Vc, np.eye(Vc.shape[1]), atol=1e-10)
+        np.testing.assert_allclose(G @ Vc, 0.0, atol=1e-12)
+        np.testing.assert_allclose(Vc @ Vc.T, Vp @ Vp.T, atol=1e-8)
