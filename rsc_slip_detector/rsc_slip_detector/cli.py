@@ -102,7 +102,7 @@ def bench_detector(argv: list[str]) -> int:
     cfg = det.feature_config
     hop = cfg.hop_samples
     n = (args.hops + cfg.window_samples // hop + 2) * hop
-    tr = synthetic_trial(args.seed, duration=n / cfg.sample_rate + 0.01)
+    tr = synthetic_trial(args.seed, duration=max(1.0, n / cfg.sample_rate + 0.01))
     x = tr.pze[:n]
     effort = tr.effort[0]
     ex = PzeFeatureExtractor(cfg)

@@ -130,6 +130,8 @@ def synthetic_trial(
     the contacting pads, and, if ``slip``, one slip event on some of them: broadband
     friction vibration (300 Hz-2.5 kHz) with stick-slip bursts, and a torque change.
     """
+    if duration < 1.0:
+        raise ValueError(f"duration must be >= 1.0 s (slip between 0.3 s and the end - 0.5 s), got {duration!r}")
     rng = np.random.default_rng(seed)
     n = round(duration * sample_rate)
     t = np.arange(n) / sample_rate

@@ -1,0 +1,48 @@
+"""Training pipeline (seeded, reproducible, writes model + report + plots) and the bench command."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import torch
+
+from rsc_slip_detector.gru import GruSlipDetector
+from rsc_slip_detector.train import TrainConfig
+from rsc_slip_detector.training_run import RunPlan, run_training
+
+ROOT = Path(os.environ.get("RSC_ROOT", Path(__file__).resolve().parents[2]))
+TINY = RunPlan(n_train=6, n_val=4, n_test=4, train=TrainConfig(epochs=1, hidden_size=16, num_layers=1))
+
+
+def test_training_is_seeded_reproducible_and_writes_model_report_and_plots(tmp_path):
+    reps = []
+    for name in ("a", "b"):
+        reps.append(run_training(tmp_path / name, seed=3, source="synthetic", workers=1, progress=False, plan=TINY))
+    a = torch.load(tmp_path / "a" / "slip_gru.pt", weights_only=True)
+    b = torch.load(tmp_path / "b" / "slip_gru.pt", weights_only=True)
+    for k in a["state_dict"]:
+        assert torch.equal(a["state_dict"][k], b["state_dict"][k]), k
+    assert reps[0]["gru"]["onset_delay_ms"] == reps[1]["gru"]["onset_delay_ms"]
+    for f in ("slip_gru.pt", "baseline.json", "training_report.json", "report/training_loss.png", "report/delays.png"):
+        assert (tmp_path / "a" / f).is_file(), f
+    rep = json.loads((tmp_path / "a" / "training_report.json").read_text())
+    for d in ("gru", "baseline"):
+        assert rep[d]["detector"] == d
+        assert {"median", "p95"} <= set(rep[d]["onset_delay_ms"]) and "median" in rep[d]["offset_delay_ms"]
+        assert "recall" in rep[d] and "false_alarms_per_min" in rep[d]
+    assert rep["provenance"]["seed"] == 3 and rep["timings_s"]["total_s"] > 0
+    det = GruSlipDetector.load(tmp_path / "a" / "slip_gru.pt")
+    assert det.metadata["training"]["source"] == "synthetic"
+
+
+def test_bench_command_prints_per_hop_statistics(tmp_path):
+    out = tmp_path / "bench.json"
+    res = subprocess.run([str(ROOT / "rsc"), "bench", "detector", "--hops", "200", "--json", str(out)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rep = json.loads(out.read_text())
+    assert {"median", "p99"} <= set(rep["per_hop_ms"]) and rep["channels"] == 12
+    assert rep["per_hop_ms"]["median"] > 0 and 0 < rep["cpu_share_at_full_rate"]
