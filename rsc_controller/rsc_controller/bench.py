@@ -242,6 +242,7 @@ def run(
         if not all(m.controllable and m.k == k for m in models):
             raise RuntimeError(f"{n} contacts: the benchmark grasp lost controllability or changed k")
         times: dict[str, list[float]] = {s: [] for s in ("proxsuite_warm", "proxsuite_cold", "osqp", "cvxpy_osqp")}
+        solver_only: dict[str, list[float]] = {"proxsuite_warm": [], "proxsuite_cold": []}
         iters: dict[str, list[int]] = {"proxsuite_warm": [], "proxsuite_cold": [], "osqp": []}
         diff: dict[str, float] = {"proxsuite_cold": 0.0, "osqp": 0.0, "cvxpy_osqp": 0.0}
         ref_f0: list[np.ndarray] = []
@@ -250,6 +251,7 @@ def run(
             t0 = time.perf_counter()
             res = warm.solve(r.V, r.J, r.tau_min, r.tau_max, key=1)
             times["proxsuite_warm"].append(time.perf_counter() - t0)
+            solver_only["proxsuite_warm"].append(res.solver_time_ms * 1e-3)
             if res.status != QPStatus.SOLVED:
                 raise RuntimeError(f"{n} contacts: proxsuite status {res.status.name}: {res.message}")
             iters["proxsuite_warm"].append(res.iterations)
@@ -259,6 +261,7 @@ def run(
             t0 = time.perf_counter()
             res = cold.solve(r.V, r.J, r.tau_min, r.tau_max, warm=False)
             times["proxsuite_cold"].append(time.perf_counter() - t0)
+            solver_only["proxsuite_cold"].append(res.solver_time_ms * 1e-3)
             iters["proxsuite_cold"].append(res.iterations)
             diff["proxsuite_cold"] = max(diff["proxsuite_cold"], float(np.abs(res.f0 - ref_f0[i]).max()))
         direct = OsqpDirect(k, models[0].J.shape[1] + n, eps_osqp)
@@ -277,6 +280,8 @@ def run(
             "update_ms_p99": upd_p99,
             "qp_ms_median": med,
             "qp_ms_p99": p99,
+            # The proxsuite calls alone (update + solve, or init + solve), without building H, g, C.
+            "qp_solver_only_ms_median": {s: _stats(v)[0] for s, v in solver_only.items()},
             "solves": {s: len(v) for s, v in times.items()} | {"update": len(t_upd)},
             "iterations_mean": {s: float(np.mean(v)) for s, v in iters.items()},
             "max_profile_difference_to_proxsuite_warm": diff,

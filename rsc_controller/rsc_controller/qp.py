@@ -27,6 +27,7 @@ constraint multipliers reused row by row).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass, field
@@ -71,6 +72,8 @@ class ProfileResult:
     iterations : int
     solve_time_ms : float
         [ms] wall time of the whole call (matrices, update, solve, normalization).
+    solver_time_ms : float
+        [ms] of that, the proxsuite calls alone (init or update, then solve).
     primal_residual, dual_residual : float
         proxsuite's KKT residuals (infinity norms, unscaled).
     message : str
@@ -84,6 +87,7 @@ class ProfileResult:
     objective: float = float("nan")
     iterations: int = 0
     solve_time_ms: float = 0.0
+    solver_time_ms: float = 0.0
     primal_residual: float = float("nan")
     dual_residual: float = float("nan")
     message: str = ""
@@ -147,7 +151,7 @@ def validate_problem(V: np.ndarray, J: np.ndarray, tau_min: np.ndarray, tau_max:
     if tau_min.shape != (m,) or tau_max.shape != (m,):
         raise ValueError(f"tau_min {tau_min.shape} / tau_max {tau_max.shape}: expected shape ({m},)")
     # One reduction for the common case; the details only when something is wrong.
-    if not np.isfinite(V.sum() + J.sum() + tau_min.sum() + tau_max.sum()):
+    if not math.isfinite(V.sum() + J.sum() + tau_min.sum() + tau_max.sum()):
         for what, arr in (("V", V), ("J", J), ("tau_min", tau_min), ("tau_max", tau_max)):
             if not np.isfinite(arr).all():
                 raise ValueError(f"{what} has non-finite entries")
@@ -271,13 +275,17 @@ class ProfileQP:
         fresh = (not warm) or key != self._key or shape != self._shape or self._f_prev is None
         if fresh:
             qp.settings.initial_guess = _PQ.InitialGuess.NO_INITIAL_GUESS
+            t_s = time.perf_counter()
             qp.init(H, g, None, None, C, lo, hi)
             qp.solve()
             self.inits += 1
         else:
             qp.settings.initial_guess = _PQ.InitialGuess.WARM_START
+            x0 = V.T @ self._f_prev
+            t_s = time.perf_counter()
             qp.update(H=H, g=g, C=C, l=lo, u=hi, update_preconditioner=False)
-            qp.solve(V.T @ self._f_prev, None, self._z_prev)
+            qp.solve(x0, None, self._z_prev)
+        solver_ms = (time.perf_counter() - t_s) * 1e3
         res = qp.results
         info = res.info
         st = info.status
@@ -307,7 +315,7 @@ class ProfileQP:
         return ProfileResult(
             # The paper's objective is minus the proxsuite one.
             status=status, f0=f0, f0_raw=f_raw, lam=lam, objective=-float(0.5 * lam @ H @ lam + g @ lam),
-            iterations=int(info.iter), solve_time_ms=(time.perf_counter() - t0) * 1e3,
+            iterations=int(info.iter), solve_time_ms=(time.perf_counter() - t0) * 1e3, solver_time_ms=solver_ms,
             primal_residual=float(info.pri_res), dual_residual=float(info.dua_res), message=msg, z=np.array(res.z),
         )
 
