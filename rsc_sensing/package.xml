@@ -18,6 +18,8 @@
   <exec_depend>pinocchio</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <!-- ./rsc eval contacts and its test run the simulator's ROS-free core. -->
+  <test_depend>rsc_sim_bridge</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -70,6 +70,13 @@ class ContactEstimatorConfig:
         the hysteresis state: old contacts must be made again.
     edge_correction : bool
         Use the log-parabola location along axes where the border cuts the blob.
+    response_time : float
+        [s] Time constant of the taxels' first-order response (0: no compensation). When
+        > 0, each pad frame is deconvolved with the previous one of the same pad,
+        ``p = (y_k - b y_(k-1)) / (1 - b)``, ``b = exp(-dt / response_time)`` (the exact
+        inverse of a first-order sensor sampled at the frame times), so a contact that
+        breaks is seen in the first frame after it broke rather than after the reading
+        decays; white noise grows by ``sqrt(1 + b^2) / (1 - b)`` (1.17 at 5 ms and 100 Hz).
     edge_ratio : float
         A blob that reaches a border row / column counts as cut by it along that axis when
         the border sample of its marginal pressure profile is at least this fraction of the
@@ -82,6 +89,7 @@ class ContactEstimatorConfig:
     reset_after: float = 0.5
     edge_correction: bool = True
     edge_ratio: float = 0.2
+    response_time: float = 0.0
 
     def __post_init__(self) -> None:
         on, off = self.on_threshold_kpa, self.off_threshold_kpa
@@ -93,6 +101,8 @@ class ContactEstimatorConfig:
             raise ValueError(f"min_taxels must be >= 1, got {self.min_taxels!r}")
         if not 0.0 <= self.edge_ratio <= 1.0:
             raise ValueError(f"edge_ratio must be in [0, 1], got {self.edge_ratio!r}")
+        if not (math.isfinite(self.response_time) and self.response_time >= 0.0):
+            raise ValueError(f"response_time must be finite and >= 0 s, got {self.response_time!r}")
         if not self.reset_after > 0.0:
             raise ValueError(f"reset_after must be > 0 s, got {self.reset_after!r}")
 
@@ -535,6 +545,7 @@ class PadKinematics:
 @dataclass
 class _PadState:
     held: int = 0
+    prev: np.ndarray | None = None  # last raw frame (rows * cols,), for response_time
 
 
 class ContactEstimator:
@@ -582,7 +593,27 @@ class ContactEstimator:
         """Forget every pad's hysteresis state."""
         for st in self._state.values():
             st.held = 0
+            st.prev = None
         self._last_t = None
+
+    def _forget(self, name: str) -> None:
+        st = self._state[name]
+        st.held = 0
+        st.prev = None
+
+    def _compensate(self, P: np.ndarray, names: list[str], dt: float | None) -> np.ndarray:
+        """Undo the first-order taxel response (see ``ContactEstimatorConfig.response_time``)."""
+        states = [self._state[nm] for nm in names]
+        rows = [i for i, st in enumerate(states) if st.prev is not None]
+        out = P
+        if rows and dt is not None and dt > 0.0:
+            b = math.exp(-dt / self.config.response_time)
+            prev = np.stack([states[i].prev for i in rows])
+            out = P.copy()
+            out[rows] = (P[rows] - b * prev) / (1.0 - b)
+        for i, st in enumerate(states):
+            st.prev = P[i]
+        return out
 
     def _validate_one_by_one(
         self, names: list[str], pads: Mapping[str, object], dropped: dict[str, str]
@@ -594,7 +625,7 @@ class ContactEstimator:
             arr, why = self.check_pad(name, pads[name], check_finite=False)
             if arr is None:
                 dropped[name] = why
-                self._state[name].held = 0
+                self._forget(name)
             else:
                 ok.append(name)
                 rows.append(arr)
@@ -651,6 +682,7 @@ class ContactEstimator:
             raise ValueError(f"frame time must be finite, got {t!r}")
         if self._last_t is not None and (t < self._last_t or t - self._last_t > self.config.reset_after):
             self.reset()
+        dt = None if self._last_t is None else t - self._last_t
         self._last_t = t
         dropped: dict[str, str] = {}
         for name in pads:
@@ -663,7 +695,7 @@ class ContactEstimator:
                 names.append(name)
             else:
                 dropped[name] = "missing from the frame"
-                self._state[name].held = 0
+                self._forget(name)
         P: np.ndarray | None = None
         if names:
             # Fast path: every pad of the same valid layout, converted in one call.
@@ -684,9 +716,11 @@ class ContactEstimator:
             if not finite.all():
                 for i in np.flatnonzero(~finite).tolist():
                     dropped[names[i]] = self.check_pad(names[i], P[i])[1]
-                    self._state[names[i]].held = 0
+                    self._forget(names[i])
                 names = [nm for nm, ok in zip(names, finite.tolist(), strict=True) if ok]
                 P = P[finite]
+            if names and self.config.response_time > 0.0:
+                P = self._compensate(P, names, dt)
             if names:
                 found, held, geo = self.finder._find_all(P, [self._state[nm].held for nm in names], names)
                 for nm, h in zip(names, held, strict=True):

@@ -42,6 +42,9 @@ PARAMS = (
     ParamSpec(
         "edge_ratio", 0.2, "Border-to-peak ratio of a blob's profile above which the border cuts it [1].", low=0.0, high=1.0
     ),
+    ParamSpec(
+        "response_time", 0.0, "Taxel first-order response time to compensate (0: off) [s].", low=0.0, high=1.0
+    ),
     ParamSpec("joint_buffer_size", 50, "Joint states kept for time matching [messages].", low=1, high=10000, read_only=True),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
@@ -54,6 +57,7 @@ def _config(values: dict[str, Any]) -> ContactEstimatorConfig:
         min_taxels=int(values["min_taxels"]),
         edge_correction=bool(values["edge_correction"]),
         edge_ratio=float(values["edge_ratio"]),
+        response_time=float(values["response_time"]),
     )
 
 

@@ -347,3 +347,50 @@ def test_straight_fingers_normals_point_at_the_palm_axis():
         radial = -c.position[:2] / np.linalg.norm(c.position[:2])
         np.testing.assert_allclose(c.normal[:2], radial, atol=1e-6)
         assert abs(c.normal[2]) < 1e-6
+
+
+# -- first-order taxel response ----------------------------------------------------------------
+
+
+def lagged(frames: list[np.ndarray], dt: float, tau: float) -> list[np.ndarray]:
+    """What a first-order sensor (time constant tau) sampled every dt reads for ``frames``."""
+    a = 1.0 - math.exp(-dt / tau)
+    state = np.zeros_like(frames[0])
+    out = []
+    for f in frames:
+        state = state + a * (f - state)
+        out.append(state.copy())
+    return out
+
+
+def test_response_time_compensation_sees_the_break_in_the_first_frame():
+    dt, tau = 0.01, 0.005
+    contact = render_pad(PAD, [SyntheticContact(0.001, -0.001, 8.0, 0.0025)])
+    ideal = [contact] * 5 + [np.zeros_like(contact)] * 4 + [contact] * 3
+    readings = lagged(ideal, dt, tau)
+    q = q_mid()
+
+    def detections(response_time: float) -> list[bool]:
+        est = ContactEstimator(config=ContactEstimatorConfig(response_time=response_time))
+        seen = []
+        for i, r in enumerate(readings):
+            frame = {n: np.zeros((8, 8)) for n in PAD_NAMES}
+            frame["f4_intermediate"] = r
+            seen.append(len(est.update(frame, q, i * dt)) == 1)
+        return seen
+
+    truth = [bool(f.any()) for f in ideal]
+    assert detections(tau) == truth
+    plain = detections(0.0)
+    assert plain[5] and not plain[7]  # the decaying reading still looks like a contact
+    # Compensated location equals the ideal frame's (the inverse is exact).
+    est = ContactEstimator(config=ContactEstimatorConfig(response_time=tau))
+    frames = [{n: np.zeros((8, 8)) for n in PAD_NAMES} for _ in range(3)]
+    for f, r in zip(frames, readings[:3], strict=True):
+        f["f4_intermediate"] = r
+    out = [est.update(f, q, i * dt) for i, f in enumerate(frames)]
+    ref = finder().find(contact, 0)[0][0]
+    assert out[2][0].pad.u == pytest.approx(ref.u, abs=1e-9) and out[2][0].pad.s == pytest.approx(ref.s, abs=1e-9)
+    assert out[2][0].pressure_sum == pytest.approx(ref.pressure_sum, rel=1e-9)
+    with pytest.raises(ValueError, match="response_time"):
+        ContactEstimatorConfig(response_time=-1.0)
