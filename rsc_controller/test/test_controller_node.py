@@ -16,14 +16,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_ns
-from rsc_common.qos import RELIABLE, SENSOR
+from rsc_common.qos import LATCHED, RELIABLE, SENSOR
 from rsc_common.testing import start_node, stop_process, wait_for
 from rsc_controller.qp import ProfileQP, QPStatus
 from rsc_description import JOINT_NAMES
 from rsc_grasp_model import fixtures as fx
 from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
-from rsc_msgs.msg import Contact, ContactSet, ControllerStatus, SlipState, TorqueCommand
+from rsc_msgs.msg import Contact, ContactSet, ControllerStatus, GraspModel, SlipState, TorqueCommand
 
 
 def contact_set(t: float, grasp: fx.HandGrasp) -> ContactSet:
@@ -100,6 +100,18 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
     prof = ProfileQP().solve(ref.V, ref.J, ref.tau_min, ref.tau_max)
     assert prof.status == QPStatus.SOLVED
     try:
+        # 0. Malformed grasp models (wrong matrix size, NaN) are skipped, not fatal.
+        pub_m = node.create_publisher(GraspModel, "grasp/model", LATCHED)
+        bad = GraspModel(num_contacts=2, num_joints=14, null_space_dim=1, joint_names=list(JOINT_NAMES),
+                         contact_links=["f1_distal", "f3_distal"], grasp_matrix=[0.0] * 5)
+        nan_model = GraspModel(num_contacts=0, num_joints=14, null_space_dim=0, joint_names=list(JOINT_NAMES),
+                               tau_min=[float("nan")] * 14, tau_max=[1.0] * 14)
+        for _ in range(20):
+            pub_m.publish(bad)
+            pub_m.publish(nan_model)
+            drain()
+        assert ctrl.poll() is None
+
         # 1. Slip flagged: alpha grows, the command is tau_base + alpha J^T f0* of the cores.
         def reinforced() -> bool:
             return any(s.alpha > 0.5 and s.qp_status == ControllerStatus.QP_SOLVED and not s.watchdog_active
