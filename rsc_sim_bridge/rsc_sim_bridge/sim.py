@@ -7,6 +7,7 @@ Joint vectors are in JOINT_NAMES order (14), pad arrays in PAD_NAMES order (12).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -194,6 +195,9 @@ class Simulation:
         if sc.get("grasp.posture"):
             posture = [(float(t), self._joint_vector(d, "grasp.posture", q0)) for t, d in sc.get("grasp.posture")]
             posture.insert(0, (0.0, q0.copy()))
+            times = [t for t, _ in posture]
+            if any(b < a for a, b in itertools.pairwise(times)):
+                raise ValueError(f"grasp.posture: keyframe times must be non-decreasing, got {times}")
         sched = sc.get("grasp.force_schedule") or None
         self.upstream = ScriptedUpstream(
             q0,
@@ -203,14 +207,21 @@ class Simulation:
             self.tau_min,
             self.tau_max,
             ramp_time=float(sc.get("grasp.ramp_time", 0.15)),
-            touch_force=float(sc.get("grasp.touch_force", 0.3)),
+            touch_force=float(sc.get("grasp.touch_force", 0.05)),
             force_schedule=[(float(a), float(b)) for a, b in sched] if sched else None,
             q_targets=posture,
+            approach_speed=float(sc.get("grasp.approach_speed", 0.15)),
+            open_windows=[(float(a), float(b)) for a, b in (sc.get("grasp.open") or [])],
         )
         # Fixture and bench.
         self.fixture_force = float(sc.get("fixture.hold_force", 300.0))
         self.release_start = float(sc.get("fixture.release_start", 0.3))
         self.release_end = float(sc.get("fixture.release_end", 0.4))
+        # Fixture phases (hold from, release start, release end): the first from t = 0,
+        # more for a regrasp on the bench (``fixture.rehold``).
+        self.fixture_phases = [(0.0, self.release_start, self.release_end)] + [
+            (float(a), float(b), float(c)) for a, b, c in (sc.get("fixture.rehold") or [])
+        ]
         axis = np.asarray(sc.get("bench.axis", [0.0, 1.0, 0.0]), dtype=float)
         if axis.shape != (3,) or np.linalg.norm(axis) < 1e-9:
             raise ValueError(f"bench.axis must be a non-zero 3-vector, got {axis.tolist()}")
@@ -290,12 +301,11 @@ class Simulation:
         tau = self.check_tau(tau_cmd) if used else tau_base
         tau_applied = np.clip(tau + self.torque_ripple * self.rng.standard_normal(N_JOINTS), self.tau_min, self.tau_max)
         # Fixture: holds the object while the grasp closes, then lets go gradually.
-        if t0 < self.release_start:
-            ph.hold_object(self.fixture_force)
-        elif t0 < self.release_end:
-            ph.hold_object(
-                self.fixture_force * (self.release_end - t0) / max(self.release_end - self.release_start, 1e-9)
-            )
+        for hold, r0, r1 in self.fixture_phases:
+            if hold <= t0 < r1:
+                frac = 1.0 if t0 < r0 else (r1 - t0) / max(r1 - r0, 1e-9)
+                ph.hold_object(self.fixture_force * frac)
+                break
         else:
             ph.release_object()
         # Traction bench: profile force minus the slide's viscous drag; end stop.

@@ -64,6 +64,17 @@ class ScriptedUpstream:
         [N] normal force that ends the approach.
     force_schedule : list of (t [s], scale [1]), optional
         Piecewise-linear multiplier of every held grasp torque (1 = the target force).
+    q_targets : list of (t [s], q (14,)), optional
+        Posture keyframes of the PD-held joints (linear in between).
+    approach_speed : float
+        [rad/s] closing speed of the approach joints (velocity-limited, so contacts
+        make gently: the pad hits at a few mm/s).
+    approach_gain : float
+        [N m s/rad] velocity gain of the approach (torque capped by the finger's
+        approach torques).
+    open_windows : list of (t_open, t_close), optional
+        [s] intervals during which the grasping fingers let go (PD back to their
+        posture); after each the approach starts again (regrasp).
     tau_min, tau_max : ndarray, shape (14,)
         [N m] limits; tau_base is clamped to them.
     """
@@ -77,9 +88,12 @@ class ScriptedUpstream:
         tau_min: np.ndarray,
         tau_max: np.ndarray,
         ramp_time: float = 0.15,
-        touch_force: float = 0.3,
+        touch_force: float = 0.05,
         force_schedule: list[tuple[float, float]] | None = None,
         q_targets: list[tuple[float, np.ndarray]] | None = None,
+        approach_speed: float = 0.15,
+        approach_gain: float = 0.2,
+        open_windows: list[tuple[float, float]] | None = None,
     ) -> None:
         self.q_hold = np.asarray(q_hold, dtype=float).copy()
         self.fingers = fingers
@@ -95,7 +109,9 @@ class ScriptedUpstream:
         if q_targets:
             self._qt_t = np.array([a for a, _ in q_targets], dtype=float)
             self._qt_q = np.array([b for _, b in q_targets], dtype=float)
-        self.grasp_mask = np.zeros(len(JOINT_NAMES), dtype=bool)
+        self.approach_speed = float(approach_speed)
+        self.approach_gain = float(approach_gain)
+        self.open_windows = [(float(a), float(b)) for a, b in (open_windows or [])]
         self._chain: list[list[int]] = []
         self._rot: list[list[int]] = []
         for fg in fingers:
@@ -143,14 +159,21 @@ class ScriptedUpstream:
         qref = self.posture(t)
         tau = self.kp * (qref - q) - self.kd * qd
         frames = None
+        opening = any(a <= t < b for a, b in self.open_windows)
         for fg, chain, rot in zip(self.fingers, self._chain, self._rot, strict=True):
             c = contacts.get(fg.pad)
+            if opening:
+                fg.phase = "open"
+                continue
+            if fg.phase == "open":
+                fg.phase = "approach"
             if fg.phase == "approach":
                 if c is not None and c[2] >= self.touch_force:
                     fg.phase, fg.t_touch, fg.force = "squeeze", t, float(c[2])
                 else:
                     for name, v in fg.approach.items():
-                        tau[_J[name]] = v
+                        j = _J[name]
+                        tau[j] = np.clip(self.approach_gain * (self.approach_speed - qd[j]), -abs(v), abs(v))
                     continue
             if fg.phase == "squeeze":
                 if c is not None:
