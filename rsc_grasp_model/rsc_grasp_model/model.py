@@ -7,9 +7,15 @@ f_i = (f_n, f_t1, f_t2) is expressed in that frame; f_c in R^{3n} stacks them.
 - Grasp matrix G (6 x 3n): block i = [R_i ; [p_i - p_ref]x R_i], p_ref = mean contact
   position. N(G) does not depend on p_ref.
 - Hand Jacobian J (3n x m): block i = R_i^T J_point,i(q), tau = J^T f_c.
-- V: orthonormal basis of N(G) (SVD of G); then the directions of N(G) that lie in
-  N(J^T) (cannot be produced by joint torques) are removed: SVD of J^T V, keep the right
-  singular vectors with non-negligible singular values, V_c = V W_c (orthonormal).
+- V: orthonormal basis of the controllable part of N(G): the directions of N(G) that
+  lie in N(J^T) (cannot be produced by joint torques) removed.
+
+Two equivalent routes are implemented. The reference one: ``null_space_basis`` (SVD of
+G) then ``controllable_part`` (SVD of J^T V, keep the right singular vectors with
+non-negligible singular values). The one :class:`GraspModeler` runs, cheaper:
+``centroid_row_space`` (G G^T is block diagonal about the centroid: a 3 x 3
+eigenproblem gives the row space Q) then ``controllable_basis`` (range of (I - Q Q^T) J,
+an m x m eigenproblem). The tests check that both give the same subspace.
 """
 
 from __future__ import annotations
