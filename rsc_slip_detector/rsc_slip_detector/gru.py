@@ -123,11 +123,22 @@ class GruSlipDetector(StreamingDetector):
         torch.set_num_threads(1)
         self.net = net.eval()
         self.metadata = metadata
-        self._h: torch.Tensor | None = None
         # Effort fed when no joint state is known: the training mean (normalizes to 0).
         n_le = fcfg.num_channels * fcfg.num_bands
         self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
-        self._x = torch.zeros(1, 1, net.gru.input_size)
+        self._x = torch.zeros(1, net.gru.input_size)
+        # One GRUCell per layer sharing the GRU's weights: the same recurrence as
+        # nn.GRU, one step at a time, at a fraction of nn.GRU's per-call overhead.
+        self._cells: list[nn.GRUCell] = []
+        g = net.gru
+        for k in range(g.num_layers):
+            cell = nn.GRUCell(g.input_size if k == 0 else g.hidden_size, g.hidden_size)
+            cell.weight_ih = getattr(g, f"weight_ih_l{k}")
+            cell.weight_hh = getattr(g, f"weight_hh_l{k}")
+            cell.bias_ih = getattr(g, f"bias_ih_l{k}")
+            cell.bias_hh = getattr(g, f"bias_hh_l{k}")
+            self._cells.append(cell.eval())
+        self._h: list[torch.Tensor] | None = None
 
     @classmethod
     def load(
@@ -193,7 +204,7 @@ class GruSlipDetector(StreamingDetector):
     ) -> np.ndarray:
         fcfg = self.feature_config
         n_le = fcfg.num_channels * fcfg.num_bands
-        x = self._x[0, 0]
+        x = self._x[0]
         le = torch.from_numpy(np.ascontiguousarray(log_energy, dtype=np.float32).reshape(-1))
         # An invalid channel is fed its training mean (normalized 0), like a silent average pad.
         if not valid.all():
@@ -203,8 +214,13 @@ class GruSlipDetector(StreamingDetector):
         nj = len(self.joint_names)
         x[n_le : n_le + nj] = torch.from_numpy(effort if effort is not None else self._neutral_effort)
         x[n_le + nj :] = torch.from_numpy(np.asarray(d_effort, np.float32))
-        logits, self._h = self.net(self._x, self._h)
-        return torch.sigmoid(logits[0, 0]).numpy().copy()
+        if self._h is None:
+            self._h = [torch.zeros(1, c.hidden_size) for c in self._cells]
+        inp = (self._x - self.net.in_mean) / self.net.in_std
+        for k, cell in enumerate(self._cells):
+            self._h[k] = cell(inp, self._h[k])
+            inp = self._h[k]
+        return torch.sigmoid(self.net.head(inp)[0]).numpy().copy()
 
 
 def save_model(
@@ -267,3 +283,7 @@ def default_model_path() -> Path:
     except ImportError:
         pass
     return Path(__file__).resolve().parent.parent / "models" / "slip_gru.pt"
+
+
+#: The detector of the closed loop: ``SlipDetector.load(path)``, ``.step(frame, effort, t)``, ``.reset()``.
+SlipDetector = GruSlipDetector

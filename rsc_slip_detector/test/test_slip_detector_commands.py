@@ -45,4 +45,4 @@ def test_bench_command_prints_per_hop_statistics(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     rep = json.loads(out.read_text())
     assert {"median", "p99"} <= set(rep["per_hop_ms"]) and rep["channels"] == 12
-    assert rep["per_hop_ms"]["median"] > 0 and 0 < rep["cpu_share_at_full_rate"]
+    assert rep["per_hop_ms"]["median"] > 0 and rep["cpu_share_at_full_rate"] > 0
