@@ -103,7 +103,17 @@ def bench(argv: list[str]) -> int:
     ap.add_argument("--duration", type=float, default=2.0, help="[s] simulated time per measurement")
     ap.add_argument("--no-node", action="store_true", help="measure the core only (no ROS node)")
     args = ap.parse_args(argv)
-    res: dict = {"scenario": args.scenario, "duration_s": args.duration, "time_step_s": 0.001, "tactile": True}
+    import os
+
+    res: dict = {
+        "scenario": args.scenario,
+        "duration_s": args.duration,
+        "time_step_s": 0.001,
+        "tactile": True,
+        "headless": True,
+        "cpu_count": os.cpu_count(),
+        "load_average_1min_before": os.getloadavg()[0],
+    }
     # Core, lockstep: as fast as possible, deterministic.
     with Simulation(args.scenario, 0) as s:
         n = round(args.duration / s.dt)
@@ -125,6 +135,7 @@ def bench(argv: list[str]) -> int:
             "lockstep": res["core"]["realtime_factor"],
             "free_running": res["core"]["realtime_factor"],
         }
+    res["load_average_1min_after"] = os.getloadavg()[0]
     res["target"] = 3.0
     res["meets_target"] = bool(min(res["realtime_factor"].values()) >= 3.0)
     text = json.dumps(res, indent=2, default=lambda o: float(o) if isinstance(o, np.floating) else str(o))

@@ -187,8 +187,13 @@ class PzeSynth:
         self._lam[3 * N_PADS :] = params.tick_rate * dt
         self._click_amp = np.full(N_PADS, params.gear_click_gain)
         self._tick_amp = np.full(N_PADS, params.tick_gain)
-        self._hum_w = (2 * np.pi * params.hum_freq / self.fs) * np.arange(self.n)[:, None]
-        self._hum_step = 2 * np.pi * params.hum_freq * self.n / self.fs
+        # Mains hum, tabulated over whole steps (period rounded to a whole number of steps).
+        steps = max(1, round(self.fs / params.hum_freq / self.n))
+        ph = self.hum_phase + (2 * np.pi / (steps * self.n)) * np.arange(steps * self.n)[:, None]
+        self._hum = (params.hum_amplitude * np.sin(ph)).reshape(steps, self.n, N_PADS)
+        self._hum_i = 0
+        self._g_block = np.zeros((0, 3 * N_PADS + 1))
+        self._g_used = 0
 
     def _lift_filter(self) -> None:
         """Block (lifted) state-space form of the band filter for ``n``-sample blocks.
@@ -273,7 +278,11 @@ class PzeSynth:
         s = self._s[:, None]
         # One draw of each kind per step, always the same sizes: the random stream does
         # not depend on the physics, only on the seed and the step count.
-        gauss = r.standard_normal((n, 3 * N_PADS + 1))
+        if self._g_used >= self._g_block.shape[0]:
+            self._g_block = r.standard_normal((100 * n, 3 * N_PADS + 1))
+            self._g_used = 0
+        gauss = self._g_block[self._g_used : self._g_used + n]
+        self._g_used += n
         # 1. Quasi-static stress rate (local, no cross-talk).
         dfn = self.alpha_f * (fn - self.fn_s)
         dft = self.alpha_f * (ft - self.ft_s)
@@ -281,12 +290,15 @@ class PzeSynth:
         self.ft_s += dft
         local = (p.k_normal_rate * dfn + p.k_shear_rate * dft) / self.dt
         # 2. Texture tone during slip (frequency and amplitude follow the slip speed).
-        vv = self.v_prev + s * (v - self.v_prev)  # (n, 12)
-        freq = np.minimum(vv * self.inv_wavelength, 0.45 * self.fs)
-        phase = self.tex_phase + self.two_pi_over_fs * np.cumsum(freq, axis=0)
-        self.tex_phase = np.mod(phase[-1], 2 * np.pi)
-        amp = (p.texture_gain * fn) * vv / (vv + p.texture_v0)
-        vib = amp * (np.sin(phase) + 0.35 * np.sin(2 * phase + 0.7))
+        if v.any() or self.v_prev.any():
+            vv = self.v_prev + s * (v - self.v_prev)  # (n, 12)
+            freq = np.minimum(vv * self.inv_wavelength, 0.45 * self.fs)
+            phase = self.tex_phase + self.two_pi_over_fs * np.cumsum(freq, axis=0)
+            self.tex_phase = np.mod(phase[-1], 2 * np.pi)
+            amp = (p.texture_gain * fn) * vv / (vv + p.texture_v0)
+            vib = amp * (np.sin(phase) + 0.35 * np.sin(2 * phase + 0.7))
+        else:
+            vib = np.zeros((n, N_PADS))
         # 3. Bursts: stick-slip, incipient slip, gear clicks, ticks (Poisson), impacts
         #    and torque steps (deterministic triggers).
         speed_f = np.abs(qd) @ self.joint_to_finger  # (4,) sum |qd| per finger
@@ -322,10 +334,11 @@ class PzeSynth:
         # 4. Finger motion and actuation: broadband noise and cogging tone per finger.
         sigma = p.motion_noise_gain * pad_speed + p.actuation_noise * load_f[self.finger0]
         vib += sigma * gauss[:, :N_PADS]
-        tph = self.tone_phase[:, None] + (self.two_pi_over_fs * p.motor_tone_per_rad) * speed_f[:, None] * self._k1
-        self.tone_phase = np.mod(tph[:, -1], 2 * np.pi)
-        tone = (p.motor_tone_gain * np.minimum(speed_f, 2.0))[:, None] * np.sin(tph)  # (4, n)
-        vib += tone.T[:, self.finger0]
+        if speed_f.max() > 1e-6:  # below, the tone is under a thousandth of an ADC step
+            tph = self.tone_phase[:, None] + (self.two_pi_over_fs * p.motor_tone_per_rad) * speed_f[:, None] * self._k1
+            self.tone_phase = np.mod(tph[:, -1], 2 * np.pi)
+            tone = (p.motor_tone_gain * np.minimum(speed_f, 2.0))[:, None] * np.sin(tph)  # (4, n)
+            vib += tone.T[:, self.finger0]
         # 5. Traction motor, through the object into the loaded pads.
         total = fn.sum()
         if total > 1e-6:
@@ -344,8 +357,8 @@ class PzeSynth:
         x = vib @ self.mix
         x += local
         x += p.amp_noise * gauss[:, N_PADS : 2 * N_PADS]
-        x += p.hum_amplitude * np.sin(self.hum_phase + self._hum_w)
-        self.hum_phase = np.mod(self.hum_phase + self._hum_step, 2 * np.pi)
+        x += self._hum[self._hum_i]
+        self._hum_i = (self._hum_i + 1) % len(self._hum)
         y = self._filter(x)
         y += p.adc_noise * gauss[:, 2 * N_PADS : 3 * N_PADS]
         np.clip(y, -p.full_scale, p.full_scale - self.lsb, out=y)

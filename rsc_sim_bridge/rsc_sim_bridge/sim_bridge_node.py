@@ -54,6 +54,15 @@ PARAMS = (
         high=1.0,
         read_only=True,
     ),
+    ParamSpec(
+        "sync_slack",
+        0.0,
+        "Lockstep: a command counts for a period if stamped >= period start - slack; set it to the "
+        "PzE feature hop, since the newest slip decision before the period start is up to one hop older [s].",
+        low=0.0,
+        high=1.0,
+        read_only=True,
+    ),
     ParamSpec("sync_timeout", 1.0, "Lockstep: longest wall-clock wait for a torque command [s].", low=0.001, high=60.0),
     ParamSpec(
         "command_freshness",
@@ -222,7 +231,7 @@ class SimBridgeNode(Node):
         if k % self.sync_steps:
             return True
         start = (k - self.sync_steps) * self.sim.dt
-        if self.cmd_stamp >= start - 1e-9:
+        if self.cmd_stamp >= start - self.params["sync_slack"] - 1e-9:
             return self._stop_waiting()
         return self._wait_or_timeout(f"a torque command stamped >= {start:.3f} s")
 
@@ -334,8 +343,10 @@ def bench_node(scenario: str, duration: float) -> dict:
     """Run the node in-process (no subscribers) in lockstep (sync_period 0) and in realtime.
 
     Returns realtime factors: lockstep = sim s / wall s running flat out; realtime:
-    ``achieved`` (paced, ~real_time_factor) and ``capacity_factor`` = sim s / wall s spent
-    stepping and publishing, i.e. how much faster than real time it could run.
+    ``realtime_factor`` achieved (paced, at most real_time_factor) and
+    ``capacity_factor`` = sim s / wall s spent stepping and publishing, i.e. how much
+    faster than real time it could run; ``cpu_realtime_factor`` = sim s / CPU s of the
+    process (less sensitive to other load on the machine).
     """
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -356,14 +367,15 @@ def bench_node(scenario: str, duration: float) -> dict:
             )
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
-            w0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             while not node.done:
                 ex.spin_once(timeout_sec=0.1)
-            wall = time.perf_counter() - w0
+            wall, cpu = time.perf_counter() - w0, time.process_time() - c0
             sim_t = node.sim.t
             res[mode] = {
                 "realtime_factor": sim_t / wall,
                 "capacity_factor": sim_t / max(node.busy, 1e-9),
+                "cpu_realtime_factor": sim_t / max(cpu, 1e-9),
                 "simulated_s": sim_t,
                 "wall_s": wall,
             }
