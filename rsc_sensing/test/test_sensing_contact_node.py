@@ -153,3 +153,32 @@ def test_node_refuses_off_threshold_above_on_threshold():
     log = proc.stdout.read().decode() if proc.stdout else ""
     assert code == 2, log
     assert "off_threshold_kpa <= on_threshold_kpa" in log
+
+
+def test_runtime_threshold_changes_are_validated_and_applied():
+    from rclpy.parameter import Parameter
+
+    from rsc_sensing.contact_estimator_node import ContactEstimatorNode
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = ContactEstimatorNode(context=ctx)
+        try:
+            res = node.set_parameters([Parameter("off_threshold_kpa", value=10.0)])
+            assert not res[0].successful and "off_threshold_kpa <= on_threshold_kpa" in res[0].reason
+            assert node.estimator.config.off_threshold_kpa == 3.0
+            res = node.set_parameters_atomically(
+                [Parameter("on_threshold_kpa", value=12.0), Parameter("off_threshold_kpa", value=5.0)]
+            )
+            assert res.successful, res.reason
+            assert node.estimator.config.on_threshold_kpa == 12.0
+            assert node.estimator.config.off_threshold_kpa == 5.0
+            res = node.set_parameters([Parameter("joint_buffer_size", value=5)])
+            assert not res[0].successful and "read-only" in res[0].reason
+            res = node.set_parameters([Parameter("response_time", value=-1.0)])
+            assert not res[0].successful and "response_time" in res[0].reason
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
