@@ -2,6 +2,9 @@
 
 Per pad and per frame:
 
+0. **Taxel response (optional).** With ``response_time`` > 0 the frame is deconvolved
+   with the pad's previous frame (exact inverse of a first-order sensor), so breaking
+   contacts are not held by the decaying reading.
 1. **Blobs.** Taxels at or above ``off_threshold_kpa`` form candidate blobs
    (8-connected components, so two separated footprints are two contacts).
 2. **Hysteresis, per blob.** A candidate blob is a contact if its peak reaches
@@ -15,11 +18,12 @@ Per pad and per frame:
    mapped onto the cylinder with :meth:`PadGeometry.surface_point`: a Cartesian average
    of taxel centres would fall inside the pad, the chord being shorter than the arc.
 4. **Edge blobs.** A footprint cut by the pad border biases the centroid inward. Along
-   each axis where the blob reaches the border row / column, the location is taken
-   instead from the vertex of a parabola fitted to the log of the blob's marginal
-   pressure profile at three consecutive taxels around its peak (exact for a Gaussian
-   footprint, and it extrapolates a peak that lies on the border taxel), clamped to the
-   pad's physical extent. If that fit is impossible (fewer than three taxels with
+   each axis where the border cuts the blob (it reaches the border row / column and the
+   border sample of its marginal profile is at least ``edge_ratio`` of the profile's
+   maximum), the location is taken instead from the vertex of a parabola fitted to the
+   log of the blob's marginal pressure profile at three consecutive taxels around its
+   peak (exact for a Gaussian footprint, and it extrapolates a peak that lies on the
+   border taxel), clamped to the pad's physical extent. If that fit is impossible (fewer than three taxels with
    pressure along the axis, or a profile that is not log-concave) the plain centroid is
    kept and the contact is flagged ``edge="uncorrected"`` with a lower confidence.
 5. **Normal, area, force.** The outward pad normal at (u, s) is the contact normal into
