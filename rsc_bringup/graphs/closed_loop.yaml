@@ -8,9 +8,16 @@ nodes:
     name: sim_bridge
     required: true
     parameters:
+      use_sim_time: false   # the bridge IS the clock: its own timers run on wall time
       scenario: tri_asym_10N
       seed: 0
       time_mode: lockstep
+      # Deterministic closed loop: every 2 ms of sim time, wait for the command that
+      # answers the newest slip decision (features every 1.6 ms: slack one hop).
+      sync_period: 0.002
+      sync_slack: 0.0016
+      sync_timeout: 2.0
+      exit_on_end: true
   - package: rsc_sensing
     executable: pze_stream
     name: pze_stream

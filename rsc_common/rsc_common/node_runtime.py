@@ -32,6 +32,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # SIGINT can land while rclpy converts a message being taken; pybind then reports
+        # a RuntimeError instead of the shutdown. Only then is it a clean stop.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -190,9 +190,8 @@ class GraspModelNode(Node):
             nrm[i] = (c.normal.x, c.normal.y, c.normal.z)
         pads = [c.pad_name for c in msg.contacts]
         links = [c.link or c.pad_name for c in msg.contacts]
-        if len(set(pads)) != n:
-            self._warn("bad_contact_set", f"contact set lists a pad twice: {pads}")
-            return self.modeler.refuse(f"a pad appears twice in the contact set: {pads}")
+        # Two separated blobs on one pad are two contacts of the same link (the contact
+        # estimator reports them so); coincident ones are refused by min_separation.
         try:
             result = self.modeler.update(pos, nrm, links, self.q, pads=pads)
         except ValueError as exc:

@@ -11,8 +11,10 @@ value is rejected with a warning, counted, and never applied.
 
 Time modes: ``lockstep`` steps as fast as it can; with ``sync_period`` > 0 it waits after
 each period of sim time (at most ``sync_timeout`` wall seconds, then warns) until a torque
-command stamped at or after the start of that period has arrived, so a closed loop sees
-the same sim-time latency whatever the machine load. ``realtime`` follows the wall clock
+command stamped at or after the start of that period (minus ``sync_slack``) has arrived,
+and applies commands only at those boundaries (the earliest one stamped at or after the
+cutoff), so a closed loop sees the same sim-time latency, and gives the same trajectory,
+whatever the machine load. ``realtime`` follows the wall clock
 (times ``real_time_factor``). The physics and signals are the core's
 (:class:`rsc_sim_bridge.sim.Simulation`); this module only converts and wires.
 """
@@ -168,6 +170,7 @@ class SimBridgeNode(Node):
         self.cmd: np.ndarray | None = None
         self.cmd_arrival = -math.inf  # sim time of arrival
         self.cmd_stamp = -math.inf  # header stamp [s] of the newest valid command
+        self._pending: list[tuple[float, np.ndarray]] = []  # lockstep: received, not yet applied
         self.rejected = 0
         self.sync_timeouts = 0
         self._waiting_since: float | None = None
@@ -205,9 +208,14 @@ class SimBridgeNode(Node):
             self.rejected += 1
             self._warn("command", f"rejected torque command #{self.rejected} from {msg.source!r}: {why}")
             return
-        self.cmd = tau
-        self.cmd_arrival = self.sim.t
-        self.cmd_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.cmd_stamp = max(self.cmd_stamp, stamp)
+        if self.sync_steps:
+            # Deterministic lockstep: commands take effect only at period boundaries.
+            self._pending.append((stamp, tau))
+        else:
+            self.cmd = tau
+            self.cmd_arrival = self.sim.t
         if self._waiting_since is not None and self.timer.is_canceled():
             self.timer.reset()
 
@@ -231,9 +239,26 @@ class SimBridgeNode(Node):
         if k % self.sync_steps:
             return True
         start = (k - self.sync_steps) * self.sim.dt
-        if self.cmd_stamp >= start - self.params["sync_slack"] - 1e-9:
+        cutoff = start - self.params["sync_slack"] - 1e-9
+        if self.cmd_stamp >= cutoff:
+            self._take_command(cutoff)
             return self._stop_waiting()
         return self._wait_or_timeout(f"a torque command stamped >= {start:.3f} s")
+
+    def _take_command(self, cutoff: float) -> None:
+        """At a period boundary, apply the EARLIEST command stamped >= ``cutoff``.
+
+        It has surely arrived (the wait saw it or a later one from the same, in-order
+        publisher); later ones may or may not have, depending on the machine's load, so
+        they wait for the next boundary. The loop's sim-time latency is thereby the same
+        on any machine.
+        """
+        keep = [(stamp, tau) for stamp, tau in self._pending if stamp >= cutoff]
+        if keep:
+            i = min(range(len(keep)), key=lambda j: keep[j][0])
+            self.cmd = keep.pop(i)[1]
+            self.cmd_arrival = self.sim.t
+        self._pending = keep
 
     def _stop_waiting(self) -> bool:
         self._waiting_since = None
