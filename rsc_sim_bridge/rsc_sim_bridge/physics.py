@@ -11,6 +11,7 @@ world positions compare directly with palm-frame contact estimates.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -394,27 +395,59 @@ class HandPhysics:
         if groups:
             pads = sorted(groups)
             st = self.link_frames([self.pad_link[k] for k in pads], velocity=True)
+            # Pure-Python arithmetic on 3-vectors: ~10x cheaper than numpy at this size.
+            px, py, pz = pos.tolist()
+            lx, ly, lz = lin.tolist()
+            wx, wy, wz = ang.tolist()
             for pad, s in zip(pads, st, strict=True):
                 cps = groups[pad]
-                total = sum(cp[9] for cp in cps)
+                total = 0.0
+                sx = sy = sz = nx = ny = nz = fx = fy = fz = 0.0
+                for cp in cps:
+                    f = cp[9]
+                    a, nb, f1, d1, f2, d2 = cp[5], cp[7], cp[10], cp[11], cp[12], cp[13]
+                    total += f
+                    sx += f * a[0]
+                    sy += f * a[1]
+                    sz += f * a[2]
+                    # contactNormalOnB points from the object (B) toward the hand (A).
+                    nx -= f * nb[0]
+                    ny -= f * nb[1]
+                    nz -= f * nb[2]
+                    # Friction impulses act on A along the lateral directions; the
+                    # object receives the opposite.
+                    fx -= f1 * d1[0] + f2 * d2[0]
+                    fy -= f1 * d1[1] + f2 * d2[1]
+                    fz -= f1 * d1[2] + f2 * d2[2]
                 if total <= CONTACT_FORCE_MIN:
                     continue
-                arr = np.array([(cp[9], *cp[5], *cp[7], cp[10], *cp[11], cp[12], *cp[13]) for cp in cps])
-                fn = arr[:, 0]
-                pa = arr[:, 1:4]
-                # contactNormalOnB points from the object (B) toward the hand (A).
-                n = -(fn @ arr[:, 4:7])
-                n /= np.sqrt(n @ n)
-                # Friction impulses act on A along the lateral directions; the object
-                # receives the opposite.
-                ft = -(arr[:, 7] @ arr[:, 8:11] + arr[:, 11] @ arr[:, 12:15])
-                p = (fn @ pa) / total
-                com_l, v_l, w_l = np.array(s[0]), np.array(s[6]), np.array(s[7])
-                v_pad = v_l + _cross(w_l, p - com_l)
-                rel = lin + _cross(ang, p - pos) - v_pad
-                rel -= (rel @ n) * n
-                ft -= (ft @ n) * n
-                contacts.append(PadContact(pad, p, n, float(total), ft, rel, pa, fn, v_pad))
+                cx, cy, cz = sx / total, sy / total, sz / total
+                nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+                nx, ny, nz = nx / nn, ny / nn, nz / nn
+                (ox, oy, oz), (vx, vy, vz), (ax, ay, az) = s[0], s[6], s[7]
+                rx, ry, rz = cx - ox, cy - oy, cz - oz
+                vpx, vpy, vpz = vx + ay * rz - az * ry, vy + az * rx - ax * rz, vz + ax * ry - ay * rx
+                rx, ry, rz = cx - px, cy - py, cz - pz
+                ux = lx + wy * rz - wz * ry - vpx
+                uy = ly + wz * rx - wx * rz - vpy
+                uz = lz + wx * ry - wy * rx - vpz
+                d = ux * nx + uy * ny + uz * nz
+                ux, uy, uz = ux - d * nx, uy - d * ny, uz - d * nz
+                d = fx * nx + fy * ny + fz * nz
+                fx, fy, fz = fx - d * nx, fy - d * ny, fz - d * nz
+                contacts.append(
+                    PadContact(
+                        pad,
+                        np.array((cx, cy, cz)),
+                        np.array((nx, ny, nz)),
+                        float(total),
+                        np.array((fx, fy, fz)),
+                        np.array((ux, uy, uz)),
+                        np.array([cp[5] for cp in cps]),
+                        np.array([cp[9] for cp in cps]),
+                        np.array((vpx, vpy, vpz)),
+                    )
+                )
         return PhysicsState(q, qd, pos, np.array(orn), lin, ang, contacts, float(other))
 
     def close(self) -> None:
