@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
@@ -189,7 +191,10 @@ class SimBridgeNode(Node):
             self._next_commit = 0.25
         self.wall0 = time.monotonic()
         period = 0.0 if p["time_mode"] == "lockstep" else self.sim.dt / p["real_time_factor"]
-        self.timer = self.create_timer(period, self.tick)
+        # The bridge is the clock: its timers run on the steady wall clock, also when the
+        # node is started with use_sim_time:=true (a sim-time timer would wait on itself).
+        self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.timer = self.create_timer(period, self.tick, clock=self._wall)
         self.get_logger().info(
             f"scenario {self.sim.scenario.name!r} seed {self.sim.seed}, {p['time_mode']}, {self.duration:g} s, "
             f"sync_period {p['sync_period']:g} s"
@@ -313,7 +318,7 @@ class SimBridgeNode(Node):
         if getattr(self, "_wake", None) is not None:
             self._wake.cancel()
             self.destroy_timer(self._wake)
-        self._wake = self.create_timer(min(0.01, self.params["sync_timeout"]), wake)
+        self._wake = self.create_timer(min(0.01, self.params["sync_timeout"]), wake, clock=self._wall)
 
     def publish(self, out: StepOutput) -> None:
         T, p, k = self.T, self.params, out.step
