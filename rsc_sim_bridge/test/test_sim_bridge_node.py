@@ -72,6 +72,8 @@ def test_sim_bridge_lockstep_closed_loop_records_and_exits(probe, tmp_path):
             "-p",
             "scenario:=sym2_intermediate_20N",
             "-p",
+            "use_sim_time:=true",
+            "-p",
             "sync_period:=0.002",
             "-p",
             "sync_timeout:=10.0",
