@@ -22,6 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "latency_emulator = rsc_bringup.latency_emulator_node:main",
+            "recorder = rsc_bringup.recorder_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
         "rsc.commands": [

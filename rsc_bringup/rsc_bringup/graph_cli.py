@@ -45,6 +45,8 @@ def run(argv: list[str]) -> int:
     ap.add_argument("--timeout", type=float, default=None, help="stop after this many wall seconds")
     ap.add_argument("--connect-timeout", type=float, default=60.0, help="[s] to wait for the graph to connect")
     ap.add_argument("--log-dir", type=Path, default=None, help="node logs and params file (default: a temp dir)")
+    ap.add_argument("--isolate", action="store_true",
+                    help="run in a free ROS domain of its own (default: the environment's ROS_DOMAIN_ID)")
     a = ap.parse_args(argv)
     try:
         g = load_graph(a.graph).with_overrides(a.set)
@@ -60,7 +62,7 @@ def run(argv: list[str]) -> int:
     from rsc_bringup.runner import GraphError, GraphRunner
 
     print(f"[rsc] starting {len(g.nodes)} nodes of {g.name!r}; logs in {log_dir}", flush=True)
-    runner = GraphRunner(g, log_dir)
+    runner = GraphRunner(g, log_dir, isolate=a.isolate)
     try:
         runner.start()
         took = runner.wait_connected(a.connect_timeout)

@@ -55,13 +55,25 @@ class GraphRunner:
         One log file per node and the generated parameter file go here.
     probe : Node, optional
         A node (in its own context) used to observe the graph; one is created otherwise.
+    isolate : bool
+        Run the graph in a ROS domain of its own, reserved with domain_coordinator for
+        the runner's lifetime, so other graphs on this machine cannot mix into it.
     """
 
     def __init__(self, graph: GraphSpec, log_dir: Path, probe: Node | None = None,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, isolate: bool = False) -> None:
         self.graph = graph
         self.log_dir = Path(log_dir)
         self.env = env or os.environ.copy()
+        self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        self._domain_cm = None
+        if isolate:
+            if probe is not None:
+                raise ValueError("isolate=True needs the runner's own probe (a given probe has its domain)")
+            import domain_coordinator
+
+            self._domain_cm = domain_coordinator.domain_id()
+            self.env["ROS_DOMAIN_ID"] = str(self._domain_cm.__enter__())
         self.procs: list[NodeProcess] = []
         self.exit_codes: dict[str, int] = {}
         self._own_probe = probe is None
@@ -83,7 +95,8 @@ class GraphRunner:
         params.write_text(yaml.safe_dump(self.graph.params_yaml(), sort_keys=False))
         if self._own_probe:
             self._ctx = Context()
-            rclpy.init(context=self._ctx)
+            domain = int(self.env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in self.env else None
+            rclpy.init(context=self._ctx, domain_id=domain)
             self.probe = Node("rsc_graph_probe", context=self._ctx)
         assert self.probe is not None
         self.executor = SingleThreadedExecutor(context=self.probe.context)
@@ -175,6 +188,9 @@ class GraphRunner:
             self.probe.destroy_node()
             rclpy.try_shutdown(context=self._ctx)
             self.probe = None
+        if self._domain_cm is not None:
+            self._domain_cm.__exit__(None, None, None)
+            self._domain_cm = None
         return dict(self.exit_codes)
 
     def check_exit_codes(self, killed: tuple[str, ...] = ()) -> None:

@@ -1,0 +1,138 @@
+"""Closed-loop experiments: trials of the whole graph against the simulator, and reports.
+
+A closed-loop trial starts the ``closed_loop`` graph (one process per node, resolved as
+``ros2 run`` does) with the scenario, seed and controller configuration of the trial,
+watches it from a probe node (:class:`GraphCollector`), waits for the simulator to end
+the scenario, stops every node and checks the exit codes, and scores the trial with
+:func:`rsc_bringup.metrics.trial_metrics`.
+
+Configurations (the issue's and the paper's):
+
+- ``integrated``: this graph, progressive internal-force regulation.
+- ``uniform``: the same graph, the parallel-jaw baseline (equal closing torque).
+- ``off``: no reaction (tau_base only).
+- ``prototype``: the paper's deployment: slip states reach the controller in 300 ms chunks
+  100 ms after each chunk closes (100-400 ms late), one high-magnitude internal-force step
+  per slip event.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rsc_bringup.collector import GraphCollector
+from rsc_bringup.graph import GraphSpec, NodeSpec, load_graph
+from rsc_bringup.metrics import TrialTrace, summarize, trial_metrics
+from rsc_bringup.runner import GraphRunner
+
+ONLINE_SCENARIOS = ("sym2_intermediate_20N", "distal2_2to6N", "tri_asym_10N")
+CONFIGS: dict[str, dict[str, Any]] = {
+    "integrated": {"mode": "internal_force"},
+    "uniform": {"mode": "uniform"},
+    "off": {"mode": "off"},
+    "prototype": {"mode": "internal_force", "prototype": True},
+}
+#: Prototype emulation (paper, "Implementation and latencies").
+PROTOTYPE_CHUNK = 0.3  # [s] recording chunk
+PROTOTYPE_TRANSMISSION = 0.1  # [s]
+PROTOTYPE_STEP = 12.0  # [N] the single high-magnitude internal-force step
+
+
+@dataclass
+class TrialResult:
+    scenario: str
+    seed: int
+    config: str
+    metrics: dict[str, Any]
+    trace: TrialTrace
+    series: dict[str, np.ndarray]
+    hops_ms: dict[str, list[float]]
+    compute_ms: dict[str, list[float]]
+    exit_codes: dict[str, int]
+    wall_s: float
+    bag: Path | None = None
+
+
+def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
+                overrides: list[str] | None = None) -> GraphSpec:
+    """The closed-loop graph of one trial."""
+    if config not in CONFIGS:
+        raise ValueError(f"unknown configuration {config!r}; choose from {sorted(CONFIGS)}")
+    cfg = CONFIGS[config]
+    g = load_graph("closed_loop").with_overrides(
+        [f"sim_bridge.scenario={scenario}", f"sim_bridge.seed={seed}", f"internal_force_controller.mode={cfg['mode']}"]
+    )
+    ctrl = g.node("internal_force_controller")
+    if cfg.get("prototype"):
+        ctrl.parameters.update({"single_step": True, "step_size": PROTOTYPE_STEP,
+                                # bursts arrive up to 400 ms apart: not a stale input
+                                "watchdog_timeout": PROTOTYPE_CHUNK + PROTOTYPE_TRANSMISSION + 0.2})
+        ctrl.remappings["slip/state"] = "slip/state_delayed"
+        g.nodes.append(NodeSpec("rsc_bringup", "latency_emulator", "latency_emulator",
+                                parameters={"chunk_period": PROTOTYPE_CHUNK, "transmission_delay": PROTOTYPE_TRANSMISSION}))
+    if record is not None:
+        g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder", parameters={"output": str(record)}))
+    if overrides:
+        g = g.with_overrides(overrides)
+    return g
+
+
+def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, record: Path | None = None,
+                    overrides: list[str] | None = None, timeout: float = 600.0,
+                    kill: tuple[str, float] | None = None) -> TrialResult:
+    """Run one closed-loop trial as separate processes; see the module docstring.
+
+    ``kill = (node, sim_time)`` SIGKILLs that node once the simulation passes sim_time
+    (fault injection); its exit code is then not required to be 0.
+    """
+    g = trial_graph(scenario, seed, config, record, overrides)
+    t0 = time.monotonic()
+    runner = GraphRunner(g, work_dir, isolate=True)
+    killed: tuple[str, ...] = ()
+    try:
+        runner.start()
+        assert runner.probe is not None
+        col = GraphCollector(runner.probe)
+        runner.wait_connected(120.0)
+        if kill is not None:
+            runner.run(until=lambda: bool(col.c.bench_t) and col.c.bench_t[-1] >= kill[1], timeout=timeout)
+            runner.kill(kill[0])
+            killed = (kill[0],)
+        runner.run(timeout=timeout)
+        # Let the last messages in flight arrive.
+        runner.run(timeout=0.3)
+    finally:
+        runner.stop()
+    runner.check_exit_codes(killed=killed)
+    tr = col.trace(time_step=float(g.node("sim_bridge").parameters.get("time_step", 0.001)))
+    return TrialResult(scenario, seed, config, trial_metrics(tr), tr, col.series(), col.hop_timing_ms(),
+                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record)
+
+
+KEYS = ("travel_mm", "time_to_arrest_ms", "reaction_latency_ms", "displacement_during_reaction_mm",
+        "reaction_to_stop_ms", "induced_rotation_deg", "induced_off_axis_mm", "peak_normal_force_N",
+        "onset_delay_ms", "offset_delay_ms", "false_alarms")
+
+
+def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
+    out: dict[str, Any] = {k: summarize([r.metrics[k] for r in results]) for k in KEYS}
+    out["arrested"] = float(np.mean([bool(r.metrics["arrested"]) for r in results])) if results else float("nan")
+    out["max_torque_violation_Nm"] = max((r.metrics["max_torque_violation_Nm"] for r in results), default=0.0)
+    hops: dict[str, list[float]] = {}
+    comp: dict[str, list[float]] = {}
+    for r in results:
+        for k, v in r.hops_ms.items():
+            hops.setdefault(k, []).extend(v)
+        for k, v in r.compute_ms.items():
+            comp.setdefault(k, []).extend(v)
+    out["hop_wall_ms"] = {k: summarize(v) for k, v in hops.items()}
+    out["compute_ms"] = {k: summarize(v) for k, v in comp.items()}
+    out["wall_s_per_trial"] = summarize([r.wall_s for r in results])
+    out["trials"] = [{"seed": r.seed, **{k: r.metrics[k] for k in (*KEYS, "arrested", "max_torque_violation_Nm")}}
+                     for r in results]
+    return out
