@@ -168,3 +168,36 @@ def test_sim_bridge_realtime_follows_the_wall_clock(probe, tmp_path):
         assert 0.4 < rate < 1.1, f"sim seconds per wall second {rate:.2f}"
     finally:
         assert stop_process(proc) == 0
+
+
+def test_sim_bridge_lockstep_runs_are_identical(tmp_path):
+    """Two processes, same scenario and seed, lockstep: bit-identical PzE and ground truth."""
+    bags = []
+    for k in range(2):
+        bag = tmp_path / f"run{k}"
+        proc = start_node(
+            "rsc_sim_bridge",
+            "sim_bridge",
+            [
+                "-p",
+                "scenario:=distal2_2to6N",
+                "-p",
+                "seed:=5",
+                "-p",
+                "duration:=0.3",
+                "-p",
+                "exit_on_end:=true",
+                "-p",
+                f"record_dir:={bag}",
+            ],
+            log_path=tmp_path / f"run{k}.log",
+        )
+        try:
+            assert proc.wait(timeout=120) == 0
+        finally:
+            stop_process(proc)
+        bags.append(read_bag_rosbags(bag))
+    for topic in ("/tactile/pze/raw", "/bench/state", "/joint_states"):
+        a, b = bags[0][topic], bags[1][topic]
+        assert len(a) == len(b) == 300
+        assert all(x[0] == y[0] and repr(x[1]) == repr(y[1]) for x, y in zip(a, b, strict=True)), topic

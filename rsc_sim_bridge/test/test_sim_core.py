@@ -161,3 +161,34 @@ def test_sim_pzr_centroid_lands_on_the_simulated_contact():
             assert abs(got[0] - u) < 1e-3 and abs(got[1] - s) < 1e-3, (c.pad_name, got, (u, s))
         idle = [k for k in range(len(PAD_NAMES)) if k not in {c.pad for c in last.contacts}]
         assert last.pzr[idle].max() < 3.0
+
+
+def test_sim_box_object_is_grasped_and_held():
+    # 58 mm wide (x), 30 mm high (z, the intermediate pads only), 100 mm long (y, the axis).
+    box = {
+        "object.shape": "box",
+        "object.size": [0.058, 0.03, 0.1],
+        "bench.profile": [[0.0, 0.0], [0.5, 0.0], [0.6, 8.0]],
+    }
+    r = run_trial("sym2_intermediate_20N", 0, duration=0.9, tactile=False, overrides=box)
+    assert set(np.flatnonzero(r.pad_in_contact[-1])) == {F1, F3}
+    assert not r.slipping[r.t > 0.45].any() and abs(r.displacement[-1]) < 5e-4
+    with pytest.raises(ValueError, match=r"object\.shape"):
+        Simulation("sym2_intermediate_20N", 0, overrides={"object.shape": "sphere"})
+
+
+def test_sim_controller_in_the_loop_stops_the_slip():
+    """run_trial's controller hook: squeezing harder on truth slip arrests the 20 N load."""
+    j = [JOINT_NAMES.index(n) for n in ("f1_j1", "f1_j2", "f3_j1", "f3_j2")]
+
+    def squeeze(out):
+        if not out.slipping and out.t < 1.0:
+            return None
+        tau = out.tau_base.copy()
+        tau[j] *= 1.8
+        return tau
+
+    base = run_trial("sym2_intermediate_20N", 0, duration=1.6, tactile=False)
+    ctrl = run_trial("sym2_intermediate_20N", 0, duration=1.6, tactile=False, controller=squeeze)
+    assert base.slipping[-50:].all() and not ctrl.slipping[-50:].any()
+    assert ctrl.displacement[-1] < 0.3 * base.displacement[-1]
