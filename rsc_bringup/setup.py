@@ -31,6 +31,8 @@ setup(
             "graph.list = rsc_bringup.graph_cli:list_graphs",
             "graph.show = rsc_bringup.graph_cli:show",
             "graph.run = rsc_bringup.graph_cli:run",
+            "experiment = rsc_bringup.experiment_cli:experiment",
+            "demo = rsc_bringup.experiment_cli:demo",
         ],
     },
 )

@@ -52,6 +52,10 @@ class Collected:
     cmd_t: list[float] = field(default_factory=list)
     cmd_recv: dict[int, float] = field(default_factory=dict)
     cmd_max_violation: float = 0.0
+    cmd_sim_t: list[float] = field(default_factory=list)  # newest bench time when received
+    cmd_effort: list[np.ndarray] = field(default_factory=list)
+    base_t: list[float] = field(default_factory=list)
+    base_effort: list[np.ndarray] = field(default_factory=list)
     cmd_bad_names: int = 0
     react_stamp: float | None = None
     react_recv_sim: float | None = None
@@ -82,6 +86,7 @@ class GraphCollector:
             probe.create_subscription(SlipState, slip_topic, self.on_slip, RELIABLE),
             probe.create_subscription(ControllerStatus, "controller/status", self.on_status, RELIABLE),
             probe.create_subscription(TorqueCommand, "hand/torque_command", self.on_cmd, RELIABLE),
+            probe.create_subscription(TorqueCommand, "hand/torque_base", self.on_base, RELIABLE),
         ]
         if timing:
             self.subs += [
@@ -135,6 +140,8 @@ class GraphCollector:
         if len(m.joint_names) != len(m.effort):
             self.c.cmd_bad_names += 1
             return
+        self.c.cmd_sim_t.append(self.c.bench_t[-1] if self.c.bench_t else 0.0)
+        self.c.cmd_effort.append(self._ordered(m))
         for name, tau in zip(m.joint_names, m.effort, strict=True):
             lim = self.limits.get(name)
             if lim is None:
@@ -142,6 +149,17 @@ class GraphCollector:
                 continue
             v = max(lim[0] - tau, tau - lim[1], 0.0) if np.isfinite(tau) else float("inf")
             self.c.cmd_max_violation = max(self.c.cmd_max_violation, v)
+
+    def on_base(self, m: TorqueCommand) -> None:
+        if len(m.joint_names) == len(m.effort):
+            self.c.base_t.append(stamp_to_sec(m.header.stamp))
+            self.c.base_effort.append(self._ordered(m))
+
+    @staticmethod
+    def _ordered(m: TorqueCommand) -> np.ndarray:
+        """Efforts in JOINT_NAMES order (NaN for a joint the message lacks)."""
+        where = {n: i for i, n in enumerate(m.joint_names)}
+        return np.array([m.effort[where[n]] if n in where else np.nan for n in JOINT_NAMES])
 
     def on_chunk(self, m: PzeChunk) -> None:
         t0 = self._ns(m.header.stamp)

@@ -56,6 +56,7 @@ class TrialResult:
     exit_codes: dict[str, int]
     wall_s: float
     bag: Path | None = None
+    collector: Any = None  # the raw observations (rsc_bringup.collector.Collected)
 
 
 def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
@@ -111,7 +112,7 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
     runner.check_exit_codes(killed=killed)
     tr = col.trace(time_step=float(g.node("sim_bridge").parameters.get("time_step", 0.001)))
     return TrialResult(scenario, seed, config, trial_metrics(tr), tr, col.series(), col.hop_timing_ms(),
-                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record)
+                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record, col.c)
 
 
 KEYS = ("travel_mm", "time_to_arrest_ms", "reaction_latency_ms", "displacement_during_reaction_mm",
@@ -135,4 +136,79 @@ def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
     out["wall_s_per_trial"] = summarize([r.wall_s for r in results])
     out["trials"] = [{"seed": r.seed, **{k: r.metrics[k] for k in (*KEYS, "arrested", "max_torque_violation_Nm")}}
                      for r in results]
+    return out
+
+
+def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Path,
+               progress: bool = True) -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
+    """Every (configuration, seed) trial of an online scenario; JSON-ready summary."""
+    from tqdm import tqdm
+
+    results: dict[str, list[TrialResult]] = {c: [] for c in configs}
+    jobs = [(c, s) for c in configs for s in seeds]
+    for c, s in tqdm(jobs, desc=scenario, unit="trial", disable=not progress):
+        results[c].append(run_trial_graph(scenario, s, c, work_dir / f"{c}_{s}"))
+    summary = {
+        "experiment": scenario,
+        "mode": "graph: one process per node, lockstep simulation",
+        "seeds": seeds,
+        "configurations": {c: summarize_config(r) for c, r in results.items()},
+    }
+    if "integrated" in results and "uniform" in results:
+        ind_i = summary["configurations"]["integrated"]["induced_off_axis_mm"]["median"]
+        ind_u = summary["configurations"]["uniform"]["induced_off_axis_mm"]["median"]
+        rot_i = summary["configurations"]["integrated"]["induced_rotation_deg"]["median"]
+        rot_u = summary["configurations"]["uniform"]["induced_rotation_deg"]["median"]
+        summary["induced_motion_ratio_integrated_vs_uniform"] = {
+            "off_axis": ind_i / ind_u if ind_u else float("nan"),
+            "rotation": rot_i / rot_u if rot_u else float("nan"),
+        }
+    return summary, results
+
+
+def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = True) -> dict[str, Any]:
+    """The paper's controlled trials: predefined traction and grip trajectories, detection
+    offline on the recorded PzE (as in the paper), scored like the closed-loop trials.
+
+    The grasp reaction time of each trial is its predefined one (t_step + delay).
+    """
+    from tqdm import tqdm
+
+    from rsc_sim_bridge.scenarios import load_scenario
+    from rsc_sim_bridge.sim import run_trial
+    from rsc_slip_detector.evaluation import make_detector, run_detector
+    from rsc_slip_detector.sim_trials import trial_from_record
+    from rsc_slip_detector.trials import frame_dataset
+
+    det = make_detector(detector)
+    rows = []
+    for seed in tqdm(seeds, desc="controlled_trials", unit="trial", disable=not progress):
+        rec = run_trial("controlled_trials", seed=seed)
+        fs = frame_dataset(trial_from_record(rec), det.feature_config)
+        dec = run_detector(det, fs)
+        axis = np.asarray(load_scenario("controlled_trials", seed).data["bench"]["axis"], float)
+        axis /= np.linalg.norm(axis)
+        pos = np.asarray(rec.object_position)
+        rel = pos - pos[0]
+        react = float(rec.variables["t_step"] + rec.variables["delay"])
+        # Truth is scored from the traction step on (the grasp closes on a held object before).
+        t = np.asarray(rec.t)
+        slipping = np.asarray(rec.slipping, bool) & (t >= float(rec.variables["t_step"]) - 0.05)
+        tr = TrialTrace(
+            t=t, slipping=slipping, displacement=np.asarray(rec.displacement),
+            axial_speed=np.asarray(rec.object_velocity) @ axis,
+            off_axis=np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1),
+            rotation_deg=np.zeros_like(t), normal_forces=np.asarray(rec.pad_normal_force),
+            traction=np.asarray(rec.traction_force), slip_t=fs.stamp,
+            slip_flag=np.array([d.slip for d in dec], bool), react_t=react, react_applied_t=react,
+        )
+        m = trial_metrics(tr)
+        rows.append({"seed": seed, "variables": dict(rec.variables), **m})
+    out: dict[str, Any] = {"experiment": "controlled_trials", "detector": detector, "seeds": seeds,
+                           "mode": "simulator core, predefined trajectories, offline detection"}
+    for k in ("onset_delay_ms", "offset_delay_ms", "reaction_to_stop_ms", "displacement_during_reaction_mm",
+              "travel_mm", "false_alarms"):
+        out[k] = summarize([r[k] for r in rows])
+    out["recall"] = float(np.mean([np.isfinite(r["onset_delay_ms"]) for r in rows])) if rows else float("nan")
+    out["trials"] = rows
     return out

@@ -87,7 +87,11 @@ class GraphSpec:
             node_name, dot, param = key.partition(".")
             if not sep or not dot or not param:
                 raise ValueError(f"override {item!r} is not of the form node.param=value")
-            g.node(node_name).parameters[param] = yaml.safe_load(raw)
+            value = yaml.safe_load(raw)
+            # YAML 1.1 reads off/on/yes/no as booleans: only true/false mean a bool here.
+            if isinstance(value, bool) and raw.strip().lower() not in ("true", "false"):
+                value = raw.strip()
+            g.node(node_name).parameters[param] = value
         return g
 
 

@@ -1,8 +1,8 @@
 """Trial metrics of the closed-loop experiments (ROS-free), with DESIGN.md's definitions.
 
-- slip onset (truth): first instant any contacting pad slips (> 1 mm/s relative speed);
-  slip offset: last such instant.
-- onset delay: truth onset -> first published slip=true (sensor stamps); offset likewise.
+- slip events, onset and offset delays, false alarms: exactly as the detector's own
+  scoring (:mod:`rsc_slip_detector.metrics`), in sensor time, from ``t_start`` on (the
+  fingers close on the fixture-held object before; contact making is not a grasp slip).
 - arrest: the object's speed along the traction axis stays below 1 mm/s for
   ``ARREST_HOLD`` s; travel before arrest: displacement from truth onset to arrest.
 - reaction: the first torque command whose increment is non-zero (the controller
@@ -16,9 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rsc_slip_detector.metrics import score_trial, truth_events
+
 SLIP_SPEED = 1e-3  # [m/s] DESIGN.md slip definition
 ARREST_HOLD = 0.1  # [s] slip must stay stopped this long to count as arrested
-FALSE_ALARM_WINDOW = 0.05  # [s] a detection with no truth slip within this is a false alarm
+SCORE_START = 0.2  # [s] the grasp has closed by then (as rsc_slip_detector.sim_trials)
 
 
 @dataclass
@@ -51,6 +53,8 @@ class TrialTrace:
         Sim time at which that command was applied by the hand [s].
     max_torque_violation : float
         Largest amount by which any commanded torque exceeded its limit [N m] (0 = never).
+    t_start : float
+        Scoring starts here [s].
     """
 
     t: np.ndarray
@@ -66,27 +70,7 @@ class TrialTrace:
     react_t: float | None = None
     react_applied_t: float | None = None
     max_torque_violation: float = 0.0
-
-
-def truth_events(t: np.ndarray, slipping: np.ndarray, merge_gap: float = 0.05) -> list[tuple[float, float]]:
-    """(onset, offset) of each truth slip episode; gaps shorter than merge_gap merge."""
-    events: list[list[float]] = []
-    idx = np.flatnonzero(slipping)
-    for i in idx:
-        if events and t[i] - events[-1][1] <= merge_gap:
-            events[-1][1] = float(t[i])
-        else:
-            events.append([float(t[i]), float(t[i])])
-    return [(a, b) for a, b in events]
-
-
-def flag_edges(ts: np.ndarray, flag: np.ndarray) -> tuple[list[float], list[float]]:
-    """Rising and falling edge times of a boolean series."""
-    f = np.asarray(flag, bool)
-    if f.size == 0:
-        return [], []
-    d = np.diff(f.astype(int), prepend=0)
-    return [float(x) for x in ts[d == 1]], [float(x) for x in ts[d == -1]]
+    t_start: float = SCORE_START
 
 
 def arrest_time(t: np.ndarray, speed: np.ndarray, after: float) -> float | None:
@@ -107,49 +91,40 @@ def arrest_time(t: np.ndarray, speed: np.ndarray, after: float) -> float | None:
 def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
     """Every per-trial figure of the experiment reports (NaN where undefined)."""
     out: dict[str, float | bool | None] = {}
-    events = truth_events(tr.t, tr.slipping)
-    onset = events[0][0] if events else None
-    rises, falls = flag_edges(tr.slip_t, tr.slip_flag)
     nan = float("nan")
+    scored = tr.t >= tr.t_start
+    events = truth_events(tr.t[scored], tr.slipping[scored])
+    onset = events[0][0] if events else None
+    score = score_trial(tr.slip_t, tr.slip_flag, tr.t, tr.slipping & scored, t_start=tr.t_start)
     out["truth_onset_s"] = onset if onset is not None else nan
-    if onset is not None:
-        det = [r for r in rises if r >= onset - FALSE_ALARM_WINDOW]
-        out["onset_delay_ms"] = (det[0] - onset) * 1e3 if det else nan
-        # Offset: of the episode that contains the detection.
-        offset = events[0][1]
-        fall_after = [f for f in falls if f >= (det[0] if det else onset)]
-        out["offset_delay_ms"] = (fall_after[0] - offset) * 1e3 if fall_after else nan
+    out["onset_delay_ms"] = score.onset_delays[0] * 1e3 if score.onset_delays else nan
+    out["offset_delay_ms"] = score.offset_delays[0] * 1e3 if score.offset_delays else nan
+    out["false_alarms"] = float(score.false_alarms)
+    reaction_keys = ("reaction_latency_ms", "displacement_during_reaction_mm", "reaction_to_stop_ms",
+                     "induced_off_axis_mm", "induced_rotation_deg")
+    if onset is None:
+        for k in ("time_to_arrest_ms", "travel_mm", *reaction_keys):
+            out[k] = nan
+        out["arrested"] = True
+    else:
         arrest = arrest_time(tr.t, tr.axial_speed, onset)
         out["arrested"] = arrest is not None
         out["time_to_arrest_ms"] = (arrest - onset) * 1e3 if arrest is not None else nan
+        last = len(tr.t) - 1
         i0 = int(np.searchsorted(tr.t, onset))
-        i1 = int(np.searchsorted(tr.t, arrest)) if arrest is not None else len(tr.t) - 1
-        out["travel_mm"] = float(tr.displacement[min(i1, len(tr.t) - 1)] - tr.displacement[i0]) * 1e3
+        i1 = min(int(np.searchsorted(tr.t, arrest)), last) if arrest is not None else last
+        out["travel_mm"] = float(tr.displacement[i1] - tr.displacement[i0]) * 1e3
         if tr.react_applied_t is not None:
+            j0 = min(int(np.searchsorted(tr.t, tr.react_applied_t)), last)
             out["reaction_latency_ms"] = (tr.react_applied_t - onset) * 1e3
-            j0 = int(np.searchsorted(tr.t, tr.react_applied_t))
-            j0 = min(j0, len(tr.t) - 1)
-            out["displacement_during_reaction_mm"] = float(tr.displacement[min(i1, len(tr.t) - 1)] - tr.displacement[j0]) * 1e3
+            out["displacement_during_reaction_mm"] = float(tr.displacement[i1] - tr.displacement[j0]) * 1e3
             out["reaction_to_stop_ms"] = (arrest - tr.react_applied_t) * 1e3 if arrest is not None else nan
             # Motion the correction induced: off-axis travel and rotation after it began.
             out["induced_off_axis_mm"] = float(np.max(np.abs(tr.off_axis[j0:] - tr.off_axis[j0]))) * 1e3
             out["induced_rotation_deg"] = float(np.max(np.abs(tr.rotation_deg[j0:] - tr.rotation_deg[j0])))
         else:
-            for k in ("reaction_latency_ms", "displacement_during_reaction_mm", "reaction_to_stop_ms",
-                      "induced_off_axis_mm", "induced_rotation_deg"):
+            for k in reaction_keys:
                 out[k] = nan
-    else:
-        for k in ("onset_delay_ms", "offset_delay_ms", "time_to_arrest_ms", "travel_mm", "reaction_latency_ms",
-                  "displacement_during_reaction_mm", "reaction_to_stop_ms", "induced_off_axis_mm",
-                  "induced_rotation_deg"):
-            out[k] = nan
-        out["arrested"] = True
-    truth_times = tr.t[tr.slipping]
-    false_alarms = 0
-    for r in rises:
-        if truth_times.size == 0 or np.min(np.abs(truth_times - r)) > FALSE_ALARM_WINDOW:
-            false_alarms += 1
-    out["false_alarms"] = float(false_alarms)
     out["peak_normal_force_N"] = float(np.max(tr.normal_forces)) if tr.normal_forces.size else nan
     out["peak_rotation_deg"] = float(np.max(np.abs(tr.rotation_deg))) if tr.rotation_deg.size else nan
     out["max_torque_violation_Nm"] = float(tr.max_torque_violation)

@@ -83,3 +83,54 @@ def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(fmt(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
+
+
+def summary_of(values: list[float]) -> dict[str, float]:
+    from rsc_bringup.metrics import summarize
+
+    return summarize(values)
+
+
+ROWS = (
+    ("travel before arrest [mm]", "travel_mm", 2),
+    ("arrested", "arrested", 0),
+    ("time to arrest [ms]", "time_to_arrest_ms", 0),
+    ("slip onset -> reacting command applied [ms]", "reaction_latency_ms", 1),
+    ("displacement during reaction [mm]", "displacement_during_reaction_mm", 2),
+    ("induced off-axis motion [mm]", "induced_off_axis_mm", 3),
+    ("induced rotation [deg]", "induced_rotation_deg", 3),
+    ("peak normal force [N]", "peak_normal_force_N", 1),
+    ("onset detection delay [ms]", "onset_delay_ms", 1),
+    ("offset detection delay [ms]", "offset_delay_ms", 1),
+    ("false alarms", "false_alarms", 0),
+    ("max torque-limit violation [N m]", "max_torque_violation_Nm", 3),
+)
+
+
+def demo_markdown(summary: dict[str, Any], figure: str) -> str:
+    modes = list(summary["modes"])
+    lines = [
+        f"# RSC closed-loop demo: {summary['scenario']} (seed {summary['seed']})",
+        "",
+        "The whole graph ran as separate processes (one per node, started as `ros2 run` would)",
+        "against the lockstep simulator; the same trial was run with the internal-force",
+        "controller, the uniform (parallel-jaw) baseline and no reaction. Times are sensor /",
+        "simulation time; definitions in the README (\"Measured numbers\").",
+        "",
+        markdown_table(["", *modes], [[label, *[summary["modes"][m].get(key) for m in modes]] for label, key, _ in ROWS]),
+        "",
+        f"![trial]({figure})",
+        "",
+        "Per-hop wall time through the graph (probe receive times, median ms):",
+        "",
+        markdown_table(
+            ["hop", *modes],
+            [[hop, *[summary["modes"][m]["hop_wall_ms"].get(hop, {}).get("median") for m in modes]]
+             for hop in ("pze_stream", "slip_detector", "controller")],
+        ),
+        "",
+        "Bags (rosbag2 layout, MCAP) of each run are in `bags/`; replay one with",
+        "`./rsc replay bags/<mode>`.",
+        "",
+    ]
+    return "\n".join(lines)

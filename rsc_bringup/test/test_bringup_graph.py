@@ -35,6 +35,10 @@ def test_overrides_are_parsed_as_yaml_and_validated():
     g = load_graph("closed_loop").with_overrides(["sim_bridge.seed=5", "internal_force_controller.mode=uniform"])
     assert g.node("sim_bridge").parameters["seed"] == 5
     assert g.node("internal_force_controller").parameters["mode"] == "uniform"
+    # YAML 1.1 would read "off" as False; a mode named off must stay a string.
+    g2 = g.with_overrides(["internal_force_controller.mode=off", "sim_bridge.exit_on_end=false"])
+    assert g2.node("internal_force_controller").parameters["mode"] == "off"
+    assert g2.node("sim_bridge").parameters["exit_on_end"] is False
     with pytest.raises(ValueError, match=r"node\.param=value"):
         g.with_overrides(["seed=5"])
     with pytest.raises(KeyError, match="no node 'nobody'"):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rsc_bringup.metrics import TrialTrace, summarize, trial_metrics, truth_events
+from rsc_bringup.metrics import TrialTrace, summarize, trial_metrics
 
 
 def _trace(onset=0.5, stop=0.8, speed=0.02, react=0.52, det=(0.505, 0.82), dt=0.001, T=1.5):
@@ -41,13 +41,6 @@ def test_never_arrested_and_false_alarm():
     m = trial_metrics(tr)
     assert m["arrested"] is False and math.isnan(m["time_to_arrest_ms"])
     assert m["false_alarms"] == 1
-
-
-def test_truth_events_merge_short_gaps():
-    t = np.arange(0, 1, 0.001)
-    s = ((t > 0.1) & (t < 0.2)) | ((t > 0.22) & (t < 0.3)) | ((t > 0.6) & (t < 0.7))
-    ev = truth_events(t, s)
-    assert len(ev) == 2 and ev[0][0] == pytest.approx(0.101) and ev[1][1] == pytest.approx(0.699)
 
 
 def test_summarize_ignores_nan():

@@ -1,0 +1,114 @@
+"""``rsc experiment`` and ``rsc demo``: closed-loop trials, JSON figures and a report folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rsc_bringup import report
+from rsc_bringup.experiment import CONFIGS, ONLINE_SCENARIOS, controlled_trials, run_online, run_trial_graph
+
+
+def _clean(x: Any) -> Any:
+    """JSON-safe: NaN/inf -> None, numpy scalars -> Python."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _write_json(path: Path | None, data: dict[str, Any]) -> None:
+    text = json.dumps(_clean(data), indent=2)
+    if path is None:
+        print(text)
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text + "\n")
+    print(f"[rsc] wrote {path}")
+
+
+def experiment(argv: list[str]) -> int:
+    """Run a paper experiment: controlled_trials or an online closed-loop scenario."""
+    ap = argparse.ArgumentParser(prog="rsc experiment", description=experiment.__doc__)
+    ap.add_argument("name", choices=["controlled_trials", *ONLINE_SCENARIOS])
+    ap.add_argument("--json", type=Path, default=None, help="write the figures here (default: stdout)")
+    ap.add_argument("--trials", type=int, default=None,
+                    help="trials per configuration (default: 20 for controlled_trials, 3 online)")
+    ap.add_argument("--seed", type=int, default=0, help="first seed (trial i uses seed + i)")
+    ap.add_argument("--configs", nargs="+", default=["prototype", "integrated", "uniform"], choices=sorted(CONFIGS))
+    ap.add_argument("--detector", choices=["gru", "baseline"], default="gru", help="controlled_trials only")
+    ap.add_argument("--work-dir", type=Path, default=Path("build/experiments"), help="node logs of every trial")
+    a = ap.parse_args(argv)
+    n = a.trials if a.trials is not None else (20 if a.name == "controlled_trials" else 3)
+    if n < 1:
+        ap.error("--trials must be >= 1")
+    seeds = list(range(a.seed, a.seed + n))
+    t0 = time.monotonic()
+    if a.name == "controlled_trials":
+        data = controlled_trials(seeds, a.detector)
+    else:
+        data, _ = run_online(a.name, a.configs, seeds, a.work_dir / a.name)
+    data["wall_s"] = time.monotonic() - t0
+    data["paper"] = report.PAPER
+    _write_json(a.json, data)
+    return 0
+
+
+DEMO_MODES = (("integrated", "internal_force"), ("uniform", "uniform"), ("off", "off"))
+
+
+def demo(argv: list[str]) -> int:
+    """The main job: the asymmetric three-finger trial closed loop, internal_force vs uniform vs off, with report."""
+    ap = argparse.ArgumentParser(prog="rsc demo", description=demo.__doc__)
+    ap.add_argument("--out", type=Path, default=Path("reports/demo"), help="report folder (replaced)")
+    ap.add_argument("--scenario", default="tri_asym_10N", choices=list(ONLINE_SCENARIOS))
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    out = a.out
+    if out.exists():
+        import shutil
+
+        shutil.rmtree(out)
+    (out / "bags").mkdir(parents=True)
+    runs: dict[str, Any] = {}
+    results = {}
+    for config, mode in DEMO_MODES:
+        print(f"[rsc] {a.scenario} seed {a.seed}: {mode} ...", flush=True)
+        r = run_trial_graph(a.scenario, a.seed, config, out / "logs" / mode, record=out / "bags" / mode)
+        results[mode] = r
+        runs[mode] = (r.trace, r.series)
+        m = r.metrics
+        print(f"      travel {report.fmt(m['travel_mm'])} mm, arrested {report.fmt(m['arrested'])}, "
+              f"reaction latency {report.fmt(m['reaction_latency_ms'], 1)} ms, "
+              f"induced rotation {report.fmt(m['induced_rotation_deg'], 3)} deg, "
+              f"induced off-axis {report.fmt(m['induced_off_axis_mm'], 3)} mm, wall {r.wall_s:.0f} s", flush=True)
+    fig = report.plot_trial_comparison(runs, f"{a.scenario}, seed {a.seed}", out / "trial.png")
+    summary = {
+        "scenario": a.scenario, "seed": a.seed,
+        "modes": {mode: {**r.metrics, "wall_s": r.wall_s, "bag": str(r.bag),
+                         "hop_wall_ms": {k: report.summary_of(v) for k, v in r.hops_ms.items()},
+                         "compute_ms": {k: report.summary_of(v) for k, v in r.compute_ms.items()}}
+                  for mode, r in results.items()},
+    }
+    _write_json(out / "results.json", summary)
+    (out / "report.md").write_text(report.demo_markdown(summary, fig.name))
+    print(f"[rsc] report: {out / 'report.md'}  plots: {fig}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(demo(sys.argv[1:]))
