@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from builtin_interfaces.msg import Time
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -40,7 +41,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
-from rsc_description.hand import JOINT_NAMES
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
 from rsc_sim_bridge import messages as M
 from rsc_sim_bridge.sim import Simulation, StepOutput
@@ -99,6 +100,14 @@ PARAMS = (
     ParamSpec(
         "max_steps_per_tick", 20, "Steps per executor callback before serving subscriptions [1].", low=1, high=10000
     ),
+    ParamSpec(
+        "realtime_tick",
+        0.002,
+        "Realtime mode: wall period of the stepping callback; each call runs the steps that are due [s].",
+        low=0.0005,
+        high=0.1,
+        read_only=True,
+    ),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
 
@@ -123,6 +132,30 @@ class RclpyTypes:
     @staticmethod
     def f32(x: np.ndarray) -> array.array:
         return array.array("f", np.ascontiguousarray(x, dtype=np.float32).tobytes())
+
+
+def time_stamp(t: float) -> Time:
+    ns = round(t * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class _Reused:
+    """The 1 kHz messages, allocated once and refilled each step (rclpy serializes on
+    publish, so a message may be refilled right after): a third of their build cost."""
+
+    def __init__(self, rate: float, samples: int) -> None:
+        self.clock = Clock()
+        self.pze = PzeChunk(
+            sample_rate=float(rate),
+            num_channels=len(PAD_NAMES),
+            num_samples=int(samples),
+            channel_names=list(PAD_NAMES),
+        )
+        self.pze.header.frame_id = M.FRAME
+        self.joint = JointState(name=list(JOINT_NAMES))
+        self.joint.header.frame_id = M.FRAME
+        self.base = TorqueCommand(joint_names=list(JOINT_NAMES), source="upstream")
+        self.base.header.frame_id = M.FRAME
 
 
 def check_command(msg: TorqueCommand) -> tuple[np.ndarray | None, str]:
@@ -156,6 +189,7 @@ class SimBridgeNode(Node):
         except (ValueError, FileNotFoundError) as exc:
             raise ParameterRefused(f"parameter 'scenario' = {p['scenario']!r}: {exc}") from exc
         self.T = RclpyTypes()
+        self._reused = _Reused(self.sim.pze_params.sample_rate, self.sim.pze_samples_per_step)
         qo = overridable()
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.joint_pub = self.create_publisher(JointState, "joint_states", SENSOR, qos_overriding_options=qo)
@@ -190,7 +224,7 @@ class SimBridgeNode(Node):
                 raise ParameterRefused(f"parameter 'record_dir': {exc}") from exc
             self._next_commit = 0.25
         self.wall0 = time.monotonic()
-        period = 0.0 if p["time_mode"] == "lockstep" else self.sim.dt / p["real_time_factor"]
+        period = 0.0 if p["time_mode"] == "lockstep" else p["realtime_tick"]
         # The bridge is the clock: its timers run on the steady wall clock, also when the
         # node is started with use_sim_time:=true (a sim-time timer would wait on itself).
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -322,19 +356,30 @@ class SimBridgeNode(Node):
 
     def publish(self, out: StepOutput) -> None:
         T, p, k = self.T, self.params, out.step
+        R = self._reused
+        stamp = time_stamp(out.t)
+        R.clock.clock = stamp
+        R.pze.header.stamp = time_stamp(out.pze_t0)
+        R.pze.first_sample_index = int(out.pze_first_index)
+        R.pze.data = T.f32(out.pze.reshape(-1))
         msgs: list[tuple[str, Any, Any]] = [
-            ("/clock", self.clock_pub, M.clock(T, out)),
-            ("/tactile/pze/raw", self.pze_pub, M.pze_chunk(T, out)),
+            ("/clock", self.clock_pub, R.clock),
+            ("/tactile/pze/raw", self.pze_pub, R.pze),
         ]
         if k % p["joint_state_every"] == 0:
-            msgs.append(("/joint_states", self.joint_pub, M.joint_state(T, out)))
+            js = R.joint
+            js.header.stamp = stamp
+            js.position, js.velocity, js.effort = T.f64(out.q), T.f64(out.qd), T.f64(out.effort)
+            msgs.append(("/joint_states", self.joint_pub, js))
         if out.pzr is not None:
             msgs.append(("/tactile/pzr/frames", self.pzr_pub, M.pzr_frame(T, out, self.sim.hand)))
         if k % p["bench_every"] == 0:
             msgs.append(("/bench/state", self.bench_pub, M.bench_state(T, out, self.sim.scenario.name, self.sim.seed)))
         if k % p["base_every"] == 0:
-            self._last_base = M.torque_command(T, out.t, out.tau_base, "upstream")
-            msgs.append(("/hand/torque_base", self.base_pub, self._last_base))
+            R.base.header.stamp = stamp
+            R.base.effort = T.f64(out.tau_base)
+            self._last_base = R.base
+            msgs.append(("/hand/torque_base", self.base_pub, R.base))
         t_ns = round(out.t * 1e9)
         for topic, pub, msg in msgs:
             pub.publish(msg)
