@@ -39,6 +39,7 @@ def train_detector(argv: list[str]) -> int:
     ap.add_argument("--source", choices=("sim", "synthetic"), default="sim",
                     help="trial generator: the rsc_sim_bridge simulator, or synthetic signals")
     ap.add_argument("--workers", type=int, default=2, help="processes generating trials")
+    ap.add_argument("--cache", help="folder caching the generated trial features (reused when identical)")
     args = ap.parse_args(argv)
     from rsc_slip_detector.training_run import run_training
 
@@ -46,7 +47,8 @@ def train_detector(argv: list[str]) -> int:
         _root() / "build" / "train-detector-quick" if args.quick else _root() / "rsc_slip_detector" / "models"
     )
     t0 = time.perf_counter()
-    rep = run_training(out, quick=args.quick, seed=args.seed, source=args.source, workers=args.workers)
+    rep = run_training(out, quick=args.quick, seed=args.seed, source=args.source, workers=args.workers,
+                       cache=Path(args.cache) if args.cache else None)
     summary = {
         "out": str(out),
         "wall_s": time.perf_counter() - t0,

@@ -42,7 +42,8 @@ def specs(source: str, split: str, count: int, base_seed: int, scenarios: Sequen
     if source == "synthetic":
         scen = list(scenarios or ("synthetic", "synthetic", "synthetic", "synthetic_no_slip"))
     elif source == "sim":
-        scen = list(scenarios or SIM_SCENARIOS)
+        # No-slip manipulation twice per cycle: false alarms come from its confounders.
+        scen = list(scenarios or (*SIM_SCENARIOS, "manipulation_no_slip"))
     else:
         raise ValueError(f"source must be 'sim' or 'synthetic', got {source!r}")
     return [TrialSpec(source, scen[k % len(scen)], base_seed + SPLIT_OFFSET[split] + k) for k in range(count)]

@@ -34,9 +34,9 @@ class TrainConfig:
     epochs: int = 30
     batch_size: int = 16
     chunk_frames: int = 128
-    lr: float = 3e-3
-    weight_decay: float = 1e-5
-    pos_weight: float = 3.0
+    lr: float = 1.5e-3
+    weight_decay: float = 1e-4
+    pos_weight: float = 1.5
     gain_jitter: float = 0.3  # [log10 units] per-trial, per-channel feature offset (sensor gain)
     seed: int = 0
 
@@ -185,13 +185,17 @@ def _cost(r: dict) -> float:
 def pick_setting(grid: Sequence[dict]) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
+    False alarms per minute are those of the no-slip manipulation trials (all trials if
+    there are none).
+
     1. recall >= 99 % and <= 1 false alarm per minute: smallest onset p95 + |offset median|;
     2. else, among settings with <= 1 false alarm per minute: best recall, then that cost;
     3. else: fewest false alarms, then best recall.
     """
 
     def fa(g: dict) -> float:
-        return g["report"]["false_alarms_per_min_all"] or 0.0
+        # The no-slip manipulation rate when those trials are present (the target's scope).
+        return g["report"]["false_alarms_per_min"] or 0.0
 
     def rec(g: dict) -> float:
         return g["report"]["recall"] or 0.0

@@ -6,8 +6,10 @@ baseline), ``training_report.json`` and ``report/*.png``. ROS-free.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import pickle
 import platform
 import subprocess
 import time
@@ -38,7 +40,7 @@ class RunPlan:
 
 PLANS = {
     "quick": RunPlan(n_train=40, n_val=10, n_test=20, train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
-    "full": RunPlan(n_train=300, n_val=50, n_test=100, train=TrainConfig(epochs=25, hidden_size=64, num_layers=2)),
+    "full": RunPlan(n_train=300, n_val=60, n_test=100, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2)),
 }
 
 
@@ -55,12 +57,44 @@ def _frames(trial, config: FeatureConfig) -> FrameSet:
 
 
 def build_sets(
-    source: str, split: str, count: int, seed: int, config: FeatureConfig, workers: int, progress: bool
+    source: str,
+    split: str,
+    count: int,
+    seed: int,
+    config: FeatureConfig,
+    workers: int,
+    progress: bool,
+    cache: Path | None = None,
 ) -> list[FrameSet]:
-    return generate(
+    """Frame sets of a split; with ``cache``, stored/reused as a pickle keyed by everything that matters."""
+    path = None
+    if cache is not None:
+        key = hashlib.sha256(json.dumps([source, split, count, seed, config.to_dict(), _sim_commit()]).encode())
+        path = Path(cache) / f"{split}_{source}_{count}_{seed}_{key.hexdigest()[:12]}.pkl"
+        if path.is_file():
+            with open(path, "rb") as fh:
+                return pickle.load(fh)
+    sets = generate(
         specs(source, split, count, seed), workers=workers, desc=f"{split} trials ({source})", progress=progress,
         convert=partial(_frames, config=config),
     )
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump(sets, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        tmp.replace(path)
+    return sets
+
+
+def _sim_commit() -> str:
+    """Last commit touching the simulator (trial caches are invalid after it changes)."""
+    try:
+        root = os.environ.get("RSC_ROOT", ".")
+        return subprocess.run(["git", "-C", root, "log", "-1", "--format=%H", "--", "rsc_sim_bridge"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 def run_training(
@@ -72,6 +106,7 @@ def run_training(
     feature_config: FeatureConfig | None = None,
     progress: bool = True,
     plan: RunPlan | None = None,
+    cache: Path | None = None,
 ) -> dict:
     """The whole pipeline; returns the report (also written to ``out``)."""
     t_start = time.perf_counter()
@@ -83,9 +118,9 @@ def run_training(
     timings: dict[str, float] = {}
 
     t = time.perf_counter()
-    train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress)
-    val_sets = build_sets(source, "val", plan.n_val, seed, fcfg, workers, progress)
-    test_sets = build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress)
+    train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress, cache)
+    val_sets = build_sets(source, "val", plan.n_val, seed, fcfg, workers, progress, cache)
+    test_sets = build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)
     timings["data_s"] = time.perf_counter() - t
 
     t = time.perf_counter()

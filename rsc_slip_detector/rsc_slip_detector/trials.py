@@ -9,6 +9,7 @@ speed > 1 mm/s at the frame stamp). ROS-free.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +97,28 @@ class FrameSet:
     d_effort: np.ndarray  # (F, J) float32
     labels: np.ndarray  # (F, C) bool, per-pad truth at the frame stamp
     trial: Trial
+
+    def __getstate__(self) -> dict:
+        # Pickle compactly (trial caches): frames as arrays, without the raw PzE.
+        state = dict(self.__dict__)
+        fr = state.pop("frames")
+        state["_frames"] = (
+            np.array([f.last_sample_index for f in fr], dtype=np.int64),
+            np.stack([f.channel_valid for f in fr]) if fr else np.zeros((0, 0), bool),
+            np.array([f.continuity for f in fr], dtype=np.uint8),
+            [f.status_message for f in fr],
+        )
+        tr = state["trial"]
+        state["trial"] = dataclasses.replace(tr, pze=np.zeros((0, tr.pze.shape[1]), np.float32))
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        idx, valid, cont, msgs = state.pop("_frames")
+        state["frames"] = [
+            FeatureFrame(int(i), float(t), le, v, int(c), m)
+            for i, t, le, v, c, m in zip(idx, state["stamp"], state["log_energy"], valid, cont, msgs, strict=True)
+        ]
+        self.__dict__.update(state)
 
 
 def frame_dataset(trial: Trial, config: FeatureConfig) -> FrameSet:

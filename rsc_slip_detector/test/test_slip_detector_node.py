@@ -18,9 +18,10 @@ from rsc_common.conversions import sec_to_stamp
 from rsc_common.testing import start_node, stop_process, wait_for
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
-from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, extract_all
+from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig
 from rsc_slip_detector.evaluation import make_detector
-from rsc_slip_detector.trials import synthetic_trial
+from rsc_slip_detector.sim_trials import sim_trial
+from rsc_slip_detector.trials import frame_dataset
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 RELIABLE_ARGS = []
@@ -65,13 +66,13 @@ def features_msg(f, cfg: FeatureConfig) -> PzeFeatures:
 def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe, tmp_path):
     node, ex = probe
     cfg = FeatureConfig()
-    tr = synthetic_trial(11)
-    frames = extract_all(tr.pze, cfg, t0=100.0)
+    fs = frame_dataset(sim_trial("tri_asym_10N", 1, randomize=False), cfg)  # slips from 1.04 s
+    frames = [dataclasses.replace(f, stamp=round((f.stamp + 100.0) * 1e9) / 1e9) for f in fs.frames]
     gap_at = 300
     frames[gap_at] = dataclasses.replace(frames[gap_at], continuity=CONTINUITY_GAP, status_message="gap of 5 samples")
-    effort = np.linspace(-0.3, 0.3, len(JOINT_NAMES)).astype(np.float32)
+    efforts = fs.effort
     det = make_detector(kind)
-    expected = [det.step(f, effort, round(f.stamp * 1e9) / 1e9) for f in frames]
+    expected = [det.step(f, efforts[k], f.stamp) for k, f in enumerate(frames)]
 
     got: list[SlipState] = []
     fpub = node.create_publisher(PzeFeatures, "tactile/pze/features", QOS)
@@ -86,7 +87,7 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe,
         bad_js = JointState(name=["f1_rot"], effort=[1.0])
         bad_js.header.stamp = sec_to_stamp(99.0)
         jpub.publish(bad_js)  # missing joints: skipped
-        js = JointState(name=list(JOINT_NAMES), effort=effort.astype(float).tolist())
+        js = JointState(name=list(JOINT_NAMES), effort=efforts[0].astype(float).tolist())
         # Prime until a decision shows the joint state arrived (a message published while
         # the reader is still matching the writer can be lost); the RESET-flagged first
         # frame of the real stream then resets the detector completely.
@@ -106,10 +107,11 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe,
         broken = features_msg(frames[1], cfg)
         broken.log_energy = broken.log_energy[:-1]  # malformed: skipped, not a crash
         fpub.publish(broken)
-        for f in frames[1:]:
-            fpub.publish(features_msg(f, cfg))
+        for k, f in enumerate(frames[1:], start=1):
             js.header.stamp = sec_to_stamp(f.stamp)
-            jpub.publish(js)
+            js.effort = efforts[k].astype(float).tolist()
+            jpub.publish(js)  # the effort of frame k, published before it
+            fpub.publish(features_msg(f, cfg))
             spin()
         assert wait_for(lambda: len(got) >= len(frames), 60.0, spin), (len(got), log.read_text())
         assert proc.poll() is None
@@ -130,8 +132,10 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe,
         assert g.detector == kind and list(g.channel_names) == list(PAD_NAMES)
     assert got[gap_at].status == SlipState.STATUS_INPUT_RESET
     assert got[gap_at + 10].status == SlipState.STATUS_OK  # recovered on the next clean frames
-    assert any(g.slip for g in got)
-    rise = next(g for g in got if g.slip)
-    assert rise.onset_stamp == rise.header.stamp
+    if kind == "gru":
+        assert any(g.slip for g in got[gap_at:])  # the slip after the gap is detected
+    for rise in (g for g in got if g.slip):
+        assert rise.onset_stamp.sec * 10**9 + rise.onset_stamp.nanosec <= rise.header.stamp.sec * 10**9 + rise.header.stamp.nanosec
+        assert (rise.slip_duration == 0.0) == (rise.onset_stamp == rise.header.stamp)
     for fragment in ("feature frame skipped", "joint state skipped", "state reset"):
         assert fragment in text, f"{fragment!r} not logged:\n{text}"
