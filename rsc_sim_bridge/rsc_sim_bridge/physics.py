@@ -173,6 +173,9 @@ class HandPhysics:
     solver_iterations : int
         Constraint solver iterations per step.
     hand : HandSpec, optional
+    pad_friction : ndarray, shape (12,), optional
+        Friction factor of each pad (PAD_NAMES order, default 1): the Coulomb coefficient
+        of a pad-object contact is ``obj.friction * pad_friction[pad]``.
     """
 
     def __init__(
@@ -184,6 +187,7 @@ class HandPhysics:
         gui: bool = False,
         solver_iterations: int = 50,
         hand: HandSpec | None = None,
+        pad_friction: np.ndarray | None = None,
     ) -> None:
         obj.validate()
         q0 = np.asarray(q0, dtype=float)
@@ -301,6 +305,13 @@ class HandPhysics:
             localInertiaDiagonal=list(obj.inertia()),
             physicsClientId=c,
         )
+        # Per-pad friction factors: the pad-object coefficient is object.friction x factor.
+        self.pad_friction = np.ones(len(PAD_NAMES)) if pad_friction is None else np.asarray(pad_friction, dtype=float)
+        if self.pad_friction.shape != (len(PAD_NAMES),) or np.any(self.pad_friction < 0):
+            raise ValueError(f"pad_friction must be 12 non-negative factors, got {self.pad_friction.tolist()}")
+        for k, link in enumerate(self.pad_link):
+            if self.pad_friction[k] != 1.0:
+                pb.changeDynamics(self.body, link, lateralFriction=float(self.pad_friction[k]), physicsClientId=c)
         self.fixture: int | None = None
         self._tau = np.zeros(len(JOINT_NAMES))
 

@@ -235,7 +235,7 @@ class PzeSynth:
         fn: np.ndarray,
         ft: np.ndarray,
         slip_speed: np.ndarray,
-        mu: float,
+        mu: float | np.ndarray,
         qd: np.ndarray,
         tau: np.ndarray,
         traction: float,
@@ -251,8 +251,8 @@ class PzeSynth:
             [N] tangential force magnitude per pad.
         slip_speed : ndarray, shape (12,)
             [m/s] relative slip speed per pad (true physics state).
-        mu : float
-            Coulomb friction coefficient of the pad-object pair.
+        mu : float or ndarray, shape (12,)
+            Coulomb friction coefficient of each pad-object pair.
         qd : ndarray, shape (14,)
             [rad/s] joint velocities.
         tau : ndarray, shape (14,)

@@ -174,6 +174,7 @@ class Simulation:
             gui,
             int(sc.get("solver_iterations", 50)),
             self.hand,
+            self._pad_vector(sc.get("hand.pad_friction", {}), "hand.pad_friction"),
         )
         # Upstream grasp controller.
         kp = np.array(
@@ -257,6 +258,15 @@ class Simulation:
             v[JOINT_NAMES.index(name)] = float(val)
         return v
 
+    @staticmethod
+    def _pad_vector(d: dict, what: str) -> np.ndarray:
+        v = np.ones(N_PADS)
+        for name, val in (d or {}).items():
+            if name not in PAD_NAMES:
+                raise ValueError(f"{what}: unknown pad {name!r}; pads are {list(PAD_NAMES)}")
+            v[PAD_NAMES.index(name)] = float(val)
+        return v
+
     @property
     def t(self) -> float:
         """[s] simulation time of the current state."""
@@ -267,8 +277,9 @@ class Simulation:
         return self.pze.n
 
     @property
-    def mu(self) -> float:
-        return float(self.object_spec.friction)
+    def mu(self) -> np.ndarray:
+        """Coulomb coefficient of each pad-object contact, shape (12,)."""
+        return self.object_spec.friction * self.physics.pad_friction
 
     def traction_command(self, t: float) -> float:
         return _interp(t, self._prof_t, self._prof_f)

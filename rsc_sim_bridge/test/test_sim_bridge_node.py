@@ -163,9 +163,10 @@ def test_sim_bridge_realtime_follows_the_wall_clock(probe, tmp_path):
         t0, w0 = clocks[-1], time.monotonic()
         wait_for(lambda: time.monotonic() - w0 > 1.0, timeout=5.0, spin=lambda: ex.spin_once(timeout_sec=0.01))
         rate = (clocks[-1] - t0) / (time.monotonic() - w0)
-        # Paced by the wall clock: never ahead of it; behind it only by what a loaded
-        # 2-core machine costs (the capacity is measured by ./rsc bench sim).
-        assert 0.4 < rate < 1.1, f"sim seconds per wall second {rate:.2f}"
+        # Paced by the wall clock: never ahead of it (how far it can fall behind on a loaded
+        # machine is a capacity question, measured by ./rsc bench sim, not asserted here).
+        assert 0.0 < rate < 1.1, f"sim seconds per wall second {rate:.2f}"
+        assert clocks == sorted(clocks)
     finally:
         assert stop_process(proc) == 0
 

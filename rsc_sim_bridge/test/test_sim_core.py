@@ -192,3 +192,16 @@ def test_sim_controller_in_the_loop_stops_the_slip():
     ctrl = run_trial("sym2_intermediate_20N", 0, duration=1.6, tactile=False, controller=squeeze)
     assert base.slipping[-50:].all() and not ctrl.slipping[-50:].any()
     assert ctrl.displacement[-1] < 0.3 * base.displacement[-1]
+
+
+def test_sim_friction_is_configurable_per_pad():
+    """Halving both pads' friction factors halves the load the grasp holds."""
+    half = {"hand.pad_friction": {"f1_intermediate": 0.5, "f3_intermediate": 0.5}}
+    load = 0.7 * 0.8 * 18.0  # 70 % of the nominal capacity
+    profile = {"bench.profile": [[0.0, 0.0], [0.45, 0.0], [0.5, load], [5.0, load]]}
+    nominal = run_trial("sym2_intermediate_20N", 0, duration=0.8, tactile=False, overrides=profile)
+    halved = run_trial("sym2_intermediate_20N", 0, duration=0.8, tactile=False, overrides={**profile, **half})
+    assert not nominal.slipping[nominal.t > 0.45].any()
+    assert halved.slipping[halved.t > 0.6].all()
+    with pytest.raises(ValueError, match="unknown pad"):
+        Simulation("sym2_intermediate_20N", 0, overrides={"hand.pad_friction": {"f9_tip": 1.0}})
