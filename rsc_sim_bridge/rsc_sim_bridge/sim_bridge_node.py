@@ -210,6 +210,7 @@ class SimBridgeNode(Node):
         self.rejected = 0
         self.sync_timeouts = 0
         self._waiting_since: float | None = None
+        self._sync_lost = False  # a sync wait timed out: open loop until commands catch up
         self._warned: dict[str, float] = {}
         self.done = False
         self._last_base: TorqueCommand | None = None
@@ -280,9 +281,19 @@ class SimBridgeNode(Node):
         start = (k - self.sync_steps) * self.sim.dt
         cutoff = start - self.params["sync_slack"] - 1e-9
         if self.cmd_stamp >= cutoff:
+            if self._sync_lost:
+                self._sync_lost = False
+                self.get_logger().info(f"torque commands caught up at t = {self.sim.t:.3f} s: lockstep sync resumed")
             self._take_command(cutoff)
             return self._stop_waiting()
-        return self._wait_or_timeout(f"a torque command stamped >= {start:.3f} s")
+        if self._sync_lost:
+            # The loop is broken (a wait timed out): run open loop, without waiting each
+            # period, until a command for the current period arrives.
+            return True
+        if self._wait_or_timeout(f"a torque command stamped >= {start:.3f} s"):
+            self._sync_lost = True
+            return True
+        return False
 
     def _take_command(self, cutoff: float) -> None:
         """At a period boundary, apply the EARLIEST command stamped >= ``cutoff``.
@@ -309,7 +320,7 @@ class SimBridgeNode(Node):
             self._waiting_since = now
         if now - self._waiting_since >= self.params["sync_timeout"]:
             self.sync_timeouts += 1
-            self._warn("sync", f"no {what} within {self.params['sync_timeout']} s (wall); continuing")
+            self._warn("sync", f"no {what} within {self.params['sync_timeout']} s (wall); continuing open loop")
             self._waiting_since = None
             return True
         return False

@@ -202,3 +202,33 @@ def test_sim_bridge_lockstep_runs_are_identical(tmp_path):
         a, b = bags[0][topic], bags[1][topic]
         assert len(a) == len(b) == 300
         assert all(x[0] == y[0] and repr(x[1]) == repr(y[1]) for x, y in zip(a, b, strict=True)), topic
+
+
+def test_sim_bridge_lockstep_without_a_loop_times_out_once_then_runs_open_loop(tmp_path):
+    log = tmp_path / "sim_bridge.log"
+    proc = start_node(
+        "rsc_sim_bridge",
+        "sim_bridge",
+        [
+            "-p",
+            "scenario:=tri_asym_10N",
+            "-p",
+            "sync_period:=0.002",
+            "-p",
+            "sync_timeout:=0.2",
+            "-p",
+            "duration:=0.3",
+            "-p",
+            "exit_on_end:=true",
+            "-p",
+            "tactile:=false",
+        ],
+        log_path=log,
+    )
+    try:
+        assert proc.wait(timeout=120) == 0
+    finally:
+        stop_process(proc)
+    text = log.read_text()
+    # One timeout waiting for a command publisher, one at the first period: then open loop.
+    assert "(0 rejected commands, 2 sync timeouts)" in text, text
