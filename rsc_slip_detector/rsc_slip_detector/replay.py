@@ -160,6 +160,7 @@ def ros_decisions(
     extra_args: list[str] | None = None,
     timeout: float = 30.0,
     max_ahead: int = 40,
+    js_lead: float = 0.02,
 ) -> tuple[list[tuple[int, bool, float]], dict]:
     """Play the bag into the real nodes; (stamp ns, slip, max p) per received slip state."""
     import rclpy
@@ -261,10 +262,15 @@ def ros_decisions(
         got.clear()
 
         counts = _frames_per_chunk(data, config)
+        # Joint states go out js_lead seconds of bag time early: the detector picks a
+        # frame's effort by stamp, so an early one is harmless, a late one would not be.
+        order = sorted(range(len(data.stream)),
+                       key=lambda i: data.stream[i][1] - (js_lead if data.stream[i][0] == "joints" else 0.0))
         expected = 0
         sent: list[int] = []  # frames expected after each message sent
         t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
-        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
+        for i in order:
+            (kind, stamp, raw, _msg), n_frames = data.stream[i], counts[i]
             if rate:
                 lag = (stamp - t_bag0) / rate - (time.perf_counter() - t_wall0)
                 if lag > 0:
@@ -281,7 +287,7 @@ def ros_decisions(
             sent.append(expected)
             spin()
         wait_for(lambda: len(got) >= expected, timeout, spin)
-        wait_for(lambda: False, 0.2, spin)  # idle before SIGINT
+        wait_for(lambda: False, 0.5, spin)  # idle before SIGINT (see test_slip_detector_node)
         info["expected_frames"] = expected
         info["received_frames"] = len(got)
         info["lost_frames"] = max(0, expected - len(got))
