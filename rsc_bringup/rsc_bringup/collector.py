@@ -15,10 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rsc_bringup.metrics import TrialTrace
 from rsc_common.conversions import stamp_to_sec
-from rsc_common.qos import RELIABLE, SENSOR
+from rsc_common.qos import SENSOR
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzeFeatures, SlipState, TorqueCommand
 
@@ -65,6 +66,10 @@ class Collected:
     feat_recv: dict[int, float] = field(default_factory=dict)
 
 
+#: The probe must not lose ground truth or commands while it is busy: deep reliable queues.
+DEEP_RELIABLE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+
+
 class GraphCollector:
     """Attach to ``probe`` (a node in the runner's context) and record a trial.
 
@@ -82,11 +87,11 @@ class GraphCollector:
         lo, hi = default_hand().torque_limits()
         self.limits = {n: (lo[i], hi[i]) for i, n in enumerate(JOINT_NAMES)}
         self.subs = [
-            probe.create_subscription(BenchState, "bench/state", self.on_bench, RELIABLE),
-            probe.create_subscription(SlipState, slip_topic, self.on_slip, RELIABLE),
-            probe.create_subscription(ControllerStatus, "controller/status", self.on_status, RELIABLE),
-            probe.create_subscription(TorqueCommand, "hand/torque_command", self.on_cmd, RELIABLE),
-            probe.create_subscription(TorqueCommand, "hand/torque_base", self.on_base, RELIABLE),
+            probe.create_subscription(BenchState, "bench/state", self.on_bench, DEEP_RELIABLE),
+            probe.create_subscription(SlipState, slip_topic, self.on_slip, DEEP_RELIABLE),
+            probe.create_subscription(ControllerStatus, "controller/status", self.on_status, DEEP_RELIABLE),
+            probe.create_subscription(TorqueCommand, "hand/torque_command", self.on_cmd, DEEP_RELIABLE),
+            probe.create_subscription(TorqueCommand, "hand/torque_base", self.on_base, DEEP_RELIABLE),
         ]
         if timing:
             self.subs += [

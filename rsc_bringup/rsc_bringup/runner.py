@@ -76,6 +76,7 @@ class GraphRunner:
             self.env["ROS_DOMAIN_ID"] = str(self._domain_cm.__enter__())
         self.procs: list[NodeProcess] = []
         self.exit_codes: dict[str, int] = {}
+        self.killed: set[str] = set()
         self._own_probe = probe is None
         self._ctx: Context | None = None
         self.probe = probe
@@ -114,8 +115,8 @@ class GraphRunner:
         self.executor.spin_once(timeout_sec=timeout)
 
     def failed(self) -> list[NodeProcess]:
-        """Processes that exited with a non-zero code."""
-        return [p for p in self.procs if p.proc.poll() not in (None, 0)]
+        """Processes that exited with a non-zero code (those killed on purpose excepted)."""
+        return [p for p in self.procs if p.proc.poll() not in (None, 0) and p.name not in self.killed]
 
     def missing(self) -> list[str]:
         """Nodes not yet in the graph and connections without publisher or subscriber."""
@@ -171,6 +172,7 @@ class GraphRunner:
             if p.name == name:
                 p.proc.kill()
                 p.proc.wait()
+                self.killed.add(name)
                 self.exit_codes[name] = p.proc.returncode
                 p.required = False
                 return
