@@ -77,7 +77,10 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         g.nodes.append(NodeSpec("rsc_bringup", "latency_emulator", "latency_emulator",
                                 parameters={"chunk_period": PROTOTYPE_CHUNK, "transmission_delay": PROTOTYPE_TRANSMISSION}))
     if record is not None:
-        g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder", parameters={"output": str(record)}))
+        # Log times on the wall clock, as `ros2 bag record` does by default: sim time is 0
+        # until the first /clock, which would reorder the bag's first messages.
+        g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder",
+                                parameters={"output": str(record), "use_sim_time": False}))
     if overrides:
         g = g.with_overrides(overrides)
     return g
@@ -100,6 +103,10 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
         assert runner.probe is not None
         col = GraphCollector(runner.probe)
         runner.wait_connected(120.0)
+        if record is not None:
+            from rsc_bringup.recorder_node import GRAPH_TOPICS
+
+            runner.wait_subscribed("recorder", [t for t, _, _ in GRAPH_TOPICS])
         if kill is not None:
             runner.run(until=lambda: bool(col.c.bench_t) and col.c.bench_t[-1] >= kill[1], timeout=timeout)
             runner.kill(kill[0])

@@ -143,6 +143,23 @@ class GraphRunner:
                 raise GraphError(f"graph {self.graph.name!r} not connected after {timeout:.0f} s; missing: {missing}")
             self.spin_once(0.05)
 
+    def wait_subscribed(self, node_name: str, topics: list[str], timeout: float = 30.0) -> None:
+        """Block until ``node_name`` has a subscription on every topic (e.g. a recorder)."""
+        assert self.probe is not None
+        t0 = time.monotonic()
+        while True:
+            missing = [
+                t for t in topics
+                if not any(i.node_name == node_name for i in self.probe.get_subscriptions_info_by_topic(t))
+            ]
+            if not missing:
+                return
+            if self.failed():
+                raise GraphError(self._describe_failures(self.failed(), "failed"))
+            if time.monotonic() - t0 > timeout:
+                raise GraphError(f"{node_name} has no subscription on {missing} after {timeout:.0f} s")
+            self.spin_once(0.05)
+
     def run(self, until: Callable[[], bool] | None = None, timeout: float | None = None,
             on_spin: Callable[[], None] | None = None) -> str:
         """Spin the probe and watch the processes; return why it ended.

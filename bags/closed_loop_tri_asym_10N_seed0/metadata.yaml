@@ -1,0 +1,287 @@
+rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: 25899068838
+  starting_time:
+    nanoseconds_since_epoch: 1797066338507928856
+  message_count: 18706
+  topics_with_message_count:
+  - topic_metadata:
+      name: /clock
+      type: rosgraph_msgs/msg/Clock
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+    message_count: 1996
+  - topic_metadata:
+      name: /joint_states
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 5
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+    message_count: 1994
+  - topic_metadata:
+      name: /tactile/pze/raw
+      type: rsc_msgs/msg/PzeChunk
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 5
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_928c91b7e083ebf44ff1878b44d475053ea0ddea738e176d02a47c981ea71744
+    message_count: 1994
+  - topic_metadata:
+      name: /tactile/pze/features
+      type: rsc_msgs/msg/PzeFeatures
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 5
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_1a18ae4dd10143b74586757e4320f314d9a5fe13a19ae7beba9ee9fff48ceb80
+    message_count: 1247
+  - topic_metadata:
+      name: /tactile/pzr/frames
+      type: rsc_msgs/msg/PzrFrame
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 5
+        reliability: best_effort
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_81c7526c97523031408b632d703a04eb93476776e643f3d75a5f3f14a2378cc5
+    message_count: 200
+  - topic_metadata:
+      name: /contacts
+      type: rsc_msgs/msg/ContactSet
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_854b1d7708c6ae1080dca007d0e26d564a32b75df6ba68bce6f12f17cf53a2a5
+    message_count: 200
+  - topic_metadata:
+      name: /grasp/model
+      type: rsc_msgs/msg/GraspModel
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_36986bc989dd9135f513ecd7d7eee70f3e8ddd4c9a600dd7cd8f9ff73bf34d19
+    message_count: 101
+  - topic_metadata:
+      name: /slip/state
+      type: rsc_msgs/msg/SlipState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_c5b5db8d9cccc7797965be17a58dda4c01a3ac7d38e1e3dd29256e23747dfad1
+    message_count: 963
+  - topic_metadata:
+      name: /hand/torque_base
+      type: rsc_msgs/msg/TorqueCommand
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_d16ac69f841e17550e79c4f6fdafbf98b9394730a839500b8cd90017dfcc71bf
+    message_count: 2030
+  - topic_metadata:
+      name: /hand/torque_command
+      type: rsc_msgs/msg/TorqueCommand
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_d16ac69f841e17550e79c4f6fdafbf98b9394730a839500b8cd90017dfcc71bf
+    message_count: 2994
+  - topic_metadata:
+      name: /controller/status
+      type: rsc_msgs/msg/ControllerStatus
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
+    message_count: 2994
+  - topic_metadata:
+      name: /bench/state
+      type: rsc_msgs/msg/BenchState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_4c06eecfe8a8b058d9f1651bc8e88d9c10e641822996564ed95e33f4da07eea0
+    message_count: 1993
+  compression_format: ''
+  compression_mode: ''
+  relative_file_paths:
+  - rec_bag_0.mcap
+  files:
+  - path: rec_bag_0.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797066338507928856
+    duration:
+      nanoseconds: 25899068838
+    message_count: 18706
+  custom_data:
+    writer: rsc_sim_bridge
+  ros_distro: jazzy
