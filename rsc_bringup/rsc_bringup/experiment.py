@@ -74,6 +74,9 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
                                 # bursts arrive up to 400 ms apart: not a stale input
                                 "watchdog_timeout": PROTOTYPE_CHUNK + PROTOTYPE_TRANSMISSION + 0.2})
         ctrl.remappings["slip/state"] = "slip/state_delayed"
+        # Commands answer slip states up to 400 ms old (their sensor stamps): the lockstep
+        # bridge must count them for its sync, or it would wait for answers that cannot come.
+        g.node("sim_bridge").parameters["sync_slack"] = PROTOTYPE_CHUNK + PROTOTYPE_TRANSMISSION + 0.1
         g.nodes.append(NodeSpec("rsc_bringup", "latency_emulator", "latency_emulator",
                                 parameters={"chunk_period": PROTOTYPE_CHUNK, "transmission_delay": PROTOTYPE_TRANSMISSION}))
     if record is not None:
