@@ -7,15 +7,13 @@ import re
 import time
 
 import pytest
-import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from rsc_common.testing import executable_path, list_executables, start_node, stop_process, wait_for
+from rsc_common.testing import executable_path, list_executables, probe_node, start_node, stop_process, wait_for
 
 # (package, executable, a parameter to override, its value on the command line, the value
 # the node must then report)
@@ -31,17 +29,8 @@ NODES = [
 
 @pytest.fixture
 def probe():
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node("rsc_test_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    try:
-        yield node, ex
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with probe_node("rsc_test_probe") as pair:
+        yield pair
 
 
 def _param_value(v: ParameterValue):

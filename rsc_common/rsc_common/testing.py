@@ -6,16 +6,21 @@ ament index, then ``lib/<package>/<executable>``.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import signal
 import subprocess
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import rclpy
 from ament_index_python.packages import get_package_prefix
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -134,3 +139,22 @@ def _value_for(typ: str, rng: random.Random, msg_type: type, name: str, depth: i
         inner, _, count = typ[:-1].partition("[")
         return [_scalar(inner, rng, msg_type, name, depth) for _ in range(int(count))]
     return _scalar(typ, rng, msg_type, name, depth)
+
+
+@contextlib.contextmanager
+def probe_node(name: str = "rsc_test_probe") -> Iterator[tuple[Node, SingleThreadedExecutor]]:
+    """A node in a private Context with its own executor, shut down on exit.
+
+    Tests spin it with bounded ``executor.spin_once`` loops (see :func:`wait_for`).
+    """
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node(name, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    try:
+        yield node, ex
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -25,7 +25,6 @@ The control law is :class:`rsc_controller.controller.InternalForceController`.
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter
 from typing import Any
 
@@ -38,6 +37,7 @@ from rsc_common.conversions import matrix_from
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
+from rsc_common.warnings import ThrottledWarner
 from rsc_controller.controller import MODES, ControlOutput, GraspModelView, InternalForceController, watchdog
 from rsc_controller.intensity import IntensityParams
 from rsc_description import JOINT_NAMES, default_hand
@@ -114,7 +114,7 @@ class InternalForceControllerNode(Node):
         self.ctrl = InternalForceController(str(self.params["mode"]), tau_min, tau_max, intensity)
         self.joint_names: tuple[str, ...] = JOINT_NAMES
         self.counts: Counter[str] = Counter()
-        self._last_warn: dict[str, float] = {}
+        self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
         self.tau_base: np.ndarray | None = None
         self.tau_base_stamp = Time()
         self.slip: SlipState | None = None
@@ -145,14 +145,6 @@ class InternalForceControllerNode(Node):
         if "mode" in changes:
             self.ctrl.set_mode(str(merged["mode"]))
         return None
-
-    def _warn(self, kind: str, text: str) -> None:
-        """Count a problem; log it unless one of the same kind was logged < warn_period ago."""
-        self.counts[kind] += 1
-        now = time.monotonic()
-        if now - self._last_warn.get(kind, -math.inf) >= float(self.params["warn_period"]):
-            self._last_warn[kind] = now
-            self.get_logger().warning(f"{text} ({kind}: {self.counts[kind]} so far)")
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -15,8 +15,6 @@ other than the palm) is published with graspable = false and the reason, and cou
 
 from __future__ import annotations
 
-import math
-import time
 from collections import Counter
 from typing import Any
 
@@ -27,6 +25,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
+from rsc_common.warnings import ThrottledWarner
 from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
@@ -97,7 +96,7 @@ class GraspModelNode(Node):
         self.modeler = GraspModeler(self.kin)
         self._apply_tolerances(self.params)
         self.counts: Counter[str] = Counter()
-        self._last_warn: dict[str, float] = {}
+        self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
         self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
         self.q: np.ndarray | None = None
         self.latest: ContactSet | None = None
@@ -125,14 +124,6 @@ class GraspModelNode(Node):
             self.destroy_timer(self.timer)
             self.timer = self.create_timer(1.0 / float(merged["publish_rate"]), self.on_timer)
         return None
-
-    def _warn(self, kind: str, text: str) -> None:
-        """Count a problem; log it unless one of the same kind was logged < warn_period ago."""
-        self.counts[kind] += 1
-        now = time.monotonic()
-        if now - self._last_warn.get(kind, -math.inf) >= float(self.params["warn_period"]):
-            self._last_warn[kind] = now
-            self.get_logger().warning(f"{text} ({kind}: {self.counts[kind]} so far)")
 
     # -- inputs ---------------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:

@@ -15,7 +15,6 @@ The estimation itself is :class:`rsc_sensing.contact_estimation.ContactEstimator
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter, deque
 from typing import Any
 
@@ -29,6 +28,7 @@ from rsc_common.conversions import stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import Contact, ContactSet, PzrFrame
 from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator, ContactEstimatorConfig
@@ -75,7 +75,7 @@ class ContactEstimatorNode(Node):
         self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
         #: Counts of frames, publications and each kind of problem (for tests and diagnostics).
         self.counts: Counter[str] = Counter()
-        self._last_warn: dict[str, float] = {}
+        self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
         self.pub = self.create_publisher(ContactSet, "contacts", RELIABLE, qos_overriding_options=overridable())
         self.create_subscription(
             PzrFrame, "tactile/pzr/frames", self.on_frame, SENSOR, qos_overriding_options=overridable()
@@ -92,15 +92,6 @@ class ContactEstimatorNode(Node):
         self.params = merged
         self.estimator.set_config(config)
         return None
-
-    def _warn(self, kind: str, text: str) -> None:
-        """Count a problem; log it unless one of the same kind was logged < warn_period ago."""
-        self.counts[kind] += 1
-        now = time.monotonic()
-        # Throttled per kind (rclpy's throttle is per call site: one kind would mute the others).
-        if now - self._last_warn.get(kind, -math.inf) >= float(self.params["warn_period"]):
-            self._last_warn[kind] = now
-            self.get_logger().warning(f"{text} ({kind}: {self.counts[kind]} so far)")
 
     # -- joint states ---------------------------------------------------------------------
     def _order(self, names: tuple[str, ...]) -> np.ndarray | None:

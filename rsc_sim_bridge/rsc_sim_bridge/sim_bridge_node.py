@@ -41,6 +41,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
 from rsc_sim_bridge import messages as M
@@ -211,7 +212,7 @@ class SimBridgeNode(Node):
         self.sync_timeouts = 0
         self._waiting_since: float | None = None
         self._sync_lost = False  # a sync wait timed out: open loop until commands catch up
-        self._warned: dict[str, float] = {}
+        self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], with_count=False)
         self.done = False
         self._last_base: TorqueCommand | None = None
         self.busy = 0.0  # wall time spent stepping and publishing [s]
@@ -236,12 +237,6 @@ class SimBridgeNode(Node):
         )
 
     # ------------------------------------------------------------------ input
-    def _warn(self, kind: str, text: str) -> None:
-        now = time.monotonic()
-        if now - self._warned.get(kind, -math.inf) >= self.params["warn_period"]:
-            self._warned[kind] = now
-            self.get_logger().warning(text)
-
     def on_command(self, msg: TorqueCommand) -> None:
         tau, why = check_command(msg)
         if tau is None:

@@ -6,17 +6,13 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.qos import RELIABLE, SENSOR
-from rsc_common.testing import start_node, stop_process, wait_for
+from rsc_common.testing import probe_node, start_node, stop_process, wait_for
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
 from rsc_sim_bridge.recording import read_bag_mcap, read_bag_rosbags
@@ -25,17 +21,8 @@ from rsc_sim_bridge.sim_bridge_node import check_command
 
 @pytest.fixture
 def probe():
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node("sim_bridge_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    try:
-        yield node, ex
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with probe_node("sim_bridge_probe") as pair:
+        yield pair
 
 
 def _cmd(t: float, effort, names=JOINT_NAMES, source: str = "test") -> TorqueCommand:
