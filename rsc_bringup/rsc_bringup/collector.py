@@ -41,6 +41,7 @@ class Collected:
     bench_slipping: list[bool] = field(default_factory=list)
     bench_traction: list[float] = field(default_factory=list)
     bench_normals: list[np.ndarray] = field(default_factory=list)
+    bench_net_force: list[np.ndarray] = field(default_factory=list)  # contact forces on the object [N]
     slip_t: list[float] = field(default_factory=list)
     slip_flag: list[bool] = field(default_factory=list)
     slip_prob: list[float] = field(default_factory=list)
@@ -115,11 +116,16 @@ class GraphCollector:
         c.bench_slipping.append(bool(m.slipping))
         c.bench_traction.append(m.traction_force)
         normals = np.zeros(len(PAD_NAMES))
+        net = np.zeros(3)
         for ct in m.contacts:
             i = self.pad_index.get(ct.pad_name)
             if i is not None:
                 normals[i] += ct.normal_force
+            # The pad pushes along the inward normal, friction acts along tangential_force.
+            net += ct.normal_force * np.array([ct.normal.x, ct.normal.y, ct.normal.z])
+            net += np.array([ct.tangential_force.x, ct.tangential_force.y, ct.tangential_force.z])
         c.bench_normals.append(normals)
+        c.bench_net_force.append(net)
 
     def on_slip(self, m: SlipState) -> None:
         t = stamp_to_sec(m.header.stamp)
@@ -194,6 +200,8 @@ class GraphCollector:
         rel = pos - pos[0]
         off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
         rot = np.array([_quat_angle_deg(quat[0], q) for q in quat])
+        net = np.asarray(c.bench_net_force)[order]
+        net_perp = net - np.outer(net @ axis, axis)
         react_applied = None
         if c.react_stamp is not None:
             react_applied = max(c.react_stamp, c.react_recv_sim or c.react_stamp) + time_step
@@ -211,6 +219,7 @@ class GraphCollector:
             react_t=c.react_stamp,
             react_applied_t=react_applied,
             max_torque_violation=c.cmd_max_violation,
+            net_force_perp=net_perp,
         )
 
     def series(self) -> dict[str, np.ndarray]:

@@ -126,7 +126,7 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
 
 
 KEYS = ("travel_mm", "time_to_arrest_ms", "reaction_latency_ms", "displacement_during_reaction_mm",
-        "reaction_to_stop_ms", "induced_rotation_deg", "induced_off_axis_mm", "peak_normal_force_N",
+        "reaction_to_stop_ms", "induced_rotation_deg", "induced_off_axis_mm", "induced_net_force_N", "peak_normal_force_N",
         "onset_delay_ms", "offset_delay_ms", "false_alarms")
 
 

@@ -55,6 +55,9 @@ class TrialTrace:
         Largest amount by which any commanded torque exceeded its limit [N m] (0 = never).
     t_start : float
         Scoring starts here [s].
+    net_force_perp : array, shape (T, 3), optional
+        Net contact force on the object orthogonal to the traction axis [N] (the grasp's
+        own wrench disturbance; the axial part balances the pull).
     """
 
     t: np.ndarray
@@ -71,6 +74,7 @@ class TrialTrace:
     react_applied_t: float | None = None
     max_torque_violation: float = 0.0
     t_start: float = SCORE_START
+    net_force_perp: np.ndarray | None = None
 
 
 def arrest_time(t: np.ndarray, speed: np.ndarray, after: float) -> float | None:
@@ -101,7 +105,7 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
     out["offset_delay_ms"] = score.offset_delays[0] * 1e3 if score.offset_delays else nan
     out["false_alarms"] = float(score.false_alarms)
     reaction_keys = ("reaction_latency_ms", "displacement_during_reaction_mm", "reaction_to_stop_ms",
-                     "induced_off_axis_mm", "induced_rotation_deg")
+                     "induced_off_axis_mm", "induced_rotation_deg", "induced_net_force_N")
     if onset is None:
         for k in ("time_to_arrest_ms", "travel_mm", *reaction_keys):
             out[k] = nan
@@ -122,6 +126,11 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
             # Motion the correction induced: off-axis travel and rotation after it began.
             out["induced_off_axis_mm"] = float(np.max(np.abs(tr.off_axis[j0:] - tr.off_axis[j0]))) * 1e3
             out["induced_rotation_deg"] = float(np.max(np.abs(tr.rotation_deg[j0:] - tr.rotation_deg[j0])))
+            if tr.net_force_perp is not None and len(tr.net_force_perp) == len(tr.t):
+                d = tr.net_force_perp[j0:] - tr.net_force_perp[j0]
+                out["induced_net_force_N"] = float(np.max(np.linalg.norm(d, axis=1)))
+            else:
+                out["induced_net_force_N"] = nan
         else:
             for k in reaction_keys:
                 out[k] = nan

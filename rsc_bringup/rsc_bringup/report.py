@@ -99,6 +99,7 @@ ROWS = (
     ("displacement during reaction [mm]", "displacement_during_reaction_mm", 2),
     ("induced off-axis motion [mm]", "induced_off_axis_mm", 3),
     ("induced rotation [deg]", "induced_rotation_deg", 3),
+    ("induced net contact force off the pull axis [N]", "induced_net_force_N", 2),
     ("peak normal force [N]", "peak_normal_force_N", 1),
     ("onset detection delay [ms]", "onset_delay_ms", 1),
     ("offset detection delay [ms]", "offset_delay_ms", 1),

@@ -33,7 +33,17 @@ def test_delays_travel_and_arrest():
     assert m["reaction_latency_ms"] == pytest.approx(20.0, abs=1e-6)
     assert m["displacement_during_reaction_mm"] == pytest.approx(5.6, abs=0.05)
     assert m["induced_rotation_deg"] == pytest.approx(0.5)
+    assert math.isnan(m["induced_net_force_N"])  # no force data in this trace
     assert m["false_alarms"] == 0
+
+
+def test_induced_net_force_is_measured_from_the_reaction_on():
+    tr = _trace()
+    f = np.zeros((tr.t.size, 3))
+    f[tr.t > 0.6, 0] = 2.0  # a sideways push that starts after the reaction
+    f[tr.t < 0.3, 1] = 5.0  # an earlier disturbance that must not count
+    tr.net_force_perp = f
+    assert trial_metrics(tr)["induced_net_force_N"] == pytest.approx(2.0)
 
 
 def test_never_arrested_and_false_alarm():
