@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 25899068838
+    nanoseconds: 23853214463
   starting_time:
-    nanoseconds_since_epoch: 1797066338507928856
-  message_count: 18706
+    nanoseconds_since_epoch: 1797067432344439968
+  message_count: 18388
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 1996
+    message_count: 2000
   - topic_metadata:
       name: /joint_states
       type: sensor_msgs/msg/JointState
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 1994
+    message_count: 2000
   - topic_metadata:
       name: /tactile/pze/raw
       type: rsc_msgs/msg/PzeChunk
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_928c91b7e083ebf44ff1878b44d475053ea0ddea738e176d02a47c981ea71744
-    message_count: 1994
+    message_count: 1998
   - topic_metadata:
       name: /tactile/pze/features
       type: rsc_msgs/msg/PzeFeatures
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1a18ae4dd10143b74586757e4320f314d9a5fe13a19ae7beba9ee9fff48ceb80
-    message_count: 1247
+    message_count: 1243
   - topic_metadata:
       name: /tactile/pzr/frames
       type: rsc_msgs/msg/PzrFrame
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_854b1d7708c6ae1080dca007d0e26d564a32b75df6ba68bce6f12f17cf53a2a5
-    message_count: 200
+    message_count: 198
   - topic_metadata:
       name: /grasp/model
       type: rsc_msgs/msg/GraspModel
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_36986bc989dd9135f513ecd7d7eee70f3e8ddd4c9a600dd7cd8f9ff73bf34d19
-    message_count: 101
+    message_count: 100
   - topic_metadata:
       name: /slip/state
       type: rsc_msgs/msg/SlipState
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c5b5db8d9cccc7797965be17a58dda4c01a3ac7d38e1e3dd29256e23747dfad1
-    message_count: 963
+    message_count: 867
   - topic_metadata:
       name: /hand/torque_base
       type: rsc_msgs/msg/TorqueCommand
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d16ac69f841e17550e79c4f6fdafbf98b9394730a839500b8cd90017dfcc71bf
-    message_count: 2030
+    message_count: 2020
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d16ac69f841e17550e79c4f6fdafbf98b9394730a839500b8cd90017dfcc71bf
-    message_count: 2994
+    message_count: 2887
   - topic_metadata:
       name: /controller/status
       type: rsc_msgs/msg/ControllerStatus
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
-    message_count: 2994
+    message_count: 2886
   - topic_metadata:
       name: /bench/state
       type: rsc_msgs/msg/BenchState
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_4c06eecfe8a8b058d9f1651bc8e88d9c10e641822996564ed95e33f4da07eea0
-    message_count: 1993
+    message_count: 1989
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -278,10 +278,10 @@ rosbag2_bagfile_information:
   files:
   - path: rec_bag_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797066338507928856
+      nanoseconds_since_epoch: 1797067432344439968
     duration:
-      nanoseconds: 25899068838
-    message_count: 18706
+      nanoseconds: 23853214463
+    message_count: 18388
   custom_data:
     writer: rsc_sim_bridge
   ros_distro: jazzy
