@@ -16,7 +16,10 @@ nodes:
       # answers the newest slip decision (features every 1.6 ms: slack one hop).
       sync_period: 0.002
       sync_slack: 0.0016
-      sync_timeout: 2.0
+      # Long enough for every node to start on a loaded machine (the bridge also waits
+      # this long for the controller before its first step): after a timeout the bridge
+      # runs open loop, which a slower-than-simulation pipeline never catches up with.
+      sync_timeout: 30.0
       exit_on_end: true
   - package: rsc_sensing
     executable: pze_stream
