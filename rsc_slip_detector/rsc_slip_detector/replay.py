@@ -285,7 +285,7 @@ def ros_decisions(
             (raw_pub if kind == "pze" else js_pub).publish(raw)
             expected += n_frames
             sent.append(expected)
-            spin()
+            ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
         wait_for(lambda: len(got) >= expected, timeout, spin)
         wait_for(lambda: False, 0.5, spin)  # idle before SIGINT (see test_slip_detector_node)
         info["expected_frames"] = expected

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -165,7 +166,9 @@ class SlipDetectorNode(Node):
         self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
         # Joint states first: when both are ready in one wait, the executor serves them in
         # creation order, so a frame sees the joint state published before it.
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
+        self._js_sub = self.create_subscription(
+            JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable()
+        )
         self.create_subscription(
             PzeFeatures, "tactile/pze/features", self.on_features, SENSOR, qos_overriding_options=overridable()
         )
@@ -204,7 +207,25 @@ class SlipDetectorNode(Node):
                 f"{len(JOINT_NAMES)} joints {JOINT_NAMES[:2]}..., got {len(msg.name)} names, {len(msg.effort)} efforts",
             )
 
+    def _drain_joint_states(self) -> None:
+        """Take every joint state already received, so a frame sees all efforts before it.
+
+        The executor serves one message per subscription per wait; when the node lags,
+        joint states would otherwise queue behind the frames that need them.
+        """
+        sub = self._js_sub
+        for _ in range(10_000):
+            try:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            except InvalidHandle:
+                return
+            if taken is None:
+                return
+            self.on_joints(taken[0])
+
     def on_features(self, msg: PzeFeatures) -> None:
+        self._drain_joint_states()
         try:
             frame, fields = frame_from_msg(msg)
         except ValueError as exc:
