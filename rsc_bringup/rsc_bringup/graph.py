@@ -28,6 +28,8 @@ from typing import Any
 
 import yaml
 
+from rsc_description.paths import shipped_path
+
 
 @dataclass
 class NodeSpec:
@@ -138,18 +140,7 @@ def parse_graph(data: dict[str, Any], source: str = "<graph>") -> GraphSpec:
 
 def graphs_dir() -> Path:
     """Folder of the shipped graph configurations (installed share, else source)."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            p = Path(get_package_share_directory("rsc_bringup")) / "graphs"
-            if p.is_dir():
-                return p
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    return Path(__file__).resolve().parent.parent / "graphs"
+    return shipped_path("rsc_bringup", "graphs", Path(__file__).resolve().parent.parent)
 
 
 def load_graph(name_or_path: str | Path) -> GraphSpec:

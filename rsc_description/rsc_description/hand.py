@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rsc_description.paths import shipped_path
+
 FINGERS: tuple[int, ...] = (1, 2, 3, 4)
 PHALANGES: tuple[str, ...] = ("proximal", "intermediate", "distal")
 ROTATING_FINGERS: tuple[int, ...] = (1, 3)
@@ -167,18 +169,9 @@ def pad_phalanx_index(pad_name: str) -> int:
 
 def urdf_path() -> Path:
     """Path of the gripper URDF: the installed share folder, else the source tree."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            p = Path(get_package_share_directory("rsc_description")) / "urdf" / "rsc_hand.urdf"
-            if p.is_file():
-                return p
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    p = Path(__file__).resolve().parent.parent / "urdf" / "rsc_hand.urdf"
+    p = shipped_path("rsc_description", "urdf/rsc_hand.urdf", Path(__file__).resolve().parent.parent)
     if not p.is_file():
         raise FileNotFoundError(f"gripper URDF not found (looked in the ament index and at {p})")
     return p
+
+

@@ -28,6 +28,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from rsc_description.hand import default_hand
+from rsc_description.paths import shipped_path
 from rsc_sim_bridge import messages as M
 from rsc_sim_bridge.sim import StepOutput
 
@@ -72,18 +73,7 @@ def qos_profile(kind: str) -> list[dict]:
 
 def rsc_msgs_dir() -> Path:
     """Folder of the rsc_msgs .msg files (installed share folder, else the source tree)."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            p = Path(get_package_share_directory("rsc_msgs")) / "msg"
-            if p.is_dir():
-                return p
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    p = Path(__file__).resolve().parents[2] / "rsc_msgs" / "msg"
+    p = shipped_path("rsc_msgs", "msg", Path(__file__).resolve().parents[2] / "rsc_msgs")
     if p.is_dir():
         return p
     raise FileNotFoundError("rsc_msgs message definitions not found (ament index or source tree)")

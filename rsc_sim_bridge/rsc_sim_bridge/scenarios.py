@@ -12,12 +12,13 @@ import ast
 import copy
 import operator
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+
+from rsc_description.paths import shipped_path
 
 _PKG_DIR = Path(__file__).resolve().parent / "scenarios"
 
@@ -137,20 +138,7 @@ class Scenario:
 
 def scenario_dir() -> Path:
     """Folder of the shipped scenario files (installed share folder or source tree)."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            p = Path(get_package_share_directory("rsc_sim_bridge")) / "scenarios"
-            if p.is_dir():
-                return p
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    if _PKG_DIR.is_dir():
-        return _PKG_DIR
-    return Path(str(resources.files("rsc_sim_bridge") / "scenarios"))
+    return shipped_path("rsc_sim_bridge", "scenarios", _PKG_DIR.parent)
 
 
 def list_scenarios() -> list[str]:

@@ -9,6 +9,7 @@ grasp-level decision of ``rsc_msgs/SlipState``. ROS-free.
 from __future__ import annotations
 
 import time
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -136,7 +137,7 @@ class Hysteresis:
         return self.slip
 
 
-class StreamingDetector:
+class StreamingDetector(ABC):
     """Base of the GRU and baseline detectors: one frame in, one :class:`SlipDecision` out.
 
     Subclasses implement :meth:`_probabilities` and :meth:`_reset_model`.
@@ -187,15 +188,16 @@ class StreamingDetector:
         self._prev_effort = None
         self._warmup_left = self.hysteresis.config.warmup_frames
 
-    # -- to implement --------------------------------------------------------------------
+    # -- what a concrete detector provides ---------------------------------------------
+    @abstractmethod
     def _reset_model(self) -> None:
-        raise NotImplementedError
+        """Forget the model's own state (hidden state, adaptive floors)."""
 
+    @abstractmethod
     def _probabilities(
         self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None, d_effort: np.ndarray
     ) -> np.ndarray:
         """Per-channel slip probability, shape (C,), from float32 features (C, B)."""
-        raise NotImplementedError
 
     # -- one step ------------------------------------------------------------------------
     def step(self, frame: FeatureFrame, effort: np.ndarray | None = None, t: float | None = None) -> SlipDecision:

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from rsc_description.paths import shipped_path
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
 
@@ -271,19 +272,6 @@ def save_model(
 
 def default_model_path() -> Path:
     """The model shipped with the package (share/rsc_slip_detector/models, else the source tree)."""
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
-        try:
-            p = Path(get_package_share_directory("rsc_slip_detector")) / "models" / "slip_gru.pt"
-            if p.is_file():
-                return p
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    return Path(__file__).resolve().parent.parent / "models" / "slip_gru.pt"
+    return shipped_path("rsc_slip_detector", "models/slip_gru.pt", Path(__file__).resolve().parent.parent)
 
 
-#: The detector of the closed loop: ``SlipDetector.load(path)``, ``.step(frame, effort, t)``, ``.reset()``.
-SlipDetector = GruSlipDetector
