@@ -29,19 +29,23 @@ class ThrottledWarner:
         Where to count (the node's own counter, so other statistics can share it).
     with_count : bool
         Append "(kind: N so far)" to the message.
+    now : callable returning float, optional
+        The time base of the throttle [s] (default: the monotonic wall clock; a node may
+        pass its own clock, e.g. sim time).
     """
 
     def __init__(self, node: Node, period: Callable[[], float], counts: Counter[str] | None = None,
-                 with_count: bool = True) -> None:
+                 with_count: bool = True, now: Callable[[], float] = time.monotonic) -> None:
         self._logger = node.get_logger()
         self._period = period
         self.counts: Counter[str] = counts if counts is not None else Counter()
         self._with_count = with_count
         self._last: dict[str, float] = {}
+        self._now = now
 
     def __call__(self, kind: str, text: str) -> None:
         self.counts[kind] += 1
-        now = time.monotonic()
+        now = self._now()
         if now - self._last.get(kind, -math.inf) >= float(self._period()):
             self._last[kind] = now
             suffix = f" ({kind}: {self.counts[kind]} so far)" if self._with_count else ""

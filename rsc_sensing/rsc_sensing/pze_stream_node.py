@@ -17,6 +17,7 @@ from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import SENSOR, overridable
+from rsc_common.warnings import ThrottledWarner
 from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (
     DEFAULT_BAND_EDGES_HZ,
@@ -71,7 +72,10 @@ class PzeStreamNode(Node):
         self.extractor = PzeFeatureExtractor(config)
         self.channel_names: list[str] | None = None
         self.malformed = 0
-        self._last_log: dict[str, float] = {}
+        self._warn = ThrottledWarner(
+            self, lambda: self.params["log_interval"], with_count=False,
+            now=lambda: self.get_clock().now().nanoseconds * 1e-9,
+        )
         self.pub = self.create_publisher(
             PzeFeatures, "tactile/pze/features", SENSOR, qos_overriding_options=overridable()
         )
@@ -97,12 +101,6 @@ class PzeStreamNode(Node):
         self.extractor = PzeFeatureExtractor(config)
         self.get_logger().info(f"feature layout changed to {config.to_dict()}; stream restarted")
         return None
-
-    def _warn(self, key: str, text: str) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if now - self._last_log.get(key, -1e18) >= self.params["log_interval"]:
-            self._last_log[key] = now
-            self.get_logger().warn(text)
 
     def on_chunk(self, msg: PzeChunk) -> None:
         n, c = int(msg.num_samples), int(msg.num_channels)

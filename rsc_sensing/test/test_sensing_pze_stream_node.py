@@ -5,14 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rsc_common.conversions import sec_to_stamp
-from rsc_common.testing import start_node, stop_process, wait_for
+from rsc_common.testing import probe_node, start_node, stop_process, wait_for
 from rsc_description.hand import PAD_NAMES
 from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (
@@ -36,17 +32,8 @@ RELIABLE_ARGS = [
 
 @pytest.fixture
 def probe():
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node("pze_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    try:
-        yield node, ex
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with probe_node("pze_probe") as pair:
+        yield pair
 
 
 def chunk(first: int, x: np.ndarray, names=PAD_NAMES, rate: float = RATE, n_override: int | None = None) -> PzeChunk:

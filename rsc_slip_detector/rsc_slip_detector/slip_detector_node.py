@@ -22,6 +22,7 @@ from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, FeatureFrame
@@ -162,7 +163,10 @@ class SlipDetectorNode(Node):
             )
         self.efforts = EffortBuffer(JOINT_NAMES, self.params["effort_max_age"])
         self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0}
-        self._last_log: dict[str, float] = {}
+        self._warn = ThrottledWarner(
+            self, lambda: self.params["log_interval"], with_count=False,
+            now=lambda: self.get_clock().now().nanoseconds * 1e-9,
+        )
         self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
         # Joint states first: when both are ready in one wait, the executor serves them in
         # creation order, so a frame sees the joint state published before it.
@@ -191,12 +195,6 @@ class SlipDetectorNode(Node):
         self.params = merged
         self.efforts.max_age = float(merged["effort_max_age"])
         return None
-
-    def _warn(self, key: str, text: str) -> None:
-        now = self.get_clock().now().nanoseconds * 1e-9
-        if now - self._last_log.get(key, -1e18) >= self.params["log_interval"]:
-            self._last_log[key] = now
-            self.get_logger().warn(text)
 
     def on_joints(self, msg: JointState) -> None:
         if not self.efforts.add(msg.name, msg.effort, stamp_to_sec(msg.header.stamp)):

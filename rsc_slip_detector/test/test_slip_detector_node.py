@@ -7,15 +7,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp
-from rsc_common.testing import start_node, stop_process, wait_for
+from rsc_common.testing import probe_node, start_node, stop_process, wait_for
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig
@@ -32,17 +28,8 @@ for topic, kind in (("/tactile/pze/features", "subscription"), ("/joint_states",
 
 @pytest.fixture
 def probe():
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node("slip_probe", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    try:
-        yield node, ex
-    finally:
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+    with probe_node("slip_probe") as pair:
+        yield pair
 
 
 def features_msg(f, cfg: FeatureConfig) -> PzeFeatures:
