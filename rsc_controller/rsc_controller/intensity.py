@@ -60,7 +60,7 @@ def alpha_cap(tau_base: np.ndarray, direction: np.ndarray, tau_min: np.ndarray, 
 class IntensityParams:
     """Parameters of the alpha regulation (units in brackets)."""
 
-    rate: float = 60.0  # [N/s] growth at confidence 1
+    rate: float = 200.0  # [N/s] growth at confidence 1
     duration_gain: float = 0.0  # [1/s] extra growth per second of slip
     hold_time: float = 0.2  # [s] hold after slip stops
     decay_rate: float = 30.0  # [N/s] linear decay after the hold
@@ -143,5 +143,10 @@ class IntensityRegulator:
             a -= p.decay_rate * dt
         self._was_slipping = slip
         cap = min(p.alpha_limit, alpha_max if alpha_max >= 0.0 else 0.0)
-        self.alpha = min(max(a, 0.0), cap)
-        return self.alpha
+        # The stored level does not grow past the cap (no wind-up), but a cap that drops
+        # for a few cycles (one grasp model without a usable profile, tau_base near a
+        # limit) does not erase the reinforcement already built: it returns with the cap.
+        if a > self.alpha:
+            a = min(a, max(self.alpha, cap))
+        self.alpha = min(max(a, 0.0), p.alpha_limit)
+        return min(self.alpha, cap)

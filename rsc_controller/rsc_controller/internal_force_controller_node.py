@@ -47,7 +47,7 @@ PARAMS = (
     ParamSpec("mode", "internal_force", "Reaction to slip.", choices=MODES),
     ParamSpec("watchdog_timeout", 0.05, "Age beyond which slip state or grasp model are stale [s].", low=0.001, high=10.0),
     ParamSpec("watchdog_period", 0.005, "Period of the watchdog check [s].", low=0.0005, high=1.0, read_only=True),
-    ParamSpec("alpha_rate", 60.0, "Growth rate of the force intensity while slipping, at confidence 1 [N/s].", low=0.0, high=10000.0),
+    ParamSpec("alpha_rate", 200.0, "Growth rate of the force intensity while slipping, at confidence 1 [N/s].", low=0.0, high=10000.0),
     ParamSpec("duration_gain", 0.0, "Extra relative growth per second of ongoing slip [1/s].", low=0.0, high=1000.0),
     ParamSpec("hold_time", 0.2, "Time alpha is held after slip stops [s].", low=0.0, high=60.0),
     ParamSpec("decay_rate", 30.0, "Linear decay of alpha after the hold, and under the watchdog [N/s].", low=0.0, high=10000.0),
@@ -254,6 +254,9 @@ class InternalForceControllerNode(Node):
             cmd.header.stamp = stamp
             cmd.joint_names = list(self.joint_names)
             cmd.effort = out.tau_cmd.tolist()
+            # What RSC adds (after the clamp): a hand that runs the upstream loop itself
+            # applies its own fresh tau_base plus this (TorqueCommand.msg).
+            cmd.delta_effort = (out.tau_cmd - self.tau_base).tolist()
             cmd.source = f"rsc:{out.mode}"
             self.cmd_pub.publish(cmd)
             self.counts["commands"] += 1

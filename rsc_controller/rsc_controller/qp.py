@@ -42,6 +42,7 @@ except ImportError:  # pragma: no cover
     _lapack = None
 
 _PQ = proxsuite.proxqp
+_SOLVED = (_PQ.QPSolverOutput.PROXQP_SOLVED, _PQ.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
 
 
 class QPStatus(IntEnum):
@@ -188,11 +189,19 @@ class ProfileQP:
         of the Cholesky factor of (J^T V)^T (J^T V) is below this.
     zero_tolerance : float
         [N] a profile with ||f0_raw||_2 below this is "zero" (DEGENERATE).
+    eps_primal_inf : float
+        proxsuite's primal infeasibility threshold (see the note in ``_qp``).
     """
 
     def __init__(
-        self, eps_abs: float = 1e-9, max_iter: int = 1000, rank_tolerance: float = 1e-7, zero_tolerance: float = 1e-9
+        self,
+        eps_abs: float = 1e-9,
+        max_iter: int = 1000,
+        rank_tolerance: float = 1e-7,
+        zero_tolerance: float = 1e-9,
+        eps_primal_inf: float = 1e-12,
     ) -> None:
+        self.eps_primal_inf = float(eps_primal_inf)
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
         self.rank_tolerance = float(rank_tolerance)
@@ -203,6 +212,13 @@ class ProfileQP:
         self._f_prev: np.ndarray | None = None
         self._z_prev: np.ndarray | None = None
         self.inits = 0
+        self.warm_retries = 0
+
+    def _cold(self, qp: _PQ.dense.QP, H, g, C, lo, hi) -> None:
+        qp.settings.initial_guess = _PQ.InitialGuess.NO_INITIAL_GUESS
+        qp.init(H, g, None, None, C, lo, hi)
+        qp.solve()
+        self.inits += 1
 
     def reset(self) -> None:
         """Forget the warm start (next solve initializes)."""
@@ -219,6 +235,12 @@ class ProfileQP:
             qp.settings.eps_abs = self.eps_abs
             qp.settings.eps_rel = 0.0
             qp.settings.max_iter = self.max_iter
+            # The box contains 0, so lambda = 0 is feasible by construction: a primal
+            # infeasibility verdict can only be wrong. proxsuite's default threshold
+            # (1e-4) gives that wrong verdict on the pure-LP case (two contacts: k = 1,
+            # H = 0) in about half the cold solves; at 1e-12 it never does, and the
+            # solution matches the closed-form LP optimum to 1e-8.
+            qp.settings.eps_primal_inf = self.eps_primal_inf
             qp.settings.verbose = False
             self._qps[shape] = qp
         return qp
@@ -273,24 +295,25 @@ class ProfileQP:
         shape = (k, 0, m + n)
         qp = self._qp(shape)
         fresh = (not warm) or key != self._key or shape != self._shape or self._f_prev is None
+        t_s = time.perf_counter()
         if fresh:
-            qp.settings.initial_guess = _PQ.InitialGuess.NO_INITIAL_GUESS
-            t_s = time.perf_counter()
-            qp.init(H, g, None, None, C, lo, hi)
-            qp.solve()
-            self.inits += 1
+            self._cold(qp, H, g, C, lo, hi)
         else:
             qp.settings.initial_guess = _PQ.InitialGuess.WARM_START
             x0 = V.T @ self._f_prev
-            t_s = time.perf_counter()
             qp.update(H=H, g=g, C=C, l=lo, u=hi, update_preconditioner=False)
             qp.solve(x0, None, self._z_prev)
+            if qp.results.info.status not in _SOLVED:
+                # A warm start from the previous geometry (and its stale preconditioner)
+                # can stall or mislead the solver; the problem itself is always feasible.
+                self.warm_retries += 1
+                self._cold(qp, H, g, C, lo, hi)
         solver_ms = (time.perf_counter() - t_s) * 1e3
         res = qp.results
         info = res.info
         st = info.status
         lam = np.array(res.x)
-        if st in (_PQ.QPSolverOutput.PROXQP_SOLVED, _PQ.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE):
+        if st in _SOLVED:
             status, msg = QPStatus.SOLVED, ""
         elif st == _PQ.QPSolverOutput.PROXQP_PRIMAL_INFEASIBLE:
             status, msg = QPStatus.INFEASIBLE, "proxsuite: primal infeasible"

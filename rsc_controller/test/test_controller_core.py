@@ -232,3 +232,14 @@ def test_torque_limits_never_exceeded(seed: int, mode: str, base_scale: float, r
             # Within limits the cap alone keeps the command feasible: no clipping needed.
             raw = tb + out.delta_tau
             assert np.all(raw <= KIN.tau_max + 1e-9) and np.all(raw >= KIN.tau_min - 1e-9)
+
+
+def test_intensity_survives_a_transient_cap() -> None:
+    """One grasp model without a usable profile (cap 0) does not erase the reinforcement."""
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.2, alpha_limit=1e3))
+    reg.step(0.0, True, 1.0, 0.0, math.inf)
+    assert run(reg, 0.0, 0.05, 0.001, True) == pytest.approx(5.0)
+    assert run(reg, 0.05, 0.053, 0.001, True, cap=0.0) == 0.0  # applied: nothing
+    # No wind-up while capped, and the level is back as soon as the cap is.
+    assert reg.step(0.054, True, 1.0, 0.0, math.inf) == pytest.approx(5.1)
+    assert run(reg, 0.054, 0.06, 0.001, True, cap=5.2) == pytest.approx(5.2)

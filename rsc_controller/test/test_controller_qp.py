@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -212,3 +214,42 @@ def test_bad_shapes_are_refused() -> None:
         qp.solve(np.zeros((6, 1)), np.zeros((6, 14)), -np.ones(3), np.ones(14))
     with pytest.raises(ValueError, match="contain 0"):
         qp.solve(np.zeros((6, 1)), np.zeros((6, 14)), np.ones(14), 2 * np.ones(14))
+
+
+# Two-contact grasp models recorded from the simulator's sym2_intermediate_20N closed loop
+# (k = 1, H = 0: the profile QP is a one-variable LP). With proxsuite's default primal
+# infeasibility threshold 16 of these 23 are reported PRIMAL_INFEASIBLE although
+# lambda = 0 is always feasible; the controller then had no direction and the slip ran on.
+TWO_CONTACT = np.load(Path(__file__).with_name("data_two_contact_profiles.npz"))
+
+
+def lp_optimum(V: np.ndarray, J: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Closed-form optimum lambda of the one-variable profile QP (H ~ 0: nearly an LP)."""
+    H, g, C, clo, chi = qp_matrices(V, J, lo, hi)
+    assert H.shape == (1, 1) and 0.0 <= H[0, 0] < 1e-4
+    c = C[:, 0]
+    lb, ub = -np.inf, np.inf
+    for ci, a, b in zip(c, clo, chi, strict=True):
+        if ci != 0.0:
+            x0, x1 = sorted((a / ci, b / ci))
+            lb, ub = max(lb, x0), min(ub, x1)
+    free = -g[0] / H[0, 0] if H[0, 0] > 0 else -np.inf * np.sign(g[0])
+    return float(np.clip(free, lb, ub))
+
+
+@pytest.mark.parametrize("warm", [False, True])
+def test_two_contact_lp_always_solved(warm: bool) -> None:
+    Vs, Js, lo, hi = TWO_CONTACT["V"], TWO_CONTACT["J"], TWO_CONTACT["tau_min"], TWO_CONTACT["tau_max"]
+    qp = ProfileQP()
+    for V, J in zip(Vs, Js, strict=True):
+        res = qp.solve(V, J, lo, hi, key=1 if warm else None, warm=warm)
+        assert res.status == QPStatus.SOLVED, res.message
+        assert res.lam[0] == pytest.approx(lp_optimum(V, J, lo, hi), rel=1e-6)
+        assert np.all(res.f0.reshape(-1, 3)[:, 0] > 0.0)  # a squeeze, not a pull
+
+
+def test_two_contact_lp_default_proxsuite_threshold_misfires() -> None:
+    """The recorded cases do exercise the failure (so the test above can fail)."""
+    Vs, Js, lo, hi = TWO_CONTACT["V"], TWO_CONTACT["J"], TWO_CONTACT["tau_min"], TWO_CONTACT["tau_max"]
+    statuses = [ProfileQP(eps_primal_inf=1e-4).solve(V, J, lo, hi, key=1).status for V, J in zip(Vs, Js, strict=True)]
+    assert statuses.count(QPStatus.INFEASIBLE) >= len(statuses) // 2

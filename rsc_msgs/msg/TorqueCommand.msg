@@ -3,9 +3,18 @@
 # header.stamp: sensor stamp of the data this command was computed from (for RSC
 #   commands, the PzE stamp of the slip state; for tau_base, the upstream cycle time).
 #
-# Invariant: len(joint_names) == len(effort).
+# delta_effort: the part of effort its publisher added on top of the upstream torque
+#   it was given (RSC: delta_tau = tau_cmd - tau_base, after clamping). A hand driver
+#   that runs the upstream controller itself (its own position hold at the joint-loop
+#   rate) may apply its fresh tau_base + delta_effort instead of effort, so that the
+#   upstream loop is not delayed by the round trip through RSC (rsc_sim_bridge:
+#   parameter command_mode = "add"). Empty when the command is not built on an
+#   upstream torque (then only effort is meaningful).
+#
+# Invariants: len(joint_names) == len(effort); len(delta_effort) is 0 or len(effort).
 
 std_msgs/Header header
 string[] joint_names
 float64[] effort              # [N m] commanded joint torque
+float64[] delta_effort        # [N m] increment over the upstream torque (see above)
 string source                 # who produced it: "upstream", "rsc:internal_force", ...

@@ -342,14 +342,18 @@ class SimRecorder:
 
 
 def read_bag_rosbags(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
-    """All messages of a bag with rosbags: topic -> [(t_ns, message)]."""
-    from rosbags.rosbag2 import Reader
+    """All messages of a bag with rosbags: topic -> [(t_ns, message)].
 
-    ts = typestore()
+    Messages are decoded with the definitions stored in the bag (a bag recorded before
+    a message changed stays readable), falling back to this workspace's for types the
+    bag does not describe.
+    """
+    from rosbags.highlevel import AnyReader
+
     out: dict[str, list[tuple[int, Any]]] = {}
-    with Reader(Path(path)) as r:
+    with AnyReader([Path(path)], default_typestore=typestore()) as r:
         for conn, t, raw in r.messages():
-            out.setdefault(conn.topic, []).append((t, ts.deserialize_cdr(raw, conn.msgtype)))
+            out.setdefault(conn.topic, []).append((t, r.deserialize(raw, conn.msgtype)))
     return out
 
 

@@ -294,22 +294,37 @@ class Simulation:
         return np.clip(tau, self.tau_min, self.tau_max)
 
     # ------------------------------------------------------------------ stepping
-    def step(self, tau_cmd: np.ndarray | None = None) -> StepOutput:
+    def step(self, tau_cmd: np.ndarray | None = None, delta: np.ndarray | None = None) -> StepOutput:
         """Advance one physics step.
 
         Parameters
         ----------
         tau_cmd : ndarray, shape (14,), optional
-            [N m] joint torques (JOINT_NAMES order); None applies tau_base from the
-            scripted upstream controller. Always clamped to the URDF effort limits.
+            [N m] joint torques (JOINT_NAMES order) applied instead of tau_base.
+        delta : ndarray, shape (14,), optional
+            [N m] increment added to this step's tau_base (a hand that runs its upstream
+            controller itself and adds an external torque). Excludes ``tau_cmd``.
+
+        With neither, the scripted upstream's tau_base is applied. The torque is always
+        clamped to the URDF effort limits.
         """
+        if tau_cmd is not None and delta is not None:
+            raise ValueError("give tau_cmd or delta, not both")
         if self.closed:
             raise RuntimeError("simulation is closed")
         ph, st, t0 = self.physics, self._state, self.t
         contacts = {PAD_NAMES[c.pad]: (c.position, c.normal, c.normal_force) for c in st.contacts}
         tau_base = self.upstream.update(t0, st.q, st.qd, contacts, ph.joint_frames)
-        used = tau_cmd is not None
-        tau = self.check_tau(tau_cmd) if used else tau_base
+        used = tau_cmd is not None or delta is not None
+        if tau_cmd is not None:
+            tau = self.check_tau(tau_cmd)
+        elif delta is not None:
+            d = np.asarray(delta, dtype=float)
+            if d.shape != (N_JOINTS,):
+                raise ValueError(f"delta must have shape ({N_JOINTS},) in JOINT_NAMES order, got {d.shape}")
+            tau = self.check_tau(tau_base + d)
+        else:
+            tau = tau_base
         tau_applied = np.clip(tau + self.torque_ripple * self.rng.standard_normal(N_JOINTS), self.tau_min, self.tau_max)
         # Fixture: holds the object while the grasp closes, then lets go gradually.
         for hold, r0, r1 in self.fixture_phases:

@@ -78,6 +78,14 @@ PARAMS = (
         high=10.0,
     ),
     ParamSpec(
+        "command_mode",
+        "add",
+        "How a torque command acts: 'add' = this step's tau_base + the command's delta_effort (the hand runs "
+        "its upstream loop itself, undelayed; a command without delta_effort acts as 'replace'), "
+        "'replace' = the command's effort as is (the upstream loop then goes round through the command).",
+        choices=("add", "replace"),
+    ),
+    ParamSpec(
         "real_time_factor", 1.0, "Realtime mode: sim seconds per wall second [1].", low=0.01, high=100.0, read_only=True
     ),
     ParamSpec("duration", 0.0, "Sim time to run; 0 = the scenario's duration [s].", low=0.0, high=1e6, read_only=True),
@@ -155,27 +163,36 @@ class _Reused:
         self.pze.header.frame_id = M.FRAME
         self.joint = JointState(name=list(JOINT_NAMES))
         self.joint.header.frame_id = M.FRAME
-        self.base = TorqueCommand(joint_names=list(JOINT_NAMES), source="upstream")
+        # The upstream torque adds nothing on top of itself: delta_effort = 0 (not empty:
+        # an empty float64[] followed by a string makes rclpy's serialized buffer 4 bytes
+        # longer than the CDR content, which the rosbags reader refuses).
+        self.base = TorqueCommand(joint_names=list(JOINT_NAMES), delta_effort=[0.0] * len(JOINT_NAMES), source="upstream")
         self.base.header.frame_id = M.FRAME
 
 
-def check_command(msg: TorqueCommand) -> tuple[np.ndarray | None, str]:
-    """Torque vector in JOINT_NAMES order of a command, or (None, reason)."""
+def check_command(msg: TorqueCommand) -> tuple[np.ndarray | None, np.ndarray | None, str]:
+    """(torque, increment or None) in JOINT_NAMES order of a command, or (None, None, reason)."""
     names = list(msg.joint_names)
     eff = np.asarray(msg.effort, dtype=float)
+    delta = np.asarray(msg.delta_effort, dtype=float)
     if len(names) != len(eff):
-        return None, f"{len(names)} joint names but {len(eff)} efforts"
+        return None, None, f"{len(names)} joint names but {len(eff)} efforts"
+    if len(delta) not in (0, len(eff)):
+        return None, None, f"{len(delta)} delta_effort values: expected 0 or {len(eff)} (one per effort)"
     if sorted(names) != sorted(JOINT_NAMES):
         missing = sorted(set(JOINT_NAMES) - set(names))
         extra = sorted(set(names) - set(JOINT_NAMES))
         return (
             None,
+            None,
             f"joint names must be exactly the hand's {len(JOINT_NAMES)} joints (missing {missing}, unknown or repeated {extra or 'duplicates'})",
         )
     if not np.all(np.isfinite(eff)):
-        return None, "non-finite effort"
+        return None, None, "non-finite effort"
+    if not np.all(np.isfinite(delta)):
+        return None, None, "non-finite delta_effort"
     order = [names.index(n) for n in JOINT_NAMES]
-    return eff[order], ""
+    return eff[order], (delta[order] if len(delta) else None), ""
 
 
 class SimBridgeNode(Node):
@@ -204,10 +221,10 @@ class SimBridgeNode(Node):
         self.duration = p["duration"] or self.sim.duration
         self.n_steps = round(self.duration / self.sim.dt)
         self.sync_steps = round(p["sync_period"] / self.sim.dt) if p["sync_period"] > 0 else 0
-        self.cmd: np.ndarray | None = None
+        self.cmd: tuple[np.ndarray, np.ndarray | None] | None = None  # (effort, delta_effort or None)
         self.cmd_arrival = -math.inf  # sim time of arrival
         self.cmd_stamp = -math.inf  # header stamp [s] of the newest valid command
-        self._pending: list[tuple[float, np.ndarray]] = []  # lockstep: received, not yet applied
+        self._pending: list[tuple[float, tuple[np.ndarray, np.ndarray | None]]] = []  # lockstep: received, not yet applied
         self.rejected = 0
         self.sync_timeouts = 0
         self._waiting_since: float | None = None
@@ -238,7 +255,7 @@ class SimBridgeNode(Node):
 
     # ------------------------------------------------------------------ input
     def on_command(self, msg: TorqueCommand) -> None:
-        tau, why = check_command(msg)
+        tau, delta, why = check_command(msg)
         if tau is None:
             self.rejected += 1
             self._warn("command", f"rejected torque command #{self.rejected} from {msg.source!r}: {why}")
@@ -247,9 +264,9 @@ class SimBridgeNode(Node):
         self.cmd_stamp = max(self.cmd_stamp, stamp)
         if self.sync_steps:
             # Deterministic lockstep: commands take effect only at period boundaries.
-            self._pending.append((stamp, tau))
+            self._pending.append((stamp, (tau, delta)))
         else:
-            self.cmd = tau
+            self.cmd = (tau, delta)
             self.cmd_arrival = self.sim.t
         if self._waiting_since is not None and self.timer.is_canceled():
             self.timer.reset()
@@ -340,7 +357,12 @@ class SimBridgeNode(Node):
                 self._resume_later()
                 break
             fresh = self.cmd is not None and self.sim.t - self.cmd_arrival <= p["command_freshness"]
-            out = self.sim.step(self.cmd if fresh else None)
+            if not fresh:
+                out = self.sim.step()
+            elif self.cmd[1] is not None and p["command_mode"] == "add":
+                out = self.sim.step(delta=self.cmd[1])
+            else:
+                out = self.sim.step(self.cmd[0])
             self.publish(out)
         self.busy += time.monotonic() - w0
 

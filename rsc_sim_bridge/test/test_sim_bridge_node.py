@@ -25,27 +25,31 @@ def probe():
         yield pair
 
 
-def _cmd(t: float, effort, names=JOINT_NAMES, source: str = "test") -> TorqueCommand:
-    msg = TorqueCommand(joint_names=list(names), effort=[float(e) for e in effort], source=source)
+def _cmd(t: float, effort, names=JOINT_NAMES, source: str = "test", delta=()) -> TorqueCommand:
+    msg = TorqueCommand(joint_names=list(names), effort=[float(e) for e in effort],
+                        delta_effort=[float(e) for e in delta], source=source)
     ns = round(t * 1e9)
     msg.header.stamp.sec, msg.header.stamp.nanosec = ns // 10**9, ns % 10**9
     return msg
 
 
 def test_sim_bridge_command_validation():
-    good, why = check_command(_cmd(0.0, np.arange(14.0)))
-    assert why == "" and np.array_equal(good, np.arange(14.0))
+    good, delta, why = check_command(_cmd(0.0, np.arange(14.0)))
+    assert why == "" and np.array_equal(good, np.arange(14.0)) and delta is None
     perm = list(reversed(JOINT_NAMES))
-    tau, _ = check_command(_cmd(0.0, np.arange(14.0)[::-1], names=perm))
+    tau, delta, _ = check_command(_cmd(0.0, np.arange(14.0)[::-1], names=perm, delta=np.arange(14.0)[::-1] * 0.1))
     assert np.array_equal(tau, np.arange(14.0))
-    for bad in (
-        _cmd(0.0, np.zeros(13), names=JOINT_NAMES[:13]),
-        _cmd(0.0, np.zeros(13)),
-        _cmd(0.0, [np.nan] + [0.0] * 13),
-        _cmd(0.0, np.zeros(14), names=["x"] * 14),
+    np.testing.assert_allclose(delta, np.arange(14.0) * 0.1)  # reordered like effort
+    for bad, what in (
+        (_cmd(0.0, np.zeros(13), names=JOINT_NAMES[:13]), "joint names"),
+        (_cmd(0.0, np.zeros(13)), "efforts"),
+        (_cmd(0.0, [np.nan] + [0.0] * 13), "non-finite effort"),
+        (_cmd(0.0, np.zeros(14), names=["x"] * 14), "joint names"),
+        (_cmd(0.0, np.zeros(14), delta=np.zeros(3)), "delta_effort"),
+        (_cmd(0.0, np.zeros(14), delta=[np.inf] + [0.0] * 13), "non-finite delta_effort"),
     ):
-        tau, why = check_command(bad)
-        assert tau is None and why
+        tau, delta, why = check_command(bad)
+        assert tau is None and delta is None and what in why
 
 
 def test_sim_bridge_lockstep_closed_loop_records_and_exits(probe, tmp_path):

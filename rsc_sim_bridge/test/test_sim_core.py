@@ -42,6 +42,28 @@ def test_sim_rejects_bad_torque_command():
             sim.step(np.full(len(JOINT_NAMES), np.nan))
         out = sim.step(np.full(len(JOINT_NAMES), 100.0))
         np.testing.assert_array_less(out.tau_applied, sim.tau_max + 1e-12)
+        with pytest.raises(ValueError, match="delta must have shape"):
+            sim.step(delta=np.zeros(3))
+        with pytest.raises(ValueError, match="finite"):
+            sim.step(delta=np.full(len(JOINT_NAMES), np.inf))
+        with pytest.raises(ValueError, match="not both"):
+            sim.step(np.zeros(len(JOINT_NAMES)), delta=np.zeros(len(JOINT_NAMES)))
+        out = sim.step(delta=np.full(len(JOINT_NAMES), 100.0))
+        np.testing.assert_array_less(out.tau_applied, sim.tau_max + 1e-12)
+
+
+def test_sim_delta_adds_to_this_steps_tau_base():
+    """``delta`` is applied on top of the step's own (fresh) tau_base, not a stale copy."""
+    with Simulation("sym2_intermediate_20N", 0, tactile=False, overrides={"hand.torque_ripple": 0.0}) as a, \
+            Simulation("sym2_intermediate_20N", 0, tactile=False, overrides={"hand.torque_ripple": 0.0}) as b:
+        d = np.zeros(len(JOINT_NAMES))
+        d[JOINT_NAMES.index("f1_j2")] = 0.05
+        for _ in range(300):
+            oa = a.step(delta=d)
+            ob = b.step(np.clip(ob.tau_base + d, b.tau_min, b.tau_max) if _ else None)
+        np.testing.assert_allclose(oa.tau_applied, np.clip(oa.tau_base + d, a.tau_min, a.tau_max), atol=1e-12)
+        # b applied the previous step's tau_base + d: a different trajectory.
+        assert not np.allclose(oa.q, ob.q)
 
 
 def test_sim_static_grasp_stays_put():
