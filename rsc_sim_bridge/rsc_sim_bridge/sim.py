@@ -20,7 +20,7 @@ from rsc_sim_bridge.physics import SLIP_SPEED_THRESHOLD, HandPhysics, ObjectSpec
 from rsc_sim_bridge.pze import PzeParams, PzeSynth
 from rsc_sim_bridge.pzr import PzrParams, PzrSynth
 from rsc_sim_bridge.scenarios import Scenario, load_scenario
-from rsc_sim_bridge.upstream import FingerGrasp, ScriptedUpstream
+from rsc_sim_bridge.upstream import FingerGrasp, GripReflex, ReflexParams, ScriptedUpstream
 
 N_JOINTS = len(JOINT_NAMES)
 N_PADS = len(PAD_NAMES)
@@ -214,6 +214,13 @@ class Simulation:
             approach_speed=float(sc.get("grasp.approach_speed", 0.15)),
             open_windows=[(float(a), float(b)) for a, b in (sc.get("grasp.open") or [])],
         )
+        # Emulated reactive grip (detector training data with closed-loop torque changes).
+        self.reflex: GripReflex | None = None
+        if sc.get("grasp.reflex"):
+            self.reflex = GripReflex(
+                ReflexParams.from_dict(dict(sc.get("grasp.reflex"))), self.dt,
+                np.random.default_rng(np.random.SeedSequence([self.seed, 0x4EF])),
+            )
         # Fixture and bench.
         self.fixture_force = float(sc.get("fixture.hold_force", 300.0))
         self.release_start = float(sc.get("fixture.release_start", 0.3))
@@ -314,6 +321,8 @@ class Simulation:
             raise RuntimeError("simulation is closed")
         ph, st, t0 = self.physics, self._state, self.t
         contacts = {PAD_NAMES[c.pad]: (c.position, c.normal, c.normal_force) for c in st.contacts}
+        if self.reflex is not None:
+            self.upstream.reflex_gain = self.reflex.step(t0, any(c.slipping for c in st.contacts))
         tau_base = self.upstream.update(t0, st.q, st.qd, contacts, ph.joint_frames)
         used = tau_cmd is not None or delta is not None
         if tau_cmd is not None:

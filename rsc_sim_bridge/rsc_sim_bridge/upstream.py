@@ -112,6 +112,7 @@ class ScriptedUpstream:
         self.approach_speed = float(approach_speed)
         self.approach_gain = float(approach_gain)
         self.open_windows = [(float(a), float(b)) for a, b in (open_windows or [])]
+        self.reflex_gain = 1.0  # multiplier of the held grasp torques set by a GripReflex
         self._chain: list[list[int]] = []
         self._rot: list[list[int]] = []
         for fg in fingers:
@@ -196,8 +197,79 @@ class ScriptedUpstream:
             # The rot joint is position-held (its static torque is only what friction needs).
             mask[rot] = False
             if fg.phase == "hold":
-                grasp = fg.held * self.scale(t)
+                grasp = fg.held * (self.scale(t) * self.reflex_gain)
             else:
                 grasp = fg.unit_tau * fg.force
             tau[mask] = grasp[mask]
         return np.clip(tau, self.tau_min, self.tau_max)
+
+
+@dataclass
+class ReflexParams:
+    """An emulated reactive grip (scenario key ``grasp.reflex``), for detector training.
+
+    It reproduces the torque signature of a closed loop on top of the scripted grasp:
+    ``delay`` after the true slip flag rises, the held grasp torques grow by ``rate``
+    (multiplier per second) while it stays up, up to ``1 + limit``; after it falls they
+    are held ``hold`` and then decay at ``decay``. Spontaneous triggers (a detector's
+    false alarms) arrive at ``false_rate`` per second and last ``false_duration``.
+    """
+
+    delay: float = 0.008  # [s]
+    rate: float = 10.0  # [1/s]
+    limit: float = 2.0  # [1]
+    hold: float = 0.2  # [s]
+    decay: float = 2.0  # [1/s]
+    false_rate: float = 0.0  # [1/s]
+    false_duration: tuple[float, float] = (0.005, 0.04)  # [s] uniform range
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ReflexParams:
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"grasp.reflex: unknown keys {unknown}; known: {sorted(known)}")
+        kw = dict(d)
+        if "false_duration" in kw:
+            kw["false_duration"] = tuple(float(x) for x in kw["false_duration"])
+        p = cls(**{k: (v if k == "false_duration" else float(v)) for k, v in kw.items()})
+        for name in ("delay", "rate", "limit", "hold", "decay", "false_rate"):
+            v = getattr(p, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"grasp.reflex.{name} must be a finite number >= 0, got {v!r}")
+        lo, hi = p.false_duration
+        if not (0 <= lo <= hi):
+            raise ValueError(f"grasp.reflex.false_duration must be [low, high] with 0 <= low <= high, got {p.false_duration}")
+        return p
+
+
+class GripReflex:
+    """State of a :class:`ReflexParams` reflex; :meth:`step` once per physics step."""
+
+    def __init__(self, params: ReflexParams, dt: float, rng: np.random.Generator) -> None:
+        self.p = params
+        self.dt = float(dt)
+        self.rng = rng
+        self.level = 0.0
+        self._history: list[bool] = []
+        self._delay_steps = round(params.delay / dt)
+        self._false_until = -1.0
+        self._last_on = -np.inf
+
+    def step(self, t: float, slipping: bool) -> float:
+        """Advance to ``t`` [s] given the true slip flag of this step; return the gain (>= 1)."""
+        p = self.p
+        self._history.append(bool(slipping))
+        k = len(self._history) - 1 - self._delay_steps
+        seen = self._history[k] if k >= 0 else False
+        if len(self._history) > self._delay_steps + 1:
+            self._history.pop(0)
+        if p.false_rate > 0 and t >= self._false_until and self.rng.random() < p.false_rate * self.dt:
+            self._false_until = t + float(self.rng.uniform(*p.false_duration))
+        on = seen or t < self._false_until
+        if on:
+            self.level = min(self.level + p.rate * self.dt, p.limit)
+            self._last_on = t
+        elif t - self._last_on > p.hold:
+            self.level = max(self.level - p.decay * self.dt, 0.0)
+        return 1.0 + self.level

@@ -4,7 +4,9 @@ Each trial runs a shipped scenario with its own seeded randomization (loads and 
 timing, grip forces, geometry of the scenario's ``random:`` section) plus, drawn from the
 same seed, domain randomization of this module: object friction (x0.85-1.15) and the PzE
 model's texture, stick-slip, incipient-slip, impact, motion, actuation, hum and noise
-gains (x0.5-2 on log scale). Labels come from the simulator's per-pad true slip speed.
+gains (x0.5-2 on log scale), and in 70 % of the trials an emulated reactive grip
+(``grasp.reflex``: squeezes after the true slip and on spontaneous triggers, the torque
+signature of the closed loop). Labels come from the simulator's per-pad true slip speed.
 """
 
 from __future__ import annotations
@@ -30,6 +32,19 @@ _PZE_GAINS = {
 }
 
 
+_REFLEX_PROBABILITY = 0.7
+# ReflexParams field -> uniform range (the graph's alpha_rate 200 N/s is ~15 /s on a
+# 9-13 N grip; its detection delay 3-20 ms; alpha decays after a 0.2 s hold).
+_REFLEX_RANGES = {
+    "delay": (0.003, 0.02),
+    "rate": (3.0, 30.0),
+    "limit": (0.3, 2.5),
+    "hold": (0.05, 0.4),
+    "decay": (0.5, 5.0),
+    "false_rate": (0.0, 3.0),
+}
+
+
 def domain_overrides(scenario: str, seed: int) -> dict:
     """Scenario overrides of the domain randomization for ``seed`` (deterministic)."""
     from rsc_sim_bridge.pze import PzeParams
@@ -44,6 +59,12 @@ def domain_overrides(scenario: str, seed: int) -> dict:
     for name, (lo, hi) in _PZE_GAINS.items():
         value = float(pze.get(name, getattr(defaults, name)))
         out[f"pze.{name}"] = value * float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+    # The closed loop's torque signature: in most trials a reactive grip squeezes after
+    # the true slip (and on spontaneous false triggers), as RSC does, so the detector
+    # learns that a grip increase is not a slip (drawn after the PzE gains: the trials
+    # without it are unchanged).
+    if rng.random() < _REFLEX_PROBABILITY:
+        out["grasp.reflex"] = {name: float(rng.uniform(lo, hi)) for name, (lo, hi) in _REFLEX_RANGES.items()}
     return out
 
 
