@@ -31,8 +31,8 @@ import numpy as np
 
 from rsc_bringup.metrics import SCORE_START, TrialTrace, trial_metrics
 from rsc_controller.controller import GraspModelView, InternalForceController
-from rsc_controller.qp import QPStatus
 from rsc_controller.intensity import IntensityParams
+from rsc_controller.qp import QPStatus
 from rsc_description import PAD_NAMES
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 
@@ -103,6 +103,8 @@ class OracleTrial:
     series: dict[str, np.ndarray]
     wall_s: float
     qp_failures: int  # profile solves that did not give a usable direction (contacts present)
+    hops_ms: dict[str, list[float]] = field(default_factory=dict)  # no transport in process
+    compute_ms: dict[str, list[float]] = field(default_factory=dict)
 
 
 def _quat_angle_deg(q0: np.ndarray, q: np.ndarray) -> float:

@@ -158,9 +158,14 @@ def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Pa
     jobs = [(c, s) for c in configs for s in seeds]
     for c, s in tqdm(jobs, desc=scenario, unit="trial", disable=not progress):
         results[c].append(run_trial_graph(scenario, s, c, work_dir / f"{c}_{s}"))
-    summary = {
+    return online_summary(scenario, seeds, results, "graph: one process per node, lockstep simulation"), results
+
+
+def online_summary(scenario: str, seeds: list[int], results: dict[str, list[Any]], mode: str) -> dict[str, Any]:
+    """JSON-ready summary of an online scenario's trials per configuration (graph or oracle)."""
+    summary: dict[str, Any] = {
         "experiment": scenario,
-        "mode": "graph: one process per node, lockstep simulation",
+        "mode": mode,
         "seeds": seeds,
         "configurations": {c: summarize_config(r) for c, r in results.items()},
     }
@@ -173,7 +178,28 @@ def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Pa
             "off_axis": ind_i / ind_u if ind_u else float("nan"),
             "rotation": rot_i / rot_u if rot_u else float("nan"),
         }
-    return summary, results
+    return summary
+
+
+def run_online_oracle(scenario: str, configs: list[str], seeds: list[int],
+                      progress: bool = True) -> tuple[dict[str, Any], dict[str, list[Any]]]:
+    """The same trials in the oracle loop (:mod:`rsc_bringup.core_loop`)."""
+    from tqdm import tqdm
+
+    from rsc_bringup.core_loop import ORACLE_CONFIGS, OracleConfig, run_oracle_trial
+
+    bad = [c for c in configs if c not in ORACLE_CONFIGS]
+    if bad:
+        raise ValueError(f"the oracle loop runs {sorted(ORACLE_CONFIGS)}, not {bad} (the prototype's chunked "
+                         "delivery is emulated in the graph only)")
+    results: dict[str, list[Any]] = {c: [] for c in configs}
+    for c, s in tqdm([(c, s) for c in configs for s in seeds], desc=f"{scenario} (oracle)", unit="trial",
+                     disable=not progress):
+        results[c].append(run_oracle_trial(scenario, s, OracleConfig(mode=ORACLE_CONFIGS[c])))
+    cfg = OracleConfig()
+    mode = (f"oracle: in-process cores, true contacts, true slip {cfg.detection_delay * 1e3:g} ms late, "
+            f"control every {cfg.period * 1e3:g} ms")
+    return online_summary(scenario, seeds, results, mode), results
 
 
 def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = True) -> dict[str, Any]:

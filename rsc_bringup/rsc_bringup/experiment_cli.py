@@ -13,7 +13,14 @@ from typing import Any
 import numpy as np
 
 from rsc_bringup import report
-from rsc_bringup.experiment import CONFIGS, ONLINE_SCENARIOS, controlled_trials, run_online, run_trial_graph
+from rsc_bringup.experiment import (
+    CONFIGS,
+    ONLINE_SCENARIOS,
+    controlled_trials,
+    run_online,
+    run_online_oracle,
+    run_trial_graph,
+)
 
 
 def _clean(x: Any) -> Any:
@@ -49,9 +56,13 @@ def experiment(argv: list[str]) -> int:
     ap.add_argument("--trials", type=int, default=None,
                     help="trials per configuration (default: 20 for controlled_trials, 3 online)")
     ap.add_argument("--seed", type=int, default=0, help="first seed (trial i uses seed + i)")
-    ap.add_argument("--configs", nargs="+", default=["prototype", "integrated", "uniform"], choices=sorted(CONFIGS))
+    ap.add_argument("--configs", nargs="+", default=None, choices=sorted(CONFIGS),
+                    help="default: prototype integrated uniform (graph), integrated uniform off (oracle)")
     ap.add_argument("--detector", choices=["gru", "baseline"], default="gru", help="controlled_trials only")
     ap.add_argument("--work-dir", type=Path, default=Path("build/experiments"), help="node logs of every trial")
+    ap.add_argument("--loop", choices=["graph", "oracle"], default="graph",
+                    help="graph: every node its own process (the measurement); oracle: the cores in one process "
+                         "with true contacts and the true slip flag 6 ms late (the control method's upper bound)")
     a = ap.parse_args(argv)
     n = a.trials if a.trials is not None else (20 if a.name == "controlled_trials" else 3)
     if n < 1:
@@ -60,8 +71,13 @@ def experiment(argv: list[str]) -> int:
     t0 = time.monotonic()
     if a.name == "controlled_trials":
         data = controlled_trials(seeds, a.detector)
+    elif a.loop == "oracle":
+        try:
+            data, _ = run_online_oracle(a.name, a.configs or ["integrated", "uniform", "off"], seeds)
+        except ValueError as exc:
+            ap.error(str(exc))
     else:
-        data, _ = run_online(a.name, a.configs, seeds, a.work_dir / a.name)
+        data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds, a.work_dir / a.name)
     data["wall_s"] = time.monotonic() - t0
     data["paper"] = report.PAPER
     _write_json(a.json, data)

@@ -58,9 +58,11 @@ def test_sim_delta_adds_to_this_steps_tau_base():
             Simulation("sym2_intermediate_20N", 0, tactile=False, overrides={"hand.torque_ripple": 0.0}) as b:
         d = np.zeros(len(JOINT_NAMES))
         d[JOINT_NAMES.index("f1_j2")] = 0.05
+        ob = b.step()
+        a.step()
         for _ in range(300):
             oa = a.step(delta=d)
-            ob = b.step(np.clip(ob.tau_base + d, b.tau_min, b.tau_max) if _ else None)
+            ob = b.step(np.clip(ob.tau_base + d, b.tau_min, b.tau_max))
         np.testing.assert_allclose(oa.tau_applied, np.clip(oa.tau_base + d, a.tau_min, a.tau_max), atol=1e-12)
         # b applied the previous step's tau_base + d: a different trajectory.
         assert not np.allclose(oa.q, ob.q)
@@ -227,3 +229,32 @@ def test_sim_friction_is_configurable_per_pad():
     assert halved.slipping[halved.t > 0.6].all()
     with pytest.raises(ValueError, match="unknown pad"):
         Simulation("sym2_intermediate_20N", 0, overrides={"hand.pad_friction": {"f9_tip": 1.0}})
+
+
+def test_grip_reflex_delay_growth_hold_decay():
+    from rsc_sim_bridge.upstream import GripReflex, ReflexParams
+
+    p = ReflexParams(delay=0.005, rate=10.0, limit=0.5, hold=0.02, decay=5.0)
+    r = GripReflex(p, 0.001, np.random.default_rng(0))
+    gains = [r.step(k * 0.001, 0.1 <= k * 0.001 < 0.2) for k in range(400)]
+    g = np.array(gains)
+    assert np.all(g[:105] == 1.0)  # nothing before the slip is seen (delay 5 ms)
+    assert g[110] > 1.0 and g[200] == pytest.approx(1.5)  # grows, capped at 1 + limit
+    assert g[220] == pytest.approx(1.5)  # held after the slip
+    assert g[260] < 1.5 and g[399] == pytest.approx(1.0)  # then decays back to 1
+    with pytest.raises(ValueError, match="unknown keys"):
+        ReflexParams.from_dict({"gain": 1.0})
+    with pytest.raises(ValueError, match="rate"):
+        ReflexParams.from_dict({"rate": -1.0})
+
+
+def test_grip_reflex_false_triggers_are_seeded():
+    from rsc_sim_bridge.upstream import GripReflex, ReflexParams
+
+    p = ReflexParams(false_rate=20.0, rate=10.0, limit=1.0)
+    runs = []
+    for seed in (1, 1, 2):
+        r = GripReflex(p, 0.001, np.random.default_rng(seed))
+        runs.append([r.step(k * 0.001, False) for k in range(1000)])
+    assert runs[0] == runs[1] and max(runs[0]) > 1.0  # squeezes without any slip, reproducibly
+    assert runs[2] != runs[0]
