@@ -17,7 +17,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rsc_bringup.metrics import TrialTrace
+from rsc_bringup.metrics import TrialTrace, reaction_index, truth_onset
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.qos import SENSOR
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
@@ -59,8 +59,8 @@ class Collected:
     base_t: list[float] = field(default_factory=list)
     base_effort: list[np.ndarray] = field(default_factory=list)
     cmd_bad_names: int = 0
-    react_stamp: float | None = None
-    react_recv_sim: float | None = None
+    status_active: list[bool] = field(default_factory=list)  # alpha > 0 and a non-zero increment
+    status_recv_sim: list[float] = field(default_factory=list)  # newest bench time when received
     chunk_start_ns: list[int] = field(default_factory=list)
     chunk_end_ns: list[int] = field(default_factory=list)
     chunk_recv: list[float] = field(default_factory=list)
@@ -141,9 +141,8 @@ class GraphCollector:
         self.c.status_alpha.append(float(m.alpha))
         self.c.status_qp_ms.append(float(m.qp_solve_time_ms))
         self.c.status_watchdog.append(bool(m.watchdog_active))
-        if self.c.react_stamp is None and m.alpha > 0.0 and any(abs(x) > 0 for x in m.delta_tau):
-            self.c.react_stamp = t
-            self.c.react_recv_sim = self.c.bench_t[-1] if self.c.bench_t else t
+        self.c.status_active.append(m.alpha > 0.0 and any(abs(x) > 0 for x in m.delta_tau))
+        self.c.status_recv_sim.append(self.c.bench_t[-1] if self.c.bench_t else t)
 
     def on_cmd(self, m: TorqueCommand) -> None:
         self.c.cmd_t.append(stamp_to_sec(m.header.stamp))
@@ -202,12 +201,16 @@ class GraphCollector:
         rot = np.array([_quat_angle_deg(quat[0], q) for q in quat])
         net = np.asarray(c.bench_net_force)[order]
         net_perp = net - np.outer(net @ axis, axis)
-        react_applied = None
-        if c.react_stamp is not None:
-            react_applied = max(c.react_stamp, c.react_recv_sim or c.react_stamp) + time_step
+        slipping = np.asarray(c.bench_slipping)[order]
+        i = reaction_index(np.asarray(c.status_t), np.asarray(c.status_alpha), np.asarray(c.status_active, bool),
+                           truth_onset(t, slipping))
+        react_stamp = react_applied = None
+        if i is not None:
+            react_stamp = c.status_t[i]
+            react_applied = max(react_stamp, c.status_recv_sim[i]) + time_step
         return TrialTrace(
             t=t,
-            slipping=np.asarray(c.bench_slipping)[order],
+            slipping=slipping,
             displacement=disp,
             axial_speed=np.asarray(c.bench_axial_speed)[order],
             off_axis=off,
@@ -216,7 +219,7 @@ class GraphCollector:
             traction=np.asarray(c.bench_traction)[order],
             slip_t=np.asarray(c.slip_t),
             slip_flag=np.asarray(c.slip_flag, bool),
-            react_t=c.react_stamp,
+            react_t=react_stamp,
             react_applied_t=react_applied,
             max_torque_violation=c.cmd_max_violation,
             net_force_perp=net_perp,

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.metrics import SCORE_START, TrialTrace, trial_metrics
+from rsc_bringup.metrics import SCORE_START, TrialTrace, reaction_index, trial_metrics, truth_onset
 from rsc_controller.controller import GraspModelView, InternalForceController
 from rsc_controller.intensity import IntensityParams
 from rsc_controller.qp import QPStatus
@@ -158,7 +158,7 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
         alpha_t: list[float] = []
         alpha: list[float] = []
         command: tuple[np.ndarray, np.ndarray] | None = None  # (tau_cmd, its increment over tau_base)
-        react_applied: float | None = None
+        active: list[bool] = []
         violation = 0.0
         qp_failures = 0
         key: tuple[str, ...] | None = None
@@ -212,11 +212,12 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
             slip_flag.append(flag)
             alpha_t.append(out.t)
             alpha.append(co.alpha)
-            # The command acts during the next physics step (the collector's convention:
-            # reaction time = end of the first step that applies a reacting command).
-            if react_applied is None and co.alpha > 0.0:
-                react_applied = out.t + sim.dt
+            active.append(bool(co.alpha > 0.0 and np.any(co.delta_tau != 0.0)))
             pending.append((k + 1 + cmd_delay_steps, (co.tau_cmd, co.tau_cmd - out.tau_base)))
+    # The reacting cycle (as the graph's collector picks it); its command acts during the
+    # physics step after the cycle (+ command_delay): reaction time = the end of that step.
+    i = reaction_index(np.asarray(alpha_t), np.asarray(alpha), np.asarray(active, bool), truth_onset(t, slipping))
+    react_applied = None if i is None else alpha_t[i] + sim.dt * (1 + cmd_delay_steps)
     rel = pos - pos[0]
     trace = TrialTrace(
         t=t, slipping=slipping, displacement=disp, axial_speed=speed,

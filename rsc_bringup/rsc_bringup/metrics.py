@@ -5,9 +5,10 @@
   fingers close on the fixture-held object before; contact making is not a grasp slip).
 - arrest: the object's speed along the traction axis stays below 1 mm/s for
   ``ARREST_HOLD`` s; travel before arrest: displacement from truth onset to arrest.
-- reaction: the first torque command whose increment is non-zero (the controller
-  reacted); latency = its sensor stamp + the time it took to reach the hand, minus truth
-  onset.
+- reaction: the first controller cycle, stamped no earlier than the truth onset minus
+  the detection tolerance (50 ms, so an incipient-slip detection counts and an unrelated
+  earlier false alarm does not), whose intensity grows and whose increment is non-zero;
+  latency = its sensor stamp + the time it took to reach the hand, minus truth onset.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rsc_slip_detector.metrics import score_trial, truth_events
+from rsc_slip_detector.metrics import TOLERANCE, score_trial, truth_events
 
 SLIP_SPEED = 1e-3  # [m/s] DESIGN.md slip definition
 ARREST_HOLD = 0.1  # [s] slip must stay stopped this long to count as arrested
@@ -77,6 +78,27 @@ class TrialTrace:
     net_force_perp: np.ndarray | None = None
 
 
+def truth_onset(t: np.ndarray, slipping: np.ndarray, t_start: float = SCORE_START) -> float | None:
+    """[s] the first scored truth slip onset, or None."""
+    scored = t >= t_start
+    events = truth_events(t[scored], slipping[scored])
+    return events[0][0] if events else None
+
+
+def reaction_index(stamps: np.ndarray, alpha: np.ndarray, active: np.ndarray, onset: float | None) -> int | None:
+    """Index of the controller cycle that reacts to the slip starting at ``onset``.
+
+    The first cycle stamped >= onset - TOLERANCE whose alpha grew over the previous
+    cycle's and whose torque increment is non-zero (``active``); None if there is none.
+    """
+    if onset is None:
+        return None
+    prev = np.concatenate([[0.0], alpha[:-1]])
+    ok = (stamps >= onset - TOLERANCE) & (alpha > prev) & active
+    idx = np.flatnonzero(ok)
+    return int(idx[0]) if idx.size else None
+
+
 def arrest_time(t: np.ndarray, speed: np.ndarray, after: float) -> float | None:
     """First time >= ``after`` from which |speed| < SLIP_SPEED for ARREST_HOLD s."""
     slow = np.abs(speed) < SLIP_SPEED
@@ -97,8 +119,7 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
     out: dict[str, float | bool | None] = {}
     nan = float("nan")
     scored = tr.t >= tr.t_start
-    events = truth_events(tr.t[scored], tr.slipping[scored])
-    onset = events[0][0] if events else None
+    onset = truth_onset(tr.t, tr.slipping, tr.t_start)
     score = score_trial(tr.slip_t, tr.slip_flag, tr.t, tr.slipping & scored, t_start=tr.t_start)
     out["truth_onset_s"] = onset if onset is not None else nan
     out["onset_delay_ms"] = score.onset_delays[0] * 1e3 if score.onset_delays else nan

@@ -57,3 +57,25 @@ def test_summarize_ignores_nan():
     s = summarize([1.0, 2.0, float("nan"), 3.0])
     assert s["median"] == 2.0 and s["n"] == 3
     assert math.isnan(summarize([])["median"])
+
+
+def test_reaction_is_the_growth_that_answers_the_onset() -> None:
+    from rsc_bringup.metrics import reaction_index
+
+    t = np.arange(0.0, 2.0, 0.002)
+    alpha = np.zeros_like(t)
+    alpha[(t >= 0.3) & (t < 0.32)] = np.linspace(0.2, 4.0, 10)  # an unrelated false alarm ...
+    alpha[(t >= 0.32) & (t < 0.5)] = 4.0  # ... held, then it decays
+    alpha[(t >= 0.5) & (t < 0.6)] = np.linspace(4.0, 0.1, 50)
+    grow = (t >= 1.02) & (t < 1.1)
+    alpha[grow] = np.linspace(0.5, 8.0, grow.sum())  # the reaction to the slip at 1.0 s
+    active = alpha > 0
+    i = reaction_index(t, alpha, active, 1.0)
+    assert t[i] == pytest.approx(1.02)
+    # An incipient-slip detection 20 ms before the truth onset is the reaction (negative latency).
+    assert t[reaction_index(t, alpha, active, 1.04)] == pytest.approx(1.02)
+    # No onset, or no growth after it: no reaction.
+    assert reaction_index(t, alpha, active, None) is None
+    assert reaction_index(t, alpha, active, 1.5) is None
+    # Growth without a torque increment (alpha capped at 0 by the margin) is not a reaction.
+    assert reaction_index(t, alpha, np.zeros_like(active), 1.0) is None
