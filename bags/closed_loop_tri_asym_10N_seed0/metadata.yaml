@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 23853214463
+    nanoseconds: 12440049865
   starting_time:
-    nanoseconds_since_epoch: 1797067432344439968
-  message_count: 18388
+    nanoseconds_since_epoch: 1797073050696571589
+  message_count: 19488
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -72,7 +72,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_928c91b7e083ebf44ff1878b44d475053ea0ddea738e176d02a47c981ea71744
-    message_count: 1998
+    message_count: 2000
   - topic_metadata:
       name: /tactile/pze/features
       type: rsc_msgs/msg/PzeFeatures
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_1a18ae4dd10143b74586757e4320f314d9a5fe13a19ae7beba9ee9fff48ceb80
-    message_count: 1243
+    message_count: 1247
   - topic_metadata:
       name: /tactile/pzr/frames
       type: rsc_msgs/msg/PzrFrame
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_854b1d7708c6ae1080dca007d0e26d564a32b75df6ba68bce6f12f17cf53a2a5
-    message_count: 198
+    message_count: 200
   - topic_metadata:
       name: /grasp/model
       type: rsc_msgs/msg/GraspModel
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c5b5db8d9cccc7797965be17a58dda4c01a3ac7d38e1e3dd29256e23747dfad1
-    message_count: 867
+    message_count: 1247
   - topic_metadata:
       name: /hand/torque_base
       type: rsc_msgs/msg/TorqueCommand
@@ -203,8 +203,8 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_d16ac69f841e17550e79c4f6fdafbf98b9394730a839500b8cd90017dfcc71bf
-    message_count: 2020
+      type_description_hash: RIHS01_a3f73dd9c2fc7e7614b3b76b13520a44af2a7e6171d9bf3c3e149722dc5e99cb
+    message_count: 2000
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -225,8 +225,8 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_d16ac69f841e17550e79c4f6fdafbf98b9394730a839500b8cd90017dfcc71bf
-    message_count: 2887
+      type_description_hash: RIHS01_a3f73dd9c2fc7e7614b3b76b13520a44af2a7e6171d9bf3c3e149722dc5e99cb
+    message_count: 3247
   - topic_metadata:
       name: /controller/status
       type: rsc_msgs/msg/ControllerStatus
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
-    message_count: 2886
+    message_count: 3247
   - topic_metadata:
       name: /bench/state
       type: rsc_msgs/msg/BenchState
@@ -270,18 +270,18 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_4c06eecfe8a8b058d9f1651bc8e88d9c10e641822996564ed95e33f4da07eea0
-    message_count: 1989
+    message_count: 2000
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
-  - rec_bag_0.mcap
+  - closed_loop_tri_asym_10N_seed0_0.mcap
   files:
-  - path: rec_bag_0.mcap
+  - path: closed_loop_tri_asym_10N_seed0_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797067432344439968
+      nanoseconds_since_epoch: 1797073050696571589
     duration:
-      nanoseconds: 23853214463
-    message_count: 18388
+      nanoseconds: 12440049865
+    message_count: 19488
   custom_data:
     writer: rsc_sim_bridge
   ros_distro: jazzy

@@ -17,17 +17,11 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rsc_bringup.metrics import TrialTrace, reaction_index, truth_onset
+from rsc_bringup.metrics import TrialTrace, quat_angle_deg, reaction_index, truth_onset
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.qos import SENSOR
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzeFeatures, SlipState, TorqueCommand
-
-
-def _quat_angle_deg(q0: np.ndarray, q: np.ndarray) -> float:
-    """Rotation angle [deg] between two unit quaternions (x, y, z, w)."""
-    d = abs(float(np.dot(q0, q)))
-    return float(np.degrees(2.0 * np.arccos(min(1.0, d))))
 
 
 @dataclass
@@ -198,7 +192,7 @@ class GraphCollector:
         axis = c.bench_axis if c.bench_axis is not None else np.array([0.0, 0.0, 1.0])
         rel = pos - pos[0]
         off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
-        rot = np.array([_quat_angle_deg(quat[0], q) for q in quat])
+        rot = np.array([quat_angle_deg(quat[0], q) for q in quat])
         net = np.asarray(c.bench_net_force)[order]
         net_perp = net - np.outer(net @ axis, axis)
         slipping = np.asarray(c.bench_slipping)[order]

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.metrics import SCORE_START, TrialTrace, reaction_index, trial_metrics, truth_onset
+from rsc_bringup.metrics import SCORE_START, TrialTrace, quat_angle_deg, reaction_index, trial_metrics, truth_onset
 from rsc_controller.controller import GraspModelView, InternalForceController
 from rsc_controller.intensity import IntensityParams
 from rsc_controller.qp import QPStatus
@@ -105,11 +105,6 @@ class OracleTrial:
     qp_failures: int  # profile solves that did not give a usable direction (contacts present)
     hops_ms: dict[str, list[float]] = field(default_factory=dict)  # no transport in process
     compute_ms: dict[str, list[float]] = field(default_factory=dict)
-
-
-def _quat_angle_deg(q0: np.ndarray, q: np.ndarray) -> float:
-    d = abs(float(np.dot(q0, q)))
-    return float(np.degrees(2.0 * np.arccos(min(1.0, d))))
 
 
 def model_view(r: GraspModelResult, version: int) -> GraspModelView:
@@ -222,7 +217,7 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
     trace = TrialTrace(
         t=t, slipping=slipping, displacement=disp, axial_speed=speed,
         off_axis=np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1),
-        rotation_deg=np.array([_quat_angle_deg(quat[0], q) for q in quat]),
+        rotation_deg=np.array([quat_angle_deg(quat[0], q) for q in quat]),
         normal_forces=normals, traction=traction, slip_t=np.asarray(slip_t), slip_flag=np.asarray(slip_flag, bool),
         react_t=react_applied, react_applied_t=react_applied, max_torque_violation=violation,
         net_force_perp=net - np.outer(net @ axis, axis),

@@ -78,6 +78,12 @@ class TrialTrace:
     net_force_perp: np.ndarray | None = None
 
 
+def quat_angle_deg(q0: np.ndarray, q: np.ndarray) -> float:
+    """Rotation angle [deg] between two unit quaternions (x, y, z, w)."""
+    d = abs(float(np.dot(q0, q)))
+    return float(np.degrees(2.0 * np.arccos(min(1.0, d))))
+
+
 def truth_onset(t: np.ndarray, slipping: np.ndarray, t_start: float = SCORE_START) -> float | None:
     """[s] the first scored truth slip onset, or None."""
     scored = t >= t_start
