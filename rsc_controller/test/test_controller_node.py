@@ -132,6 +132,10 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
         np.testing.assert_allclose(st.delta_tau, st.alpha * (ref.J.T @ prof.f0), atol=1e-6)
         expected = np.clip(tau_base + np.asarray(st.delta_tau), ref.tau_min, ref.tau_max)
         assert any(np.allclose(c.effort, expected, atol=1e-9) for c in match)
+        # delta_effort is what RSC adds on top of tau_base (after the clamp), for every command.
+        for c in cmds:
+            np.testing.assert_allclose(np.asarray(c.delta_effort), np.asarray(c.effort) - tau_base, atol=1e-12)
+        assert any(np.abs(np.asarray(c.delta_effort)).max() > 0 for c in match)
         assert list(match[0].joint_names) == list(JOINT_NAMES) and match[0].source == "rsc:internal_force"
         # The object wrench of the commanded force increment is zero.
         assert np.linalg.norm(ref.G @ (st.alpha * np.asarray(st.f0_star))) < 1e-6

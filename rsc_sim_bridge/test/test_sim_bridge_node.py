@@ -90,9 +90,14 @@ def test_sim_bridge_lockstep_closed_loop_records_and_exits(probe, tmp_path):
     def on_base(msg: TorqueCommand) -> None:
         got["base"].append(msg)
         t = stamp_to_sec(msg.header.stamp)
-        # Closed loop: after 0.45 s answer with a bad command, then with zero torque.
+        # Closed loop: echo tau_base; from 0.3 s a zero effort with a zero delta_effort
+        # (command_mode "add": the hand keeps its own fresh tau_base, effort is ignored);
+        # after 0.45 s a bad command, then zero torque without delta_effort (replace).
         if 0.45 <= t < 0.5:
             pub.publish(_cmd(t, [np.nan] * 14, source="bad"))
+        if 0.3 <= t < 0.45:
+            pub.publish(_cmd(t, zero, delta=zero))
+            return
         effort = zero if t >= 0.5 else np.asarray(msg.effort)
         pub.publish(_cmd(t, effort))
 
@@ -111,11 +116,12 @@ def test_sim_bridge_lockstep_closed_loop_records_and_exits(probe, tmp_path):
     assert chunk.num_samples == 10 and chunk.num_channels == 12 and list(chunk.channel_names) == list(PAD_NAMES)
     assert len(chunk.data) == 120 and chunk.sample_rate == 10000.0
     assert stamp_to_sec(chunk.header.stamp) == pytest.approx(chunk.first_sample_index / 10000.0)
-    # Before 0.45 s the loop echoes tau_base, after 0.5 s it commands zero: effort follows
-    # (measured torque = applied + noise); the NaN command never shows up.
+    # Before 0.45 s the hand applies tau_base (echoed, then kept by "add" although the
+    # commanded effort is zero), after 0.5 s zero: effort follows (measured torque =
+    # applied + noise); the NaN command never shows up.
     js = [m for m in got["joint"] if 0.53 < stamp_to_sec(m.header.stamp) < 0.56]
     assert js and max(np.abs(np.asarray(m.effort)).max() for m in js) < 0.05
-    early = [m for m in got["joint"] if 0.3 < stamp_to_sec(m.header.stamp) < 0.44]
+    early = [m for m in got["joint"] if 0.33 < stamp_to_sec(m.header.stamp) < 0.44]
     assert early and max(np.abs(np.asarray(m.effort)).max() for m in early) > 0.2
     assert all(np.all(np.isfinite(m.effort)) for m in got["joint"])
     # The node's bag has every topic, readable by both readers, up to the end.
