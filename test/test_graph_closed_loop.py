@@ -36,6 +36,9 @@ def test_graph_detects_and_arrests_slip_within_torque_limits(integrated):
     assert m["arrested"], f"slip not arrested: {m}"
     assert integrated.trace.react_applied_t is not None, "the controller never reacted"
     assert m["max_torque_violation_Nm"] == 0.0
+    # The probe saw the whole trial, from the first physics step (wait_for_observer).
+    t = integrated.trace.t
+    assert t[0] <= 0.0011 and np.all(np.diff(t) > 0) and np.allclose(np.diff(t), 0.001)
     # Every command stayed inside the actuator box, joint by joint.
     lo, hi = default_hand().torque_limits()
     cmds = np.asarray(integrated.collector.cmd_effort)

@@ -66,7 +66,9 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         raise ValueError(f"unknown configuration {config!r}; choose from {sorted(CONFIGS)}")
     cfg = CONFIGS[config]
     g = load_graph("closed_loop").with_overrides(
-        [f"sim_bridge.scenario={scenario}", f"sim_bridge.seed={seed}", f"internal_force_controller.mode={cfg['mode']}"]
+        [f"sim_bridge.scenario={scenario}", f"sim_bridge.seed={seed}", f"internal_force_controller.mode={cfg['mode']}",
+         # the probe (and the recorder) must see the trial from t = 0
+         "sim_bridge.wait_for_observer=true"]
     )
     ctrl = g.node("internal_force_controller")
     if cfg.get("prototype"):
@@ -102,9 +104,8 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
     runner = GraphRunner(g, work_dir, isolate=True)
     killed: tuple[str, ...] = ()
     try:
-        runner.start()
-        assert runner.probe is not None
-        col = GraphCollector(runner.probe)
+        # The collector subscribes before any node starts: no ground truth is missed.
+        col = runner.start(before_launch=GraphCollector)
         runner.wait_connected(120.0)
         if record is not None:
             from rsc_bringup.recorder_node import GRAPH_TOPICS

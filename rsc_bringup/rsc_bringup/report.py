@@ -36,7 +36,7 @@ def plot_trial_comparison(runs: dict[str, tuple[TrialTrace, dict[str, np.ndarray
     fig, axes = plt.subplots(5, len(modes), figsize=(4.2 * len(modes), 11), sharex="col", squeeze=False)
     for j, mode in enumerate(modes):
         tr, s = runs[mode]
-        t0 = tr.t[0]
+        t0 = 0.0  # simulation time: the same trial time axis for every configuration
         ax = axes[:, j]
         ax[0].plot(tr.t - t0, tr.traction, color="k")
         ax[0].set_title(mode)

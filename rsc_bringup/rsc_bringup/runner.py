@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import rclpy
 import yaml
@@ -90,7 +91,10 @@ class GraphRunner:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def start(self) -> None:
+    def start(self, before_launch: Callable[[Node], Any] | None = None) -> Any:
+        """Create the probe, call ``before_launch(probe)`` (subscribe there to see every
+        message from the first one on), then launch every node; returns what
+        ``before_launch`` returned."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
         params = self.log_dir / "params.yaml"
         params.write_text(yaml.safe_dump(self.graph.params_yaml(), sort_keys=False))
@@ -102,6 +106,7 @@ class GraphRunner:
         assert self.probe is not None
         self.executor = SingleThreadedExecutor(context=self.probe.context)
         self.executor.add_node(self.probe)
+        ready = before_launch(self.probe) if before_launch is not None else None
         for spec in self.graph.nodes:
             exe = executable_path(spec.package, spec.executable)
             log = self.log_dir / f"{spec.name}.log"
@@ -109,6 +114,7 @@ class GraphRunner:
             with open(log, "wb") as out:
                 proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=self.env)
             self.procs.append(NodeProcess(spec.name, proc, log, spec.required))
+        return ready
 
     def spin_once(self, timeout: float = 0.01) -> None:
         assert self.executor is not None

@@ -71,6 +71,13 @@ PARAMS = (
     ),
     ParamSpec("sync_timeout", 1.0, "Lockstep: longest wall-clock wait for a torque command [s].", low=0.001, high=60.0),
     ParamSpec(
+        "wait_for_observer",
+        False,
+        "Lockstep with sync: before the first step also wait (up to sync_timeout) until bench/state has a "
+        "matched subscriber, so an observer (experiment probe, recorder) sees the trial from t = 0.",
+        read_only=True,
+    ),
+    ParamSpec(
         "command_freshness",
         0.02,
         "A torque command is applied for this much sim time after arrival [s].",
@@ -285,9 +292,13 @@ class SimBridgeNode(Node):
             if (
                 self.count_publishers(self.resolve_topic_name("hand/torque_command")) > 0
                 and self.count_subscribers(self.resolve_topic_name("hand/torque_base")) > 0
+                and (not self.params["wait_for_observer"] or self.bench_pub.get_subscription_count() > 0)
             ):
                 return self._stop_waiting()
-            return self._wait_or_timeout("a torque-command publisher and a torque-base subscriber")
+            what = "a torque-command publisher and a torque-base subscriber"
+            if self.params["wait_for_observer"]:
+                what += " and a matched bench/state subscriber"
+            return self._wait_or_timeout(what)
         if k % self.sync_steps:
             return True
         start = (k - self.sync_steps) * self.sim.dt
