@@ -31,3 +31,38 @@ def matrix_from(data: Sequence[float], rows: int, cols: int, what: str) -> np.nd
     if arr.size != rows * cols:
         raise ValueError(f"{what}: expected {rows}x{cols}={rows * cols} values, got {arr.size}")
     return arr.reshape(rows, cols)
+
+
+class NamedOrder:
+    """Reorders named vectors (``JointState.position``, ``TorqueCommand.effort``) into a
+    fixed name order, with the index cached per incoming name tuple.
+
+    Parameters
+    ----------
+    target : sequence of str
+        The order wanted (e.g. JOINT_NAMES).
+    what, unit : str
+        How the reasons name the message and its values ("joint state", "positions").
+    """
+
+    def __init__(self, target: Sequence[str], what: str, unit: str) -> None:
+        self.target = tuple(target)
+        self.what, self.unit = what, unit
+        self._index: dict[tuple[str, ...], np.ndarray | None] = {}
+
+    def reorder(self, names: Sequence[str], values: Sequence[float]) -> tuple[np.ndarray | None, str]:
+        """(values in target order, "") or (None, why the message is unusable)."""
+        names = tuple(names)
+        if len(values) != len(names):
+            return None, f"{self.what} with {len(names)} names but {len(values)} {self.unit}"
+        order = self._index.get(names, False)
+        if order is False:
+            where = {n: i for i, n in enumerate(names)}
+            idx = [where.get(n) for n in self.target]
+            order = self._index[names] = None if None in idx else np.asarray(idx, dtype=int)
+        if order is None:
+            return None, f"{self.what} lacks joints {sorted(set(self.target) - set(names))}"
+        out = np.asarray(values, dtype=float)[order]
+        if not np.isfinite(out).all():
+            return None, f"{self.what} with non-finite {self.unit}"
+        return out, ""

@@ -33,7 +33,7 @@ from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from rsc_common.conversions import matrix_from
+from rsc_common.conversions import NamedOrder, matrix_from
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
@@ -124,7 +124,7 @@ class InternalForceControllerNode(Node):
         self.joint_state_time: float | None = None
         self._stale = True
         self._stale_reason = "no slip state received; no grasp model received"
-        self._base_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self._base_order = NamedOrder(self.joint_names, "tau_base", "efforts")
         self.cmd_pub = self.create_publisher(TorqueCommand, "hand/torque_command", RELIABLE, qos_overriding_options=overridable())
         self.status_pub = self.create_publisher(ControllerStatus, "controller/status", RELIABLE, qos_overriding_options=overridable())
         self.create_subscription(GraspModel, "grasp/model", self.on_model, LATCHED, qos_overriding_options=overridable())
@@ -159,8 +159,10 @@ class InternalForceControllerNode(Node):
         except ValueError as exc:
             self._warn("bad_grasp_model", f"grasp model skipped: {exc}")
             return
-        if view.joint_names != self.joint_names and self.model_time is not None:
-            self.tau_base = None  # joint order changed: the stored tau_base no longer applies
+        if view.joint_names != self.joint_names:
+            if self.model_time is not None:
+                self.tau_base = None  # joint order changed: the stored tau_base no longer applies
+            self._base_order = NamedOrder(view.joint_names, "tau_base", "efforts")
         self.joint_names = view.joint_names
         self.ctrl.set_model(view)
         self.model_time = self._now()
@@ -178,27 +180,11 @@ class InternalForceControllerNode(Node):
         self.cycle(advance=True, stamp=msg.header.stamp)
 
     def on_base(self, msg: TorqueCommand) -> None:
-        names = tuple(msg.joint_names)
-        m = len(self.joint_names)
-        if not names and len(msg.effort) == m:
-            tb = np.asarray(msg.effort, dtype=float)
-        elif len(names) != len(msg.effort):
-            self._warn("bad_torque_base", f"tau_base with {len(names)} names and {len(msg.effort)} efforts; skipped")
-            return
-        else:
-            key = (names, self.joint_names)
-            if key not in self._base_index:
-                where = {n: i for i, n in enumerate(names)}
-                idx = [where.get(n) for n in self.joint_names]
-                self._base_index[key] = None if None in idx else np.asarray(idx, dtype=int)
-            order = self._base_index[key]
-            if order is None:
-                missing = sorted(set(self.joint_names) - set(names))
-                self._warn("bad_torque_base", f"tau_base lacks joints {missing}; skipped")
-                return
-            tb = np.asarray(msg.effort, dtype=float)[order]
-        if not np.isfinite(tb).all():
-            self._warn("bad_torque_base", "tau_base with non-finite efforts; skipped")
+        # Without names, efforts of the model's length are in the model's joint order.
+        names = msg.joint_names or (self.joint_names if len(msg.effort) == len(self.joint_names) else ())
+        tb, why = self._base_order.reorder(names, msg.effort)
+        if tb is None:
+            self._warn("bad_torque_base", f"{why}; skipped")
             return
         self.tau_base = tb
         self.tau_base_stamp = _copy(msg.header.stamp)

@@ -22,6 +22,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from rsc_common.conversions import NamedOrder
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
@@ -97,7 +98,7 @@ class GraspModelNode(Node):
         self._apply_tolerances(self.params)
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
-        self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self._joints = NamedOrder(self.kin.joint_names, "joint state", "positions")
         self.q: np.ndarray | None = None
         self.latest: ContactSet | None = None
         self.latest_time = 0.0
@@ -127,22 +128,9 @@ class GraspModelNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
-        names = tuple(msg.name)
-        if len(msg.position) != len(names):
-            self._warn("bad_joint_state", f"joint state with {len(names)} names but {len(msg.position)} positions; skipped")
-            return
-        if names not in self._joint_index:
-            where = {n: i for i, n in enumerate(names)}
-            idx = [where.get(n) for n in self.kin.joint_names]
-            self._joint_index[names] = None if None in idx else np.asarray(idx, dtype=int)
-        order = self._joint_index[names]
-        if order is None:
-            missing = sorted(set(self.kin.joint_names) - set(names))
-            self._warn("bad_joint_state", f"joint state lacks joints {missing}; skipped")
-            return
-        q = np.asarray(msg.position, dtype=float)[order]
-        if not np.isfinite(q).all():
-            self._warn("bad_joint_state", "joint state with non-finite positions; skipped")
+        q, why = self._joints.reorder(msg.name, msg.position)
+        if q is None:
+            self._warn("bad_joint_state", f"{why}; skipped")
             return
         self.q = q
 

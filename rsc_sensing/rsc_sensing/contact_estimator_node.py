@@ -24,7 +24,7 @@ from geometry_msgs.msg import Point, Vector3
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from rsc_common.conversions import stamp_to_sec
+from rsc_common.conversions import NamedOrder, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
@@ -72,7 +72,7 @@ class ContactEstimatorNode(Node):
         self.estimator = ContactEstimator(config=config)
         self.pad = self.estimator.hand.pad
         self.joints: deque[tuple[float, Time, np.ndarray]] = deque(maxlen=int(self.params["joint_buffer_size"]))
-        self._joint_index: dict[tuple[str, ...], np.ndarray | None] = {}
+        self._joints = NamedOrder(JOINT_NAMES, "joint state", "positions")
         #: Counts of frames, publications and each kind of problem (for tests and diagnostics).
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
@@ -94,27 +94,10 @@ class ContactEstimatorNode(Node):
         return None
 
     # -- joint states ---------------------------------------------------------------------
-    def _order(self, names: tuple[str, ...]) -> np.ndarray | None:
-        """Indices into the message's position array, in JOINT_NAMES order (None: incomplete)."""
-        if names not in self._joint_index:
-            where = {n: i for i, n in enumerate(names)}
-            idx = [where.get(n) for n in JOINT_NAMES]
-            self._joint_index[names] = None if None in idx else np.asarray(idx, dtype=int)
-        return self._joint_index[names]
-
     def on_joints(self, msg: JointState) -> None:
-        names = tuple(msg.name)
-        if len(msg.position) != len(names):
-            self._warn("bad_joint_state", f"joint state with {len(names)} names but {len(msg.position)} positions; skipped")
-            return
-        order = self._order(names)
-        if order is None:
-            missing = sorted(set(JOINT_NAMES) - set(names))
-            self._warn("bad_joint_state", f"joint state lacks joints {missing}; skipped")
-            return
-        q = np.asarray(msg.position, dtype=float)[order]
-        if not np.isfinite(q).all():
-            self._warn("bad_joint_state", "joint state with non-finite positions; skipped")
+        q, why = self._joints.reorder(msg.name, msg.position)
+        if q is None:
+            self._warn("bad_joint_state", f"{why}; skipped")
             return
         self.joints.append((stamp_to_sec(msg.header.stamp), msg.header.stamp, q))
 
