@@ -17,7 +17,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rsc_bringup.metrics import TrialTrace, quat_angle_deg, reaction_index, truth_onset
+from rsc_bringup.metrics import TrialTrace, object_motion, reaction_index, truth_onset
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.qos import SENSOR
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
@@ -190,11 +190,7 @@ class GraphCollector:
         quat = np.asarray(c.bench_quat)[order]
         disp = np.asarray(c.bench_disp)[order]
         axis = c.bench_axis if c.bench_axis is not None else np.array([0.0, 0.0, 1.0])
-        rel = pos - pos[0]
-        off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
-        rot = np.array([quat_angle_deg(quat[0], q) for q in quat])
-        net = np.asarray(c.bench_net_force)[order]
-        net_perp = net - np.outer(net @ axis, axis)
+        off, rot, net_perp = object_motion(pos, quat, np.asarray(c.bench_net_force)[order], axis)
         slipping = np.asarray(c.bench_slipping)[order]
         i = reaction_index(np.asarray(c.status_t), np.asarray(c.status_alpha), np.asarray(c.status_active, bool),
                            truth_onset(t, slipping))

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.metrics import SCORE_START, TrialTrace, quat_angle_deg, reaction_index, trial_metrics, truth_onset
+from rsc_bringup.metrics import SCORE_START, TrialTrace, object_motion, reaction_index, trial_metrics, truth_onset
 from rsc_controller.controller import GraspModelView, InternalForceController
 from rsc_controller.intensity import IntensityParams
 from rsc_controller.qp import QPStatus
@@ -137,8 +137,7 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
         modeler = GraspModeler()
         ctrl = InternalForceController(cfg.mode, sim.tau_min, sim.tau_max, cfg.intensity)
         axis = sim.axis
-        n_steps = round(sim.duration / sim.dt)
-        T = n_steps
+        T = round(sim.duration / sim.dt)
         t = np.zeros(T)
         slipping = np.zeros(T, bool)
         disp = np.zeros(T)
@@ -148,9 +147,8 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
         normals = np.zeros((T, len(PAD_NAMES)))
         traction = np.zeros(T)
         net = np.zeros((T, 3))
-        slip_t: list[float] = []
+        cycle_t: list[float] = []  # control cycles: their time, slip flag, alpha
         slip_flag: list[bool] = []
-        alpha_t: list[float] = []
         alpha: list[float] = []
         command: tuple[np.ndarray, np.ndarray] | None = None  # (tau_cmd, its increment over tau_base)
         active: list[bool] = []
@@ -203,26 +201,24 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
             co = ctrl.step(out.t, flag, 1.0, 0.0, out.tau_base)
             lo, hi = sim.tau_min, sim.tau_max
             violation = max(violation, float(np.max(np.maximum(co.tau_cmd - hi, lo - co.tau_cmd))), 0.0)
-            slip_t.append(out.t)
+            cycle_t.append(out.t)
             slip_flag.append(flag)
-            alpha_t.append(out.t)
             alpha.append(co.alpha)
             active.append(bool(co.alpha > 0.0 and np.any(co.delta_tau != 0.0)))
             pending.append((k + 1 + cmd_delay_steps, (co.tau_cmd, co.tau_cmd - out.tau_base)))
     # The reacting cycle (as the graph's collector picks it); its command acts during the
     # physics step after the cycle (+ command_delay): reaction time = the end of that step.
-    i = reaction_index(np.asarray(alpha_t), np.asarray(alpha), np.asarray(active, bool), truth_onset(t, slipping))
-    react_applied = None if i is None else alpha_t[i] + sim.dt * (1 + cmd_delay_steps)
-    rel = pos - pos[0]
+    ct = np.asarray(cycle_t)
+    i = reaction_index(ct, np.asarray(alpha), np.asarray(active, bool), truth_onset(t, slipping))
+    react_applied = None if i is None else cycle_t[i] + sim.dt * (1 + cmd_delay_steps)
+    off, rot, net_perp = object_motion(pos, quat, net, axis)
     trace = TrialTrace(
-        t=t, slipping=slipping, displacement=disp, axial_speed=speed,
-        off_axis=np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1),
-        rotation_deg=np.array([quat_angle_deg(quat[0], q) for q in quat]),
-        normal_forces=normals, traction=traction, slip_t=np.asarray(slip_t), slip_flag=np.asarray(slip_flag, bool),
+        t=t, slipping=slipping, displacement=disp, axial_speed=speed, off_axis=off, rotation_deg=rot,
+        normal_forces=normals, traction=traction, slip_t=ct, slip_flag=np.asarray(slip_flag, bool),
         react_t=react_applied, react_applied_t=react_applied, max_torque_violation=violation,
-        net_force_perp=net - np.outer(net @ axis, axis),
+        net_force_perp=net_perp,
     )
-    series = {"slip_t": trace.slip_t, "slip_prob": trace.slip_flag.astype(float), "slip_flag": trace.slip_flag,
-              "alpha_t": np.asarray(alpha_t), "alpha": np.asarray(alpha)}
+    series = {"slip_t": ct, "slip_prob": trace.slip_flag.astype(float), "slip_flag": trace.slip_flag,
+              "alpha_t": ct, "alpha": np.asarray(alpha)}
     return OracleTrial(scenario, seed, cfg.mode, trial_metrics(trace), trace, series, time.monotonic() - t_wall,
                        qp_failures)

@@ -78,10 +78,16 @@ class TrialTrace:
     net_force_perp: np.ndarray | None = None
 
 
-def quat_angle_deg(q0: np.ndarray, q: np.ndarray) -> float:
-    """Rotation angle [deg] between two unit quaternions (x, y, z, w)."""
-    d = abs(float(np.dot(q0, q)))
-    return float(np.degrees(2.0 * np.arccos(min(1.0, d))))
+def object_motion(pos: np.ndarray, quat: np.ndarray, net_force: np.ndarray,
+                  axis: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(off-axis travel [m], rotation since the start [deg], net contact force orthogonal
+    to the pull [N]) of an object trajectory: positions (T, 3), quaternions (T, 4) as
+    (x, y, z, w), net contact forces (T, 3), unit traction ``axis``."""
+    rel = pos - pos[0]
+    off = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
+    d = np.minimum(np.abs(quat @ quat[0]), 1.0)
+    rot = np.degrees(2.0 * np.arccos(d))
+    return off, rot, net_force - np.outer(net_force @ axis, axis)
 
 
 def truth_onset(t: np.ndarray, slipping: np.ndarray, t_start: float = SCORE_START) -> float | None:
