@@ -237,9 +237,10 @@ class ProfileQP:
             qp.settings.max_iter = self.max_iter
             # The box contains 0, so lambda = 0 is feasible by construction: a primal
             # infeasibility verdict can only be wrong. proxsuite's default threshold
-            # (1e-4) gives that wrong verdict on the pure-LP case (two contacts: k = 1,
-            # H = 0) in about half the cold solves; at 1e-12 it never does, and the
-            # solution matches the closed-form LP optimum to 1e-8.
+            # (1e-4) gives that wrong verdict on the near-LP case (two contacts: k = 1,
+            # H ~ 0) in ~1 of 13 cold solves of models recorded from the simulator; at
+            # 1e-12 it never did there, and the solutions equal the closed form to 1e-6
+            # (test_two_contact_lp_*).
             qp.settings.eps_primal_inf = self.eps_primal_inf
             qp.settings.verbose = False
             self._qps[shape] = qp

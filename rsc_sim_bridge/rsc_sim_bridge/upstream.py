@@ -12,6 +12,7 @@ ROS-free; all vectors in JOINT_NAMES order, torques [N m], forces [N].
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -229,10 +230,7 @@ class ReflexParams:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"grasp.reflex: unknown keys {unknown}; known: {sorted(known)}")
-        kw = dict(d)
-        if "false_duration" in kw:
-            kw["false_duration"] = tuple(float(x) for x in kw["false_duration"])
-        p = cls(**{k: (v if k == "false_duration" else float(v)) for k, v in kw.items()})
+        p = cls(**{k: tuple(float(x) for x in v) if k == "false_duration" else float(v) for k, v in d.items()})
         for name in ("delay", "rate", "limit", "hold", "decay", "false_rate"):
             v = getattr(p, name)
             if not (np.isfinite(v) and v >= 0):
@@ -251,8 +249,9 @@ class GripReflex:
         self.dt = float(dt)
         self.rng = rng
         self.level = 0.0
-        self._history: list[bool] = []
-        self._delay_steps = round(params.delay / dt)
+        # The true slip flags of the last delay + 1 steps: [0] is the one seen now.
+        n = round(params.delay / dt) + 1
+        self._history: deque[bool] = deque([False] * n, maxlen=n)
         self._false_until = -1.0
         self._last_on = -np.inf
 
@@ -260,10 +259,7 @@ class GripReflex:
         """Advance to ``t`` [s] given the true slip flag of this step; return the gain (>= 1)."""
         p = self.p
         self._history.append(bool(slipping))
-        k = len(self._history) - 1 - self._delay_steps
-        seen = self._history[k] if k >= 0 else False
-        if len(self._history) > self._delay_steps + 1:
-            self._history.pop(0)
+        seen = self._history[0]
         if p.false_rate > 0 and t >= self._false_until and self.rng.random() < p.false_rate * self.dt:
             self._false_until = t + float(self.rng.uniform(*p.false_duration))
         on = seen or t < self._false_until
