@@ -19,7 +19,7 @@ from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, def
 from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDetector
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.metrics import aggregate, score_trial
-from rsc_slip_detector.train import pick_setting, score_sets
+from rsc_slip_detector.train import pick_setting, score_sets, setting_summary
 from rsc_slip_detector.trials import FrameSet
 
 
@@ -99,18 +99,7 @@ def tune_baseline(
             results.append({"params": params.to_dict(), "decision": asdict(dec), "report": rep})
 
     best = pick_setting(results)
-    summary = [
-        {
-            "params": g["params"],
-            "decision": g["decision"],
-            "recall": g["report"]["recall"],
-            "onset_p95_ms": g["report"]["onset_delay_ms"]["p95"],
-            "offset_median_ms": g["report"]["offset_delay_ms"]["median"],
-            "false_alarms_per_min_all": g["report"]["false_alarms_per_min_all"],
-        }
-        for g in results
-    ]
-    return BaselineParams(**best["params"]), DecisionConfig(**best["decision"]), summary
+    return BaselineParams(**best["params"]), DecisionConfig(**best["decision"]), [setting_summary(g) for g in results]
 
 
 def detection_timeline(fs: FrameSet, decisions: Sequence[SlipDecision]) -> dict[str, np.ndarray]:

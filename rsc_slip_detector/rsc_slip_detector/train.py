@@ -182,6 +182,18 @@ def _cost(r: dict) -> float:
     return on_p95 + abs(off_med)
 
 
+def setting_summary(g: dict) -> dict:
+    """One row of a tuning grid for the report: its settings and headline scores."""
+    rep = g["report"]
+    return {
+        **{k: g[k] for k in ("params", "decision") if k in g},
+        "recall": rep["recall"],
+        "onset_p95_ms": rep["onset_delay_ms"]["p95"],
+        "offset_median_ms": rep["offset_delay_ms"]["median"],
+        "false_alarms_per_min_all": rep["false_alarms_per_min_all"],
+    }
+
+
 def pick_setting(grid: Sequence[dict]) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
@@ -229,14 +241,4 @@ def tune_decision(
         grid.append({"decision": asdict(dec), "report": rep})
 
     best = pick_setting(grid)
-    summary = [
-        {
-            "decision": g["decision"],
-            "recall": g["report"]["recall"],
-            "onset_p95_ms": g["report"]["onset_delay_ms"]["p95"],
-            "offset_median_ms": g["report"]["offset_delay_ms"]["median"],
-            "false_alarms_per_min_all": g["report"]["false_alarms_per_min_all"],
-        }
-        for g in grid
-    ]
-    return DecisionConfig(**best["decision"]), summary
+    return DecisionConfig(**best["decision"]), [setting_summary(g) for g in grid]
