@@ -53,12 +53,14 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
     node, ex = probe
     got: list[PzeFeatures] = []
     pub = node.create_publisher(PzeChunk, "tactile/pze/raw", QOS)
-    node.create_subscription(PzeFeatures, "tactile/pze/features", got.append, QOS)
+    sub = node.create_subscription(PzeFeatures, "tactile/pze/features", got.append, QOS)
     log = tmp_path / "pze_stream.log"
     proc = start_node("rsc_sensing", "pze_stream", RELIABLE_ARGS, log_path=log)
     try:
         spin = lambda: ex.spin_once(timeout_sec=0.02)  # noqa: E731
-        assert wait_for(lambda: pub.get_subscription_count() > 0 and node.count_publishers("tactile/pze/features") > 0,
+        # Matched both ways (not only discovered): a frame published before the node's
+        # publisher matched this subscription would be lost (volatile durability).
+        assert wait_for(lambda: pub.get_subscription_count() > 0 and sub.get_publisher_count() > 0,
                         20.0, spin), log.read_text()
         rng = np.random.default_rng(1)
         x = (rng.normal(0, 1e-3, (4000, 12))).astype(np.float32)

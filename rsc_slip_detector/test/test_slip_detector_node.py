@@ -64,13 +64,13 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe,
     got: list[SlipState] = []
     fpub = node.create_publisher(PzeFeatures, "tactile/pze/features", QOS)
     jpub = node.create_publisher(JointState, "joint_states", QOS)
-    node.create_subscription(SlipState, "slip/state", got.append, QOS)
+    sub = node.create_subscription(SlipState, "slip/state", got.append, QOS)
     log = tmp_path / "slip_detector.log"
     proc = start_node("rsc_slip_detector", "slip_detector", [*RELIABLE_ARGS, "-p", f"detector:={kind}"], log_path=log)
     spin = lambda: ex.spin_once(timeout_sec=0.02)  # noqa: E731
     try:
         assert wait_for(lambda: fpub.get_subscription_count() > 0 and jpub.get_subscription_count() > 0
-                        and node.count_publishers("slip/state") > 0, 30.0, spin), log.read_text()
+                        and sub.get_publisher_count() > 0, 30.0, spin), log.read_text()  # matched, not only discovered
         bad_js = JointState(name=["f1_rot"], effort=[1.0])
         bad_js.header.stamp = sec_to_stamp(99.0)
         jpub.publish(bad_js)  # missing joints: skipped
