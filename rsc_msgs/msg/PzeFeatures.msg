@@ -25,9 +25,10 @@ bool[] channel_valid         # false where the channel held NaN/inf in this wind
 
 # Continuity of the input since the previous frame.
 uint8 CONTINUITY_OK = 0
-uint8 CONTINUITY_GAP = 1         # samples were missing; the window was restarted
+uint8 CONTINUITY_GAP = 1         # a gap too long to bridge; the window was restarted
 uint8 CONTINUITY_REORDERED = 2   # a duplicated or out-of-order chunk was dropped
 uint8 CONTINUITY_INVALID = 3     # non-finite samples were replaced by zeros
 uint8 CONTINUITY_RESET = 4       # first frame after a (re)start or layout change
+uint8 CONTINUITY_BRIDGED = 5     # window contains missing samples of a bridged gap; model state kept
 uint8 continuity
 string status_message            # human-readable detail of the continuity flag

@@ -6,14 +6,34 @@ comes out, carrying the log10 band energies of every channel over the last
 ``window_samples`` band-passed samples, stamped with the sensor time of the newest one.
 
 Frames are aligned to the absolute acquisition index: a frame ends on sample ``i`` when
-``(i + 1) % hop_samples == 0`` and the current continuous run holds at least
-``window_samples`` samples. The output therefore does not depend on how the stream was
+``(i + 1) % hop_samples == 0``, sample ``i`` is present and the current run (continuous,
+or bridged over short gaps) spans at least ``window_samples`` samples. The output therefore does not depend on how the stream was
 cut into chunks, and a sample never influences a frame that ends before it (causality).
 
 Continuity (per chunk, on ``first_sample_index``):
 
-- gap (index > expected): window and filter restart at the new index, the next frame is
-  flagged ``CONTINUITY_GAP``;
+- short gap (index > expected by at most ``max_bridge_samples``, default 200 = 20 ms at
+  10 kHz): bridged. The run goes on (frames stay on the same index grid, none ends on a
+  missing sample); the missing samples are marked missing in the window history, never
+  invented: their rows are zeros and each band energy of a window that holds some is
+  divided by the fraction of the Hann window power ``sum(w^2)`` on the samples present,
+  the normalisation that keeps the expected band energy of a stationary signal (a gappy
+  periodogram). Every frame whose window holds missing samples is flagged
+  ``CONTINUITY_BRIDGED`` ("bridged gap of N samples before index I"); a window that
+  holds only a few samples gives a noisy estimate, which the flag says.
+  The band-pass is an IIR filter whose state must cross the gap. It is run through the
+  gap on the mean of the last ``window_samples`` raw samples: the DC offset and slow drift
+  below the pass band, which the state holds at large amplitude, continue without a step
+  (zero-filling a biased channel would ring for tens of ms at the offset's amplitude), and
+  the in-band content, unpredictable over a gap, is taken as its expectation 0. A restart
+  seeded on the first new sample (forgets the state) and a line to that sample (a ramp
+  at the noise amplitude) were measured worse on the shipped bags and on white noise. What no fill can restore is the filter's response to the true missing
+  samples: after the window has left the gap, features differ from the uninterrupted
+  stream's by that response, mostly in the lowest band, and the difference decays with
+  the slowest pole (30 Hz high-pass edge, time constant 7.5 ms); bands above 600 Hz are
+  within ~2e-3 decade as soon as the window has left the gap;
+- long gap (more than ``max_bridge_samples``): window and filter restart at the new index,
+  the next frame is flagged ``CONTINUITY_GAP`` with the reason;
 - duplicate or reordered chunk (index < expected): the chunk is dropped, the next frame
   is flagged ``CONTINUITY_REORDERED``;
 - NaN/inf samples: replaced by zeros, the channel is invalid in every frame whose window
@@ -37,6 +57,20 @@ CONTINUITY_GAP = 1
 CONTINUITY_REORDERED = 2
 CONTINUITY_INVALID = 3
 CONTINUITY_RESET = 4
+CONTINUITY_BRIDGED = 5
+
+#: [samples] default longest gap that is bridged (20 ms at 10 kHz); longer gaps restart.
+DEFAULT_MAX_BRIDGE_SAMPLES = 200
+
+# Precedence of the codes when several apply to one frame (the strongest is reported).
+_RANK = {
+    CONTINUITY_OK: 0,
+    CONTINUITY_INVALID: 1,
+    CONTINUITY_REORDERED: 2,
+    CONTINUITY_BRIDGED: 3,
+    CONTINUITY_GAP: 4,
+    CONTINUITY_RESET: 5,
+}
 
 #: [V^2] floor added to band energies before log10 (a silent channel gives -14).
 ENERGY_FLOOR = 1e-14
@@ -205,8 +239,10 @@ class ContinuityEvent:
 class _Counters:
     chunks: int = 0
     frames: int = 0
-    gaps: int = 0
-    missing_samples: int = 0
+    gaps: int = 0  # gaps longer than max_bridge_samples (window restarted)
+    bridged_gaps: int = 0  # gaps of at most max_bridge_samples (window history kept)
+    missing_samples: int = 0  # samples missing in all gaps, bridged or not
+    bridged_samples: int = 0  # samples missing in the bridged gaps
     dropped_chunks: int = 0
     invalid_samples: int = 0
     rejected_chunks: int = 0
@@ -220,6 +256,11 @@ class PzeFeatureExtractor:
     ----------
     config : FeatureConfig
         Layout of the stream and of the features.
+    max_bridge_samples : int
+        [samples] longest gap that is bridged (window and filter state kept, frames flagged
+        ``CONTINUITY_BRIDGED``); a longer one restarts the run (``CONTINUITY_GAP``). 0
+        restarts at every gap. Not part of :class:`FeatureConfig`: it changes no feature
+        of a continuous stream, so a model file does not depend on it.
 
     Examples
     --------
@@ -229,9 +270,12 @@ class PzeFeatureExtractor:
     [63, 79, 95, 111, 127, 143, 159]
     """
 
-    def __init__(self, config: FeatureConfig | None = None) -> None:
+    def __init__(
+        self, config: FeatureConfig | None = None, max_bridge_samples: int = DEFAULT_MAX_BRIDGE_SAMPLES
+    ) -> None:
         self.config = config or FeatureConfig()
         c = self.config
+        self.max_bridge_samples = max_bridge_samples
         self._sos = signal.butter(
             c.filter_order, [c.filter_low_hz, c.filter_high_hz], btype="bandpass", fs=c.sample_rate, output="sos"
         )
@@ -239,6 +283,7 @@ class PzeFeatureExtractor:
         self._win = np.hanning(c.window_samples + 2)[1:-1]  # strictly positive Hann taps
         # One-sided band power [V^2]: 2 |X_k|^2 / (N sum w^2) summed over the band's bins.
         self._scale = 2.0 / (c.window_samples * float(np.sum(self._win**2)))
+        self._cum_w2 = np.concatenate([[0.0], np.cumsum(self._win**2)])  # window power of taps [0, k)
         self._bands = c.band_matrix()
         self.counters = _Counters()
         self._events: list[ContinuityEvent] = []
@@ -247,11 +292,24 @@ class PzeFeatureExtractor:
         self._clear_run()
         self._expected: int | None = None
 
+    @property
+    def max_bridge_samples(self) -> int:
+        """[samples] longest gap that is bridged; longer gaps restart the run."""
+        return self._max_bridge
+
+    @max_bridge_samples.setter
+    def max_bridge_samples(self, n: int) -> None:
+        if int(n) != n or n < 0:
+            raise ValueError(f"max_bridge_samples must be an integer >= 0, got {n!r}")
+        self._max_bridge = int(n)
+
     # -- state ---------------------------------------------------------------------------
     def _clear_run(self) -> None:
         """Forget the filter state and the window history (a new continuous run starts)."""
         self._zi: np.ndarray | None = None
         self._hist = np.zeros((0, self.config.num_channels))
+        self._raw_tail = np.zeros((0, self.config.num_channels))  # last <= window_samples raw samples of the run
+        self._bridged: list[tuple[int, int]] = []  # (first missing index, count) of gaps still in reach
         self._run_start: int | None = None
         self._last_bad = np.full(self.config.num_channels, -1, dtype=np.int64)
 
@@ -263,8 +321,7 @@ class PzeFeatureExtractor:
 
     def _flag(self, code: int, msg: str) -> None:
         # The strongest pending flag wins: RESET > GAP > REORDERED.
-        rank = {CONTINUITY_OK: 0, CONTINUITY_INVALID: 1, CONTINUITY_REORDERED: 2, CONTINUITY_GAP: 3, CONTINUITY_RESET: 4}
-        if rank[code] >= rank[self._pending_code]:
+        if _RANK[code] >= _RANK[self._pending_code]:
             self._pending_code, self._pending_msg = code, msg
         else:
             self._pending_msg = f"{self._pending_msg}; {msg}"
@@ -325,6 +382,7 @@ class PzeFeatureExtractor:
             return []
         if n == 0:
             return []
+        bridge = 0
         if self._expected is not None:
             if first < self._expected:
                 self.counters.dropped_chunks += 1
@@ -336,12 +394,26 @@ class PzeFeatureExtractor:
                 return []
             if first > self._expected:
                 missing = first - self._expected
-                self.counters.gaps += 1
                 self.counters.missing_samples += missing
-                msg = f"gap of {missing} samples before index {first} (expected {self._expected}); window restarted"
-                self._event(CONTINUITY_GAP, first, msg)
-                self._clear_run()
-                self._flag(CONTINUITY_GAP, msg)
+                if missing <= self._max_bridge:
+                    bridge = missing
+                    self.counters.bridged_gaps += 1
+                    self.counters.bridged_samples += missing
+                    self._event(
+                        CONTINUITY_BRIDGED,
+                        first,
+                        f"bridged gap of {missing} samples before index {first} (expected {self._expected}); "
+                        "window history kept, the missing samples left out of the band energies",
+                    )
+                else:
+                    self.counters.gaps += 1
+                    msg = (
+                        f"gap of {missing} samples before index {first} (expected {self._expected}) is longer than "
+                        f"max_bridge_samples={self._max_bridge}; window restarted"
+                    )
+                    self._event(CONTINUITY_GAP, first, msg)
+                    self._clear_run()
+                    self._flag(CONTINUITY_GAP, msg)
         self._expected = first + n
 
         bad = ~np.isfinite(x)
@@ -352,10 +424,13 @@ class PzeFeatureExtractor:
             self._event(CONTINUITY_INVALID, first, f"{nbad} non-finite samples on channels {chans} replaced by 0")
             x = np.where(bad, 0.0, x)
 
+        if bridge:
+            self._bridge(first, bridge)
         if self._zi is None:
             self._zi = self._sos_zi[:, :, None] * x[0][None, None, :]
             self._run_start = first
         y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+        self._raw_tail = np.concatenate([self._raw_tail, x])[-c.window_samples:]
 
         # Newest non-finite sample index up to each row, per channel.
         idx = np.arange(first, first + n, dtype=np.int64)
@@ -367,6 +442,8 @@ class PzeFeatureExtractor:
         ext = np.concatenate([self._hist, y], axis=0)
         ext0 = first - self._hist.shape[0]  # acquisition index of ext[0]
         self._hist = ext[-(w - 1):] if w > 1 else ext[:0]
+        # Forget the bridged gaps no window of this chunk (or a later one) reaches.
+        self._bridged = [(g0, m) for g0, m in self._bridged if g0 + m > first - w + 1]
 
         # Frame ends e in [first, first + n): (e + 1) % hop == 0 and a full window in this run.
         hop = c.hop_samples
@@ -380,6 +457,19 @@ class PzeFeatureExtractor:
         spec = np.fft.rfft(windows * self._win, axis=-1)
         power = (spec.real**2 + spec.imag**2) * self._scale  # (F, C, K)
         energy = power @ self._bands  # (F, C, B)
+        gappy = np.zeros(ends.size, dtype=bool)
+        if self._bridged:
+            # Missing rows are zeros: rescale by the window power of the samples present,
+            # so a stationary signal keeps its expected band energy.
+            lo = ends - w + 1  # acquisition index of each window's first tap
+            lost = np.zeros(ends.size)
+            for g0, m in self._bridged:
+                a = np.clip(g0 - lo, 0, w)
+                b = np.maximum(np.clip(g0 + m - lo, 0, w), a)
+                lost += self._cum_w2[b] - self._cum_w2[a]
+            gappy = lost > 0.0
+            total = self._cum_w2[-1]
+            energy[gappy] *= (total / (total - lost[gappy]))[:, None, None]
         log_e = np.log10(energy + ENERGY_FLOOR).astype(np.float32)
         valid = last_bad_rows[ends - first] < (ends - w + 1)[:, None]  # (F, C)
 
@@ -389,6 +479,16 @@ class PzeFeatureExtractor:
             if self._pending_code != CONTINUITY_OK:
                 code, msg = self._pending_code, self._pending_msg
                 self._pending_code, self._pending_msg = CONTINUITY_OK, ""
+            if gappy[k]:
+                lo = e - w + 1
+                extra = "; ".join(
+                    f"bridged gap of {m} samples before index {g0 + m}" for g0, m in self._bridged if g0 + m > lo
+                )
+                if _RANK[CONTINUITY_BRIDGED] > _RANK[code]:
+                    msg = f"{extra}; {msg}" if msg else extra
+                    code = CONTINUITY_BRIDGED
+                else:
+                    msg = f"{msg}; {extra}"
             if not valid[k].all():
                 bad_ch = np.nonzero(~valid[k])[0].tolist()
                 extra = f"channels {bad_ch} held non-finite samples (zeroed)"
@@ -408,6 +508,20 @@ class PzeFeatureExtractor:
             )
         self.counters.frames += len(frames)
         return frames
+
+    def _bridge(self, first: int, missing: int) -> None:
+        """Carry the run over ``missing`` absent samples that end just before ``first``.
+
+        The window history gets ``missing`` rows of zeros, listed in ``_bridged`` so the
+        band energies of the windows that hold them are rescaled to the samples present. The filter runs through the gap on the mean of the last window of
+        raw samples (see the module docstring); its outputs there are discarded.
+        """
+        fill = np.broadcast_to(self._raw_tail.mean(axis=0), (missing, self.config.num_channels))
+        _, self._zi = signal.sosfilt(self._sos, fill, axis=0, zi=self._zi)
+        w = self.config.window_samples
+        keep = min(missing, w - 1)
+        self._hist = np.concatenate([self._hist, np.zeros((keep, self.config.num_channels))])[-(w - 1):]
+        self._bridged.append((first - missing, missing))
 
     def _reject(self, first: int, why: str) -> None:
         self.counters.rejected_chunks += 1

@@ -4,7 +4,9 @@ Thin wrapper of :class:`rsc_sensing.pze_features.PzeFeatureExtractor`: converts
 ``rsc_msgs/PzeChunk`` to arrays, publishes one ``rsc_msgs/PzeFeatures`` per hop stamped
 with the sensor time of the newest sample of its window, and reports continuity faults
 (gaps, duplicates/reordering, NaN/inf, wrong layout) in the log and in each frame's
-``continuity``/``status_message``. See rsc_sensing/PZE_STREAM.md.
+``continuity``/``status_message``. A gap of at most ``max_bridge_gap`` is bridged
+(window kept, frames flagged ``CONTINUITY_BRIDGED``), a longer one restarts the window
+(``CONTINUITY_GAP``). See rsc_sensing/PZE_STREAM.md.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from rsc_common.qos import SENSOR, overridable
 from rsc_common.warnings import ThrottledWarner
 from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (
+    CONTINUITY_BRIDGED,
+    CONTINUITY_GAP,
     DEFAULT_BAND_EDGES_HZ,
     FeatureConfig,
     FeatureFrame,
@@ -41,10 +45,22 @@ PARAMS = (
     ParamSpec("filter_order", 2, "Butterworth order per edge of the band-pass [1].", low=1, high=8, read_only=True),
     ParamSpec("sample_rate", 10000.0, "Expected PzE sampling rate [Hz]; chunks at another rate are rejected.", low=100.0, high=1e6, read_only=True),
     ParamSpec("num_channels", 12, "Expected PzE channel count [1]; other chunks are rejected.", low=1, high=1024, read_only=True),
+    ParamSpec(
+        "max_bridge_gap",
+        0.02,
+        "Longest input gap bridged with the window and filter state kept [s]; a longer gap restarts the window.",
+        low=0.0,
+        high=0.2,
+    ),
     ParamSpec("log_interval", 2.0, "Minimum time between two identical continuity warnings [s].", low=0.0, high=3600.0),
 )
 
 _FEATURE_PARAMS = ("window_samples", "hop_samples", "band_edges_hz", "filter_low_hz", "filter_high_hz")
+
+
+def bridge_samples_from(values: dict[str, Any]) -> int:
+    """``max_bridge_gap`` [s] in samples of the configured stream rate (rounded)."""
+    return round(float(values["max_bridge_gap"]) * float(values["sample_rate"]))
 
 
 def feature_config_from(values: dict[str, Any]) -> FeatureConfig:
@@ -69,7 +85,7 @@ class PzeStreamNode(Node):
             config = feature_config_from(self.params)
         except ValueError as exc:
             raise ParameterRefused(f"feature parameters: {exc}") from exc
-        self.extractor = PzeFeatureExtractor(config)
+        self.extractor = PzeFeatureExtractor(config, bridge_samples_from(self.params))
         self.channel_names: list[str] | None = None
         self.malformed = 0
         self._warn = ThrottledWarner(
@@ -85,12 +101,16 @@ class PzeStreamNode(Node):
         self.get_logger().info(
             f"window {config.window_samples} samples ({config.window_s * 1e3:.1f} ms), hop {config.hop_samples} "
             f"({config.hop_s * 1e3:.1f} ms), bands {list(config.band_edges_hz)} Hz, "
-            f"band-pass {config.filter_low_hz}-{config.filter_high_hz} Hz"
+            f"band-pass {config.filter_low_hz}-{config.filter_high_hz} Hz, gaps up to "
+            f"{self.extractor.max_bridge_samples} samples ({self.params['max_bridge_gap'] * 1e3:.1f} ms) bridged"
         )
 
     def _on_change(self, changes: dict[str, Any]) -> str | None:
         if not any(k in _FEATURE_PARAMS for k in changes):
             self.params.update(changes)
+            if "max_bridge_gap" in changes:
+                # Takes effect at the next gap; the stream goes on.
+                self.extractor.max_bridge_samples = bridge_samples_from(self.params)
             return None
         merged = {**self.params, **changes}
         try:
@@ -98,7 +118,7 @@ class PzeStreamNode(Node):
         except ValueError as exc:
             return f"feature parameters refused: {exc}"
         self.params = merged
-        self.extractor = PzeFeatureExtractor(config)
+        self.extractor = PzeFeatureExtractor(config, bridge_samples_from(merged))
         self.get_logger().info(f"feature layout changed to {config.to_dict()}; stream restarted")
         return None
 
@@ -121,8 +141,14 @@ class PzeStreamNode(Node):
         frames = self.extractor.push_interleaved(
             msg.first_sample_index, msg.data, c, stamp_to_sec(msg.header.stamp), float(msg.sample_rate)
         )
+        counters = self.extractor.counters
         for ev in self.extractor.pop_events():
-            self._warn(f"continuity{ev.code}", f"PzE continuity: {ev.message}")
+            text = f"PzE continuity: {ev.message}"
+            if ev.code == CONTINUITY_BRIDGED:
+                text += f" (bridged gaps so far: {counters.bridged_gaps}, {counters.bridged_samples} samples)"
+            elif ev.code == CONTINUITY_GAP:
+                text += f" (max_bridge_gap {self.params['max_bridge_gap']} s; restarts so far: {counters.gaps})"
+            self._warn(f"continuity{ev.code}", text)
         for f in frames:
             self.pub.publish(self.to_msg(f, msg.header.frame_id))
 

@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rsc_sensing.pze_features import (
+    CONTINUITY_BRIDGED,
     CONTINUITY_GAP,
     CONTINUITY_INVALID,
     CONTINUITY_OK,
@@ -108,17 +109,23 @@ def test_band_pass_removes_drift_and_low_frequencies():
     assert f.log_energy[1].max() < f.log_energy[2].max() - 3  # 5 Hz >= 30 dB below 800 Hz
 
 
-def test_gap_restarts_the_window_and_is_flagged():
+def test_a_short_gap_is_bridged_and_a_long_gap_restarts_the_window_and_is_flagged():
     cfg = FeatureConfig()
-    ex = PzeFeatureExtractor(cfg)
     x = _signal(2000)
+    ex = PzeFeatureExtractor(cfg)
     ex.push(0, x[:500], 0.0, RATE)
-    frames = ex.push(600, x[600:1000], 0.06, RATE)  # 100 samples missing
+    frames = ex.push(600, x[600:1000], 0.06, RATE)  # 100 samples missing: bridged (test_sensing_pze_gaps)
+    assert [e.code for e in ex.pop_events()] == [CONTINUITY_BRIDGED] and frames[0].continuity == CONTINUITY_BRIDGED
+    assert ex.counters.bridged_gaps == 1 and ex.counters.gaps == 0
+
+    ex = PzeFeatureExtractor(cfg)
+    ex.push(0, x[:300], 0.0, RATE)
+    frames = ex.push(600, x[600:1000], 0.06, RATE)  # 300 samples missing, more than max_bridge_samples
     ev = ex.pop_events()
-    assert [e.code for e in ev] == [CONTINUITY_GAP] and "gap of 100 samples" in ev[0].message
+    assert [e.code for e in ev] == [CONTINUITY_GAP] and "gap of 300 samples" in ev[0].message
     assert frames[0].continuity == CONTINUITY_GAP
     assert frames[0].last_sample_index >= 600 + cfg.window_samples - 1  # no window spans the gap
-    assert ex.counters.gaps == 1 and ex.counters.missing_samples == 100
+    assert ex.counters.gaps == 1 and ex.counters.missing_samples == 300
     # After the gap the stream is exactly a fresh stream started at 600.
     fresh = PzeFeatureExtractor(cfg).push(600, x[600:1000], 0.06, RATE)
     assert [f.last_sample_index for f in frames] == [f.last_sample_index for f in fresh]

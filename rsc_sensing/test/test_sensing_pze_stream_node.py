@@ -1,5 +1,5 @@
 """The pze_stream executable: real process, real DDS; continuity faults are logged, flagged,
-survived, and the frames equal the offline core's."""
+survived (short gaps bridged, long ones restart), and the frames equal the offline core's."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from rsc_common.testing import probe_node, start_node, stop_process, wait_for
 from rsc_description.hand import PAD_NAMES
 from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (
+    CONTINUITY_BRIDGED,
     CONTINUITY_GAP,
     CONTINUITY_INVALID,
     CONTINUITY_REORDERED,
@@ -70,15 +71,16 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
             msgs.append(chunk(i, x[i : i + 100]))
             if i == 600:
                 msgs.append(chunk(500, x[500:600]))  # stale duplicate
-        msgs.append(chunk(1200, x[1200:1300]))  # gap of 200 samples
+        msgs.append(chunk(1200, x[1200:1300]))  # gap of 200 samples: bridged (max_bridge_gap 20 ms)
         bad = chunk(1300, x[1300:1400])
-        bad.data = bad.data[:-3]  # malformed: length mismatch (skipped, becomes a gap)
+        bad.data = bad.data[:-3]  # malformed: length mismatch (skipped, becomes a bridged gap)
         msgs.append(bad)
         for i in range(1400, 2000, 100):
             msgs.append(chunk(i, x[i : i + 100]))
         msgs.append(chunk(2000, x[2000:2100, :11]))  # wrong channel count
         for i in range(2100, 4000, 100):
-            msgs.append(chunk(i, x[i : i + 100]))
+            if not 3000 <= i < 3300:  # gap of 300 samples: too long, the window restarts
+                msgs.append(chunk(i, x[i : i + 100]))
         # The same chunk sequence through the core (malformed one skipped, as the node does).
         core = PzeFeatureExtractor(FeatureConfig())
         expected = []
@@ -100,7 +102,7 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
             assert g.continuity == e.continuity
             assert g.header.stamp == sec_to_stamp(e.stamp)
         codes = [g.continuity for g in got]
-        for code in (CONTINUITY_RESET, CONTINUITY_GAP, CONTINUITY_REORDERED, CONTINUITY_INVALID):
+        for code in (CONTINUITY_RESET, CONTINUITY_GAP, CONTINUITY_BRIDGED, CONTINUITY_REORDERED, CONTINUITY_INVALID):
             assert code in codes
         assert got[-1].continuity == 0 and all(got[-1].channel_valid)
         assert got[0].window_samples == 64 and got[0].num_bands == 4 and list(got[0].channel_names) == list(PAD_NAMES)
@@ -108,8 +110,9 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
         code = stop_process(proc)
     text = log.read_text()
     assert code == 0, text
-    for fragment in ("gap of 200 samples", "duplicated or reordered", "malformed PzE chunk", "11 channels",
-                     "non-finite"):
+    for fragment in ("bridged gap of 200 samples before index 1200", "bridged gaps so far: 1, 200 samples",
+                     "gap of 300 samples before index 3300", "max_bridge_gap 0.02 s",
+                     "duplicated or reordered", "malformed PzE chunk", "11 channels", "non-finite"):
         assert fragment in text, f"{fragment!r} not logged:\n{text}"
 
 

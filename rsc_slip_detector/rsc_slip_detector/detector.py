@@ -17,6 +17,7 @@ import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_sensing.pze_features import (
+    CONTINUITY_BRIDGED,
     CONTINUITY_GAP,
     CONTINUITY_INVALID,
     CONTINUITY_REORDERED,
@@ -242,6 +243,10 @@ class StreamingDetector(ABC):
             self.reset()
             status = STATUS_INPUT_RESET
             msgs.append(f"state reset: {frame.status_message or 'input restart'}")
+        elif frame.continuity == CONTINUITY_BRIDGED:
+            # A short gap: the model keeps its state, the frame says what was missing.
+            status = STATUS_DEGRADED
+            msgs.append(frame.status_message or "bridged input gap")
         elif frame.continuity == CONTINUITY_REORDERED:
             msgs.append(frame.status_message)
 
@@ -294,46 +299,5 @@ class StreamingDetector(ABC):
         return out
 
 
-class EffortBuffer:
-    """Recent joint efforts by sensor stamp; the effort of a frame is the latest at or before it.
-
-    Shared by the node and the offline replay so both pick the same effort for a frame.
-
-    Parameters
-    ----------
-    joint_names : sequence of str
-        Order of the returned effort vectors.
-    max_age : float
-        [s] an effort older than this before the frame counts as missing.
-    maxlen : int
-        Efforts kept.
-    """
-
-    def __init__(self, joint_names: Sequence[str] = JOINT_NAMES, max_age: float = 0.1, maxlen: int = 256) -> None:
-        import collections
-
-        self.joint_names = tuple(joint_names)
-        self.max_age = float(max_age)
-        self._buf: collections.deque[tuple[float, np.ndarray]] = collections.deque(maxlen=maxlen)
-        self._index: dict[tuple[str, ...], np.ndarray | None] = {}
-
-    def add(self, names: Sequence[str], effort: Sequence[float], stamp: float) -> bool:
-        """Store one joint state; False (not stored) if joints are missing or lengths differ."""
-        key = tuple(names)
-        if key not in self._index:
-            pos = {n: i for i, n in enumerate(key)}
-            self._index[key] = (
-                np.array([pos[n] for n in self.joint_names]) if all(n in pos for n in self.joint_names) else None
-            )
-        idx = self._index[key]
-        if idx is None or len(effort) != len(key):
-            return False
-        self._buf.append((float(stamp), np.asarray(effort, dtype=float)[idx].astype(np.float32)))
-        return True
-
-    def at(self, t: float) -> np.ndarray | None:
-        """Latest effort with stamp <= t (None if none, or older than ``max_age``)."""
-        for ts, eff in reversed(self._buf):
-            if ts <= t + 1e-9:
-                return eff if t - ts <= self.max_age else None
-        return None
+# The effort side of the frame/effort pairing policy lives in rsc_slip_detector.pairing.
+from rsc_slip_detector.pairing import EffortBuffer  # noqa: E402,F401  (re-export)

@@ -9,7 +9,7 @@ the slip states of the frames that chunk completes, so nothing is lost or reorde
 ``--rate R`` plays at R x bag time instead.
 
 Offline mode (``--offline``) runs the same cores (PzeFeatureExtractor, the detector,
-EffortBuffer) on the same messages, without ROS processes; both modes give the same
+the stamp pairing of :mod:`rsc_slip_detector.pairing`) on the same messages, without ROS processes; both modes give the same
 per-frame decisions (tested).
 
 Before the bag, the player primes the pipeline (a joint state + short zero chunks until
@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
-from rsc_slip_detector.detector import EffortBuffer
 from rsc_slip_detector.metrics import aggregate, intervals, score_trial
+from rsc_slip_detector.pairing import EffortBuffer, FramePairer
 
 RAW, JOINTS, BENCH, SLIP, FEATURES = "tactile/pze/raw", "joint_states", "bench/state", "slip/state", "tactile/pze/features"
 #: [s] after the first ground-truth sample: grasp closing, not scored (see metrics.py).
@@ -117,22 +117,29 @@ def offline_decisions(data: BagData, detector) -> list[tuple[int, bool, float]]:
     rounded to ns before the detector sees them, efforts by stamp (EffortBuffer).
     """
     ex = PzeFeatureExtractor(detector.feature_config)
-    efforts = EffortBuffer(detector.joint_names, 0.1)
+    # The node's pairing (rsc_slip_detector.pairing) on a clock that never runs out: every
+    # frame waits for the joint state that makes its pairing final, as the node does when
+    # its joint states are not later than effort_wait.
+    pairer: FramePairer = FramePairer(EffortBuffer(detector.joint_names, 0.1), budget=1.0, clock=lambda: 0.0)
     detector.reset()
     out = []
+
+    def decide(ready: list) -> None:
+        for p in ready:
+            d = detector.step(p.frame, p.effort, p.stamp)
+            out.append((_ns(p.stamp), bool(d.slip), float(d.probability.max())))
+
     for kind, stamp, _raw, msg in data.stream:
         if kind == "joints":
-            efforts.add(list(msg.name), list(msg.effort), stamp)
+            decide(pairer.add_joint_state(list(msg.name), list(msg.effort), stamp)[1])
             continue
         first, flat, c, t0, rate = _chunk_arrays(msg)
         if len(flat) != int(msg.num_samples) * c or len(msg.channel_names) != c:
             continue
         for f in ex.push_interleaved(first, flat, c, t0, rate):
-            ns = _ns(f.stamp)
-            t = ns * 1e-9
-            f.stamp = t
-            d = detector.step(f, efforts.at(t), t)
-            out.append((ns, bool(d.slip), float(d.probability.max())))
+            f.stamp = _ns(f.stamp) * 1e-9
+            decide(pairer.add_frame(f, f.stamp))
+    decide(pairer.release(flush=True))
     return out
 
 
@@ -151,79 +158,97 @@ def _frames_per_chunk(data: BagData, config: FeatureConfig) -> list[int]:
     return counts
 
 
-def ros_decisions(
-    data: BagData,
-    detector_kind: str,
-    config: FeatureConfig,
-    rate: float | None = None,
-    log_dir: Path | None = None,
-    extra_args: list[str] | None = None,
-    timeout: float = 30.0,
-    max_ahead: int = 40,
-    js_lead: float = 0.02,
-) -> tuple[list[tuple[int, bool, float]], dict]:
-    """Play the bag into the real nodes; (stamp ns, slip, max p) per received slip state."""
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
+class ReplaySession:
+    """The real ``pze_stream`` and ``slip_detector`` processes and a player node, started
+    once; :meth:`play` sends one bag through them (any number of times, any pacing).
 
-    from rsc_common.conversions import sec_to_stamp
-    from rsc_common.testing import start_node, stop_process, wait_for
-    from rsc_msgs.msg import PzeChunk, SlipState
+    Use as a context manager. See the module docstring for priming and pacing.
+    """
 
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+    def __init__(self, detector_kind: str, config: FeatureConfig, log_dir: Path | None = None,
+                 extra_args: list[str] | None = None, timeout: float = 30.0) -> None:
+        self.detector_kind, self.config, self.timeout = detector_kind, config, timeout
+        self.extra_args = list(extra_args or [])
+        self.log_dir = Path(log_dir) if log_dir else None
+        self.procs: list = []
+        self.info: dict = {}
 
-    def overrides(topic: str, kind: str) -> list[str]:
-        return ["-p", f"qos_overrides./{topic}.{kind}.reliability:=reliable",
-                "-p", f"qos_overrides./{topic}.{kind}.depth:=5000"]
+    def __enter__(self) -> ReplaySession:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
 
-    stream_args = [*overrides(RAW, "subscription"), *overrides(FEATURES, "publisher"),
-                   "-p", f"window_samples:={config.window_samples}", "-p", f"hop_samples:={config.hop_samples}",
-                   "-p", f"band_edges_hz:={list(config.band_edges_hz)}"]
-    det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"),
-                "-p", f"detector:={detector_kind}", *(extra_args or [])]
-    log_dir = Path(log_dir) if log_dir else None
-    if log_dir:
-        log_dir.mkdir(parents=True, exist_ok=True)
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = Node("rsc_replay_player", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    got: list = []
-    raw_pub = node.create_publisher(PzeChunk, RAW, qos)
-    js_pub = node.create_publisher(JointState, JOINTS, qos)
-    node.create_subscription(SlipState, SLIP, got.append, qos)
-    procs = []
-    info: dict = {"lost_frames": 0, "timeouts": 0}
-    try:
-        procs.append(start_node("rsc_sensing", "pze_stream", stream_args,
-                                log_path=log_dir / "pze_stream.log" if log_dir else None))
-        procs.append(start_node("rsc_slip_detector", "slip_detector", det_args,
-                                log_path=log_dir / "slip_detector.log" if log_dir else None))
+        from rsc_common.testing import start_node, wait_for
+        from rsc_msgs.msg import PzeChunk, SlipState
 
-        def spin() -> None:
-            ex.spin_once(timeout_sec=0.005)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
-        def alive() -> None:
-            for p in procs:
-                if p.poll() is not None:
-                    raise RuntimeError(f"a node exited early with code {p.returncode} (see logs in {log_dir})")
+        def overrides(topic: str, kind: str) -> list[str]:
+            return ["-p", f"qos_overrides./{topic}.{kind}.reliability:=reliable",
+                    "-p", f"qos_overrides./{topic}.{kind}.depth:=5000"]
 
-        ok = wait_for(lambda: raw_pub.get_subscription_count() > 0 and js_pub.get_subscription_count() > 0
-                      and node.count_publishers(SLIP) > 0, timeout, spin)
-        alive()
-        if not ok:
-            raise RuntimeError("the nodes did not connect in time")
-        # Prime until a slip state with a valid effort comes back.
+        config = self.config
+        stream_args = [*overrides(RAW, "subscription"), *overrides(FEATURES, "publisher"),
+                       "-p", f"window_samples:={config.window_samples}", "-p", f"hop_samples:={config.hop_samples}",
+                       "-p", f"band_edges_hz:={list(config.band_edges_hz)}"]
+        det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"),
+                    "-p", f"detector:={self.detector_kind}", *self.extra_args]
+        log_dir = self.log_dir
+        if log_dir:
+            log_dir.mkdir(parents=True, exist_ok=True)
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = Node("rsc_replay_player", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.got: list = []
+        self.raw_pub = self.node.create_publisher(PzeChunk, RAW, qos)
+        self.js_pub = self.node.create_publisher(JointState, JOINTS, qos)
+        self.node.create_subscription(SlipState, SLIP, self.got.append, qos)
+        try:
+            self.procs.append(start_node("rsc_sensing", "pze_stream", stream_args,
+                                         log_path=log_dir / "pze_stream.log" if log_dir else None))
+            self.procs.append(start_node("rsc_slip_detector", "slip_detector", det_args,
+                                         log_path=log_dir / "slip_detector.log" if log_dir else None))
+            ok = wait_for(lambda: self.raw_pub.get_subscription_count() > 0 and self.js_pub.get_subscription_count() > 0
+                          and self.node.count_publishers(SLIP) > 0, self.timeout, self.spin)
+            self.alive()
+            if not ok:
+                raise RuntimeError("the nodes did not connect in time")
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def spin(self) -> None:
+        self.ex.spin_once(timeout_sec=0.005)
+
+    def alive(self) -> None:
+        for p in self.procs:
+            if p.poll() is not None:
+                raise RuntimeError(f"a node exited early with code {p.returncode} (see logs in {self.log_dir})")
+
+    def _prime(self, data: BagData) -> int:
+        """Prime until a slip state with a valid effort comes back, then restart both nodes' streams."""
+        from sensor_msgs.msg import JointState
+
+        from rsc_common.conversions import sec_to_stamp
+        from rsc_common.testing import wait_for
+        from rsc_msgs.msg import PzeChunk
+
+        config, got = self.config, self.got
         first_js = next((m for k, _s, _r, m in data.stream if k == "joints"), None)
         first_pze = next(m for k, _s, _r, m in data.stream if k == "pze")
         n_ch = int(first_pze.num_channels)
         n_prime = config.window_samples + config.hop_samples
-        t_prime = max(0.0, first_pze.header.stamp.sec + first_pze.header.stamp.nanosec * 1e-9 - 1.0)
+        # Primed after the bag's end: the bag's first joint state then restarts the
+        # detector's joint stream (stamped far before the primer's), as a fresh one would.
+        t_prime = float(data.stream[-1][1]) + 10.0
+        last = next(m for k, _s, _r, m in reversed(data.stream) if k == "pze")
+        first_index = int(last.first_sample_index) + 100_000
 
         def chunk(first: int, n: int, c: int, t0: float) -> PzeChunk:
             m = PzeChunk()
@@ -237,68 +262,105 @@ def ros_decisions(
             return m
 
         # (A message sent while a reader is still matching the writer can be lost: retry.)
-        deadline = time.monotonic() + timeout
+        deadline = time.monotonic() + self.timeout
         attempt = 0
         while True:
             if time.monotonic() > deadline:
-                alive()
+                self.alive()
                 raise RuntimeError("no slip state with a valid joint effort came back while priming the pipeline")
             if first_js is not None:
+                # The primer frames' effort, and a joint state after them (pairing final).
                 js = JointState(name=list(first_js.name), effort=list(first_js.effort))
-                js.header.stamp.sec, js.header.stamp.nanosec = first_js.header.stamp.sec, first_js.header.stamp.nanosec
-                js_pub.publish(js)
+                for t in (t_prime + 0.01 * attempt, t_prime + 0.01 * attempt + 0.009):
+                    js.header.stamp = sec_to_stamp(t)
+                    self.js_pub.publish(js)
             n0 = len(got)
-            raw_pub.publish(chunk(attempt * 10 * n_prime, n_prime, n_ch, t_prime))
+            # Sample indices after the bag's: pze_stream takes the primer as the stream going on.
+            self.raw_pub.publish(chunk(first_index + attempt * 10 * n_prime, n_prime, n_ch, t_prime + 0.01 * attempt))
             attempt += 1
-            if not wait_for(lambda n0=n0: len(got) > n0, 0.5, spin):
-                alive()
+            if not wait_for(lambda n0=n0: len(got) > n0, 0.5, self.spin):
+                self.alive()
                 continue
-            wait_for(lambda: False, 0.01, spin)
+            wait_for(lambda: False, 0.01, self.spin)
             if first_js is None or "no valid joint effort" not in got[-1].status_message:
                 break
-        info["priming_attempts"] = attempt
-        raw_pub.publish(chunk(0, 1, 1, t_prime))  # rejected by pze_stream: both nodes restart clean
-        wait_for(lambda: False, 0.05, spin)
+        self.raw_pub.publish(chunk(0, 1, 1, t_prime))  # rejected by pze_stream: both nodes restart clean
+        wait_for(lambda: False, 0.05, self.spin)
         got.clear()
+        return attempt
 
-        counts = _frames_per_chunk(data, config)
-        # Joint states go out js_lead seconds of bag time early: the detector picks a
-        # frame's effort by stamp, so an early one is harmless, a late one would not be.
-        order = sorted(range(len(data.stream)),
-                       key=lambda i: data.stream[i][1] - (js_lead if data.stream[i][0] == "joints" else 0.0))
+    def play(self, data: BagData, rate: float | None = None, max_ahead: int = 40) -> tuple[list[tuple[int, bool, float]], dict]:
+        """Play ``data`` (``rate`` x bag time, or echo-paced when None); (stamp ns, slip, max p) per slip state."""
+        from rsc_common.testing import wait_for
+
+        got = self.got
+        info: dict = {"lost_frames": 0, "timeouts": 0, "priming_attempts": self._prime(data)}
+        counts = _frames_per_chunk(data, self.config)
         expected = 0
         sent: list[int] = []  # frames expected after each message sent
+        # Bag order: the detector pairs a frame with its effort by stamp and waits for the
+        # joint state that makes the pairing final, whichever of the two arrives first.
         t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
-        for i in order:
-            (kind, stamp, raw, _msg), n_frames = data.stream[i], counts[i]
+        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
             if rate:
                 lag = (stamp - t_bag0) / rate - (time.perf_counter() - t_wall0)
                 if lag > 0:
-                    wait_for(lambda: False, lag, spin)
+                    wait_for(lambda: False, lag, self.spin)
             elif len(sent) > max_ahead:
                 # Echo pacing: at most max_ahead messages in flight (the detector keeps
-                # the last 256 joint states, so the efforts a frame needs are still there).
+                # 4 s of joint states, so the efforts a frame needs are still there).
                 need = sent[-max_ahead - 1]
-                if len(got) < need and not wait_for(lambda n=need: len(got) >= n, timeout, spin):
+                if len(got) < need and not wait_for(lambda n=need: len(got) >= n, self.timeout, self.spin):
                     info["timeouts"] += 1
-                    alive()
-            (raw_pub if kind == "pze" else js_pub).publish(raw)
+                    self.alive()
+            (self.raw_pub if kind == "pze" else self.js_pub).publish(raw)
             expected += n_frames
             sent.append(expected)
-            ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
-        wait_for(lambda: len(got) >= expected, timeout, spin)
-        wait_for(lambda: False, 0.5, spin)  # idle before SIGINT (see test_slip_detector_node)
+            self.ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
+        # The last frames wait for a joint state after them (their pairing is final only
+        # then): the end of the bag is one, after effort_wait.
+        wait_for(lambda: len(got) >= expected, self.timeout, self.spin)
+        info["play_wall_s"] = time.perf_counter() - t_wall0
         info["expected_frames"] = expected
         info["received_frames"] = len(got)
         info["lost_frames"] = max(0, expected - len(got))
-    finally:
-        codes = [stop_process(p) for p in procs]
-        info["exit_codes"] = codes
-        ex.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-    out = [(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, bool(m.slip),
-            float(max(m.probability)) if len(m.probability) else 0.0) for m in got]
+        info["late_effort_frames"] = sum("effort late" in m.status_message for m in got)
+        out = [(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, bool(m.slip),
+                float(max(m.probability)) if len(m.probability) else 0.0) for m in got]
+        self.last_states = list(got)  # the SlipState messages of this play (diagnostics)
+        got.clear()
+        return out, info
+
+    def __exit__(self, *exc: object) -> None:
+        from rsc_common.testing import stop_process, wait_for
+
+        if getattr(self, "ex", None) is not None and self.procs and all(p.poll() is None for p in self.procs):
+            wait_for(lambda: False, 0.5, self.spin)  # idle before SIGINT (see test_slip_detector_node)
+        self.info["exit_codes"] = [stop_process(p) for p in self.procs]
+        if getattr(self, "ex", None) is not None:
+            import rclpy
+
+            self.ex.shutdown()
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.ctx)
+            self.ex = None
+
+
+def ros_decisions(
+    data: BagData,
+    detector_kind: str,
+    config: FeatureConfig,
+    rate: float | None = None,
+    log_dir: Path | None = None,
+    extra_args: list[str] | None = None,
+    timeout: float = 30.0,
+    max_ahead: int = 40,
+) -> tuple[list[tuple[int, bool, float]], dict]:
+    """Play the bag into the real nodes once; (stamp ns, slip, max p) per received slip state."""
+    session = ReplaySession(detector_kind, config, log_dir, extra_args, timeout)
+    with session:
+        out, info = session.play(data, rate, max_ahead)
+    info["exit_codes"] = session.info["exit_codes"]
     return out, info
 
 

@@ -2,9 +2,13 @@
 
 Thin wrapper of the streaming detectors (:mod:`rsc_slip_detector.gru`,
 :mod:`rsc_slip_detector.baseline`): one ``rsc_msgs/SlipState`` per ``PzeFeatures``
-frame, stamped with the frame's sensor stamp. The effort of a frame is the latest joint
-state whose stamp is at or before the frame stamp. A missing, corrupt or mismatched
-model file stops the node at start (exit code 2, reason on stderr).
+frame, stamped with the frame's sensor stamp. Frames and joint states are paired by stamp
+(:mod:`rsc_slip_detector.pairing`, the policy the model was trained with): the effort of a
+frame is the newest joint state stamped at or before it, and a frame waits (at most
+``effort_wait`` of wall time) until a later joint state proves that pairing final, so a
+decision never depends on which stream DDS delivered first. A frame decided without that
+proof says so in its status. A missing, corrupt or mismatched model file stops the node at
+start (exit code 2, reason on stderr).
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from rclpy.exceptions import InvalidHandle
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -22,19 +26,22 @@ from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.subscriptions import take_pending
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, FeatureFrame
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
 from rsc_slip_detector.detector import (
+    STATUS_DEGRADED,
     STATUS_INPUT_RESET,
+    STATUS_OK,
     DecisionConfig,
-    EffortBuffer,
     SlipDecision,
     StreamingDetector,
 )
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
+from rsc_slip_detector.pairing import EffortBuffer, FramePairer, Paired
 
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
@@ -51,6 +58,14 @@ PARAMS = (
         read_only=True,
     ),
     ParamSpec("effort_max_age", 0.1, "Joint states older than this before a frame count as missing [s].", low=0.0, high=10.0),
+    ParamSpec(
+        "effort_wait",
+        0.01,
+        "Longest wall time a feature frame waits for the joint state that makes its effort pairing final; "
+        "past it the frame is decided with the efforts present and its status says so [s].",
+        low=0.0,
+        high=1.0,
+    ),
     ParamSpec(
         "baseline_path",
         "",
@@ -162,20 +177,25 @@ class SlipDetectorNode(Node):
                 f"baseline {self.baseline_path or '(built-in defaults)'}: {self.baseline_params}, {self.baseline_decision}"
             )
         self.efforts = EffortBuffer(JOINT_NAMES, self.params["effort_max_age"])
-        self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.pairer: FramePairer[tuple[FeatureFrame, PzeFeatures]] = FramePairer(
+            self.efforts, self.params["effort_wait"], lambda: steady.now().nanoseconds * 1e-9
+        )
+        self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0, "late_efforts": 0}
         self._warn = ThrottledWarner(
             self, lambda: self.params["log_interval"], with_count=False,
             now=lambda: self.get_clock().now().nanoseconds * 1e-9,
         )
         self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
-        # Joint states first: when both are ready in one wait, the executor serves them in
-        # creation order, so a frame sees the joint state published before it.
         self._js_sub = self.create_subscription(
             JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable()
         )
         self.create_subscription(
             PzeFeatures, "tactile/pze/features", self.on_features, SENSOR, qos_overriding_options=overridable()
         )
+        # Frames held for their effort are released by the joint state that makes their
+        # pairing final, or by this timer once they waited effort_wait (steady wall time).
+        self._expiry = self.create_timer(max(self.params["effort_wait"], 1e-3), self._expire, clock=steady)
 
     @staticmethod
     def _decision(values: dict[str, Any]) -> DecisionConfig:
@@ -194,36 +214,29 @@ class SlipDetectorNode(Node):
                 self.baseline_decision = dec
         self.params = merged
         self.efforts.max_age = float(merged["effort_max_age"])
+        self.pairer.budget = float(merged["effort_wait"])
         return None
 
     def on_joints(self, msg: JointState) -> None:
-        if not self.efforts.add(msg.name, msg.effort, stamp_to_sec(msg.header.stamp)):
+        ok, ready = self.pairer.add_joint_state(msg.name, msg.effort, stamp_to_sec(msg.header.stamp))
+        if not ok:
             self.counters["skipped_joint_states"] += 1
             self._warn(
                 "joints",
-                f"joint state skipped ({self.counters['skipped_joint_states']} so far): needs efforts of "
-                f"{len(JOINT_NAMES)} joints {JOINT_NAMES[:2]}..., got {len(msg.name)} names, {len(msg.effort)} efforts",
+                f"joint state skipped ({self.counters['skipped_joint_states']} so far): {self.efforts.last_refusal}",
             )
+        for p in ready:
+            self._decide(p)
 
-    def _drain_joint_states(self) -> None:
-        """Take every joint state already received, so a frame sees all efforts before it.
-
-        The executor serves one message per subscription per wait; when the node lags,
-        joint states would otherwise queue behind the frames that need them.
-        """
-        sub = self._js_sub
-        for _ in range(10_000):
-            try:
-                with sub.handle:
-                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            except InvalidHandle:
-                return
-            if taken is None:
-                return
-            self.on_joints(taken[0])
+    def _expire(self) -> None:
+        if len(self.pairer) and self.pairer.oldest_wait() >= self.pairer.budget:
+            # Before deciding without a final pairing, take the joint states already
+            # delivered (the executor serves timers first, one message per subscription).
+            take_pending(self._js_sub)
+            for p in self.pairer.release():
+                self._decide(p)
 
     def on_features(self, msg: PzeFeatures) -> None:
-        self._drain_joint_states()
         try:
             frame, fields = frame_from_msg(msg)
         except ValueError as exc:
@@ -252,8 +265,27 @@ class SlipDetectorNode(Node):
                 f"the model's {self.detector.feature_config.to_dict()} (fix pze_stream's parameters or the model)",
             )
             return
-        decision = self.detector.step(frame, self.efforts.at(frame.stamp), frame.stamp)
+        # Joint states already delivered first: a lagging node must not make a frame wait
+        # for efforts that are queued behind it.
+        take_pending(self._js_sub)
+        for p in self.pairer.add_frame((frame, msg), frame.stamp):
+            self._decide(p)
+
+    def _decide(self, paired: Paired[tuple[FeatureFrame, PzeFeatures]]) -> None:
+        frame, msg = paired.frame
+        assert self.detector is not None
+        decision = self.detector.step(frame, paired.effort, frame.stamp)
         self.counters["frames"] += 1
+        if paired.late:
+            self.counters["late_efforts"] += 1
+            note = (
+                f"effort late: decided after {paired.waited * 1e3:.1f} ms without a joint state stamped after "
+                "the frame (pairing may differ from offline)"
+            )
+            if decision.status == STATUS_OK:
+                decision.status = STATUS_DEGRADED
+            decision.status_message = "; ".join(m for m in (decision.status_message, note) if m)
+            self._warn("late", f"{self.counters['late_efforts']} frames so far decided without a final effort: {note}")
         if decision.status == STATUS_INPUT_RESET:
             self.counters["resets"] += 1
             text = f"slip detector state reset ({self.counters['resets']} so far): {decision.status_message}"

@@ -17,6 +17,7 @@ from scipy import signal
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_sensing.pze_features import FeatureConfig, FeatureFrame, PzeFeatureExtractor
+from rsc_slip_detector.pairing import EFFORT_LAG, latest_at_or_before
 
 #: [m/s] slip speed above which a pad slips (DESIGN.md).
 SLIP_SPEED_THRESHOLD = 1e-3
@@ -82,8 +83,7 @@ def sample_at(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarra
     values : ndarray, shape (m, ...)
     t : ndarray, shape (F,)
     """
-    idx = np.searchsorted(t_src, np.asarray(t) + 1e-9, side="right") - 1
-    return values[np.clip(idx, 0, len(t_src) - 1)]
+    return latest_at_or_before(t_src, values, t, lag=0.0)
 
 
 @dataclass
@@ -127,7 +127,8 @@ def frame_dataset(trial: Trial, config: FeatureConfig) -> FrameSet:
     frames = ex.push(trial.first_sample_index, trial.pze, trial.pze_t0, trial.sample_rate)
     stamp = np.array([f.stamp for f in frames])
     le = np.stack([f.log_energy for f in frames]) if frames else np.zeros((0, config.num_channels, config.num_bands))
-    eff = sample_at(trial.effort_t, trial.effort, stamp).astype(np.float32)
+    # The pairing policy of the live node (rsc_slip_detector.pairing), EFFORT_LAG included.
+    eff = latest_at_or_before(trial.effort_t, trial.effort, stamp, EFFORT_LAG).astype(np.float32)
     d_eff = np.zeros_like(eff)
     d_eff[1:] = eff[1:] - eff[:-1]
     labels = sample_at(trial.truth_t, trial.slip_speed, stamp) > SLIP_SPEED_THRESHOLD

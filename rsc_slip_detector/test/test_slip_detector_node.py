@@ -49,8 +49,11 @@ def features_msg(f, cfg: FeatureConfig) -> PzeFeatures:
     return m
 
 
-@pytest.mark.parametrize("kind", ["gru", "baseline"])
-def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe, tmp_path):
+@pytest.mark.parametrize(("kind", "order"), [("gru", "effort_first"), ("baseline", "effort_first"),
+                                             ("gru", "features_first")])
+def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order, probe, tmp_path):
+    """``order``: which of a frame and its joint state is published first; the decisions
+    must not depend on it (efforts are paired by stamp, rsc_slip_detector.pairing)."""
     node, ex = probe
     cfg = FeatureConfig()
     fs = frame_dataset(sim_trial("tri_asym_10N", 1, randomize=False), cfg)  # slips from 1.04 s
@@ -79,27 +82,41 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe,
         # the reader is still matching the writer can be lost); the RESET-flagged first
         # frame of the real stream then resets the detector completely.
         for _ in range(50):
-            js.header.stamp = sec_to_stamp(99.99)
-            jpub.publish(js)
+            # The frame's effort and one after it (pairing final), less than effort_max_age
+            # before the stream: the joint stream is live when the first real frame comes.
+            t_prime = round((frames[0].stamp - 0.02) * 1e9) / 1e9
+            for t in (t_prime, t_prime + 1e-3):
+                js.header.stamp = sec_to_stamp(t)
+                jpub.publish(js)
             n = len(got)
-            fpub.publish(features_msg(frames[0], cfg))
+            fpub.publish(features_msg(dataclasses.replace(frames[0], stamp=t_prime), cfg))
             assert wait_for(lambda n=n: len(got) > n, 20.0, spin), log.read_text()
             if "no valid joint effort" not in got[-1].status_message:
                 break
         else:
             raise AssertionError("joint states never reached the detector")
         got.clear()
-        fpub.publish(features_msg(frames[0], cfg))
-        assert wait_for(lambda: len(got) == 1, 20.0, spin), log.read_text()
         broken = features_msg(frames[1], cfg)
         broken.log_energy = broken.log_energy[:-1]  # malformed: skipped, not a crash
-        fpub.publish(broken)
-        for k, f in enumerate(frames[1:], start=1):
+        for k, f in enumerate(frames):
+            # At most 50 frames in flight: the node keeps the last 4096 joint states, so a
+            # frame backlog longer than that would leave its efforts behind.
+            assert wait_for(lambda k=k: len(got) >= k - 50, 20.0, spin), log.read_text()
             js.header.stamp = sec_to_stamp(f.stamp)
             js.effort = efforts[k].astype(float).tolist()
-            jpub.publish(js)  # the effort of frame k, published before it
-            fpub.publish(features_msg(f, cfg))
-            spin()
+            # The effort of frame k, published before it; it also makes frame k-1's
+            # pairing final (a joint state stamped after a frame), as a driver's next one does.
+            if order == "effort_first":
+                jpub.publish(js)
+                fpub.publish(features_msg(f, cfg))
+            else:
+                fpub.publish(features_msg(f, cfg))
+                jpub.publish(js)
+            if k == 0:
+                fpub.publish(broken)
+            ex.spin_once(timeout_sec=0.0)
+        js.header.stamp = sec_to_stamp(frames[-1].stamp + 1e-3)
+        jpub.publish(js)  # makes the last frame's pairing final
         assert wait_for(lambda: len(got) >= len(frames), 60.0, spin), (len(got), log.read_text())
         assert proc.poll() is None
         # Let the node go idle: a SIGINT that lands inside rclpy's message conversion
@@ -124,5 +141,6 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, probe,
     for rise in (g for g in got if g.slip):
         assert rise.onset_stamp.sec * 10**9 + rise.onset_stamp.nanosec <= rise.header.stamp.sec * 10**9 + rise.header.stamp.nanosec
         assert (rise.slip_duration == 0.0) == (rise.onset_stamp == rise.header.stamp)
+    assert "effort late" not in text  # every pairing was final, none decided by the budget
     for fragment in ("feature frame skipped", "joint state skipped", "state reset"):
         assert fragment in text, f"{fragment!r} not logged:\n{text}"

@@ -3,16 +3,18 @@ replay through the real nodes gives exactly the offline cores' decisions."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rsc_slip_detector.evaluation import make_detector
-from rsc_slip_detector.replay import SCORE_START, offline_decisions, read_bag, ros_decisions, score
+from rsc_slip_detector.replay import SCORE_START, ReplaySession, offline_decisions, read_bag, score
 
 ROOT = Path(os.environ.get("RSC_ROOT", Path(__file__).resolve().parents[2]))
 BAGS = sorted(p.parent for p in (ROOT / "bags").glob("*/metadata.yaml"))
@@ -40,18 +42,38 @@ def test_shipped_model_detects_each_slip_and_no_alarm_without_slip(bag):
         assert rep["events"] == 0 and rep["false_alarms"] == 0, rep["detections"]
 
 
-def test_replay_through_the_nodes_equals_the_offline_mode(tmp_path):
-    slip_bags = [b for b in BAGS if _has_slip(read_bag(b))]
-    assert slip_bags
-    bag = min(slip_bags, key=lambda b: sum(f.stat().st_size for f in b.glob("*.mcap")))
-    data = read_bag(bag)
+@contextlib.contextmanager
+def cpu_hog(enabled: bool, seconds: float = 300.0):
+    """A busy loop on every core (bounded in time), or nothing."""
+    procs = []
+    if enabled:
+        code = f"import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end: pass"
+        procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(os.cpu_count() or 2)]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.parametrize("hog", [False, True], ids=["idle", "cpu_hog"])
+def test_live_equals_offline_on_every_bag_at_every_pace(hog, tmp_path):
+    """Decisions depend on stamps only: echo-paced, x1 and x2 on the wall clock, idle or
+    beside a busy loop on both cores, every shipped bag gives the offline decisions."""
     det = make_detector("gru")
-    offline = offline_decisions(data, det)
-    ros, info = ros_decisions(data, "gru", det.feature_config, log_dir=tmp_path)
-    assert info["lost_frames"] == 0 and info["exit_codes"] == [0, 0], info
-    assert [(ns, s) for ns, s, _ in ros] == [(ns, s) for ns, s, _ in offline]
-    np.testing.assert_allclose([p for *_, p in ros], [p for *_, p in offline], rtol=0, atol=1e-6)
-    assert any(s for _, s, _ in ros)
+    with cpu_hog(hog), ReplaySession("gru", det.feature_config, log_dir=tmp_path) as session:
+        for bag in BAGS:
+            data = read_bag(bag)
+            offline = offline_decisions(data, det)
+            for rate in (None, 1.0, 2.0):
+                ros, info = session.play(data, rate)
+                what = f"{bag.name} at {'echo pace' if rate is None else f'x{rate:g}'}: {info}"
+                assert info["lost_frames"] == 0 and info["late_effort_frames"] == 0, what
+                assert [(ns, s) for ns, s, _ in ros] == [(ns, s) for ns, s, _ in offline], what
+                np.testing.assert_allclose([p for *_, p in ros], [p for *_, p in offline], rtol=0, atol=1e-6,
+                                           err_msg=what)
+    assert session.info["exit_codes"] == [0, 0], session.info
 
 
 def test_replay_command_offline_writes_the_issue_json_keys(tmp_path):
