@@ -20,6 +20,9 @@ nodes:
       # this long for the controller before its first step): after a timeout the bridge
       # runs open loop, which a slower-than-simulation pipeline never catches up with.
       sync_timeout: 30.0
+      # time_mode realtime: wait for the graph's subscribers before the first step, and
+      # keep the object in the fixture until the graph is live (controller out of watchdog).
+      start_when_live: true
       exit_on_end: true
   - package: rsc_sensing
     executable: pze_stream

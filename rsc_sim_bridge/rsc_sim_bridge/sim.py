@@ -250,6 +250,7 @@ class Simulation:
         self.pzr = PzrSynth(self.pzr_params, self.hand.pad, self.object_spec.curvature_radius, self.seed)
         self.pzr_every = max(1, round(1.0 / (self.pzr_params.rate * self.dt)))
         self.k = 0
+        self.bench_delay = 0.0  # [s] the bench protocol runs this much behind sim time
         self._state: PhysicsState = self.physics.read()
         self.start_position = self._state.object_position.copy()
         self.physics.hold_object(self.fixture_force)
@@ -287,6 +288,15 @@ class Simulation:
     def mu(self) -> np.ndarray:
         """Coulomb coefficient of each pad-object contact, shape (12,)."""
         return self.object_spec.friction * self.physics.pad_friction
+
+    def bench_would_start(self) -> bool:
+        """True if the next step would begin to release the fixture (the bench protocol)."""
+        return self.t - self.bench_delay + 1e-12 >= self.release_start
+
+    def hold_bench(self) -> None:
+        """Hold the bench protocol one more step: the fixture keeps the object, the traction
+        waits (a lab starts the traction motor once the hand is up)."""
+        self.bench_delay += self.dt
 
     def traction_command(self, t: float) -> float:
         return _interp(t, self._prof_t, self._prof_f)
@@ -335,16 +345,19 @@ class Simulation:
         else:
             tau = tau_base
         tau_applied = np.clip(tau + self.torque_ripple * self.rng.standard_normal(N_JOINTS), self.tau_min, self.tau_max)
-        # Fixture: holds the object while the grasp closes, then lets go gradually.
+        # Fixture: holds the object while the grasp closes, then lets go gradually. The
+        # bench protocol (fixture and traction) runs on its own timeline, held back by
+        # bench_delay while a live graph is awaited (hold_bench).
+        tb = t0 - self.bench_delay
         for hold, r0, r1 in self.fixture_phases:
-            if hold <= t0 < r1:
-                frac = 1.0 if t0 < r0 else (r1 - t0) / max(r1 - r0, 1e-9)
+            if hold <= tb < r1:
+                frac = 1.0 if tb < r0 else (r1 - tb) / max(r1 - r0, 1e-9)
                 ph.hold_object(self.fixture_force * frac)
                 break
         else:
             ph.release_object()
         # Traction bench: profile force minus the slide's viscous drag; end stop.
-        f_cmd = self.traction_command(t0)
+        f_cmd = self.traction_command(tb)
         v_ax = float(np.dot(st.object_velocity, self.axis))
         disp = float(np.dot(st.object_position - self.start_position, self.axis))
         f = f_cmd - self.bench_damping * v_ax

@@ -43,9 +43,10 @@ from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
-from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
+from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzrFrame, TorqueCommand
 from rsc_sim_bridge import messages as M
 from rsc_sim_bridge.sim import Simulation, StepOutput
+from rsc_sim_bridge.timing import LiveGate, LockstepGate, RealtimePacer
 
 PARAMS = (
     ParamSpec("scenario", "tri_asym_10N", "Scenario name or YAML path.", read_only=True),
@@ -73,10 +74,24 @@ PARAMS = (
     ParamSpec(
         "wait_for_observer",
         False,
-        "Lockstep with sync: before the first step also wait (up to sync_timeout) until bench/state has a "
-        "matched subscriber, so an observer (experiment probe, recorder) sees the trial from t = 0.",
+        "Lockstep with sync, or realtime with start_when_live: before the first step also wait (up to "
+        "sync_timeout) until bench/state has a matched subscriber, so an observer (experiment probe, recorder) "
+        "sees the trial from t = 0.",
         read_only=True,
     ),
+    ParamSpec(
+        "start_when_live",
+        False,
+        "Realtime: before the first step wait (up to sync_timeout) until every sensor topic and tau_base has a "
+        "subscriber and a torque-command publisher exists; then hold the object in the fixture (the bench protocol "
+        "waits) until the graph is live: a controller/status without watchdog and a torque command within "
+        "live_timeout (wall), as a lab starts the traction once the hand is up.",
+        read_only=True,
+    ),
+    ParamSpec("live_timeout", 0.05, "Realtime: the graph is live if status and command arrived within this [s].",
+              low=0.001, high=10.0, read_only=True),
+    ParamSpec("max_lag", 0.02, "Realtime: sim time behind schedule before the schedule slips (no burst) [s].",
+              low=0.001, high=10.0, read_only=True),
     ParamSpec(
         "command_freshness",
         0.02,
@@ -230,12 +245,22 @@ class SimBridgeNode(Node):
         self.sync_steps = round(p["sync_period"] / self.sim.dt) if p["sync_period"] > 0 else 0
         self.cmd: tuple[np.ndarray, np.ndarray | None] | None = None  # (effort, delta_effort or None)
         self.cmd_arrival = -math.inf  # sim time of arrival
-        self.cmd_stamp = -math.inf  # header stamp [s] of the newest valid command
-        self._pending: list[tuple[float, tuple[np.ndarray, np.ndarray | None]]] = []  # lockstep: received, not yet applied
         self.rejected = 0
-        self.sync_timeouts = 0
-        self._waiting_since: float | None = None
-        self._sync_lost = False  # a sync wait timed out: open loop until commands catch up
+        self.realtime = p["time_mode"] == "realtime"
+        wall = time.monotonic
+        self.gate: LockstepGate[tuple[np.ndarray, np.ndarray | None]] = LockstepGate(
+            self.sync_steps, self.sim.dt, p["sync_slack"], p["sync_timeout"], wall
+        )
+        self.pacer = RealtimePacer(self.sim.dt, p["real_time_factor"], p["max_steps_per_tick"], p["max_lag"], wall)
+        self.live = LiveGate(p["live_timeout"], wall)
+        self.start_when_live = self.realtime and p["start_when_live"]
+        self.bench_held_steps = 0
+        self._holding = False
+        self._hold_wall0: float | None = None
+        self._started = False
+        self._start_wait: float | None = None
+        if self.start_when_live:
+            self.create_subscription(ControllerStatus, "controller/status", self.on_status, RELIABLE)
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], with_count=False)
         self.done = False
         self._last_base: TorqueCommand | None = None
@@ -249,7 +274,6 @@ class SimBridgeNode(Node):
             except ValueError as exc:
                 raise ParameterRefused(f"parameter 'record_dir': {exc}") from exc
             self._next_commit = 0.25
-        self.wall0 = time.monotonic()
         period = 0.0 if p["time_mode"] == "lockstep" else p["realtime_tick"]
         # The bridge is the clock: its timers run on the steady wall clock, also when the
         # node is started with use_sim_time:=true (a sim-time timer would wait on itself).
@@ -267,115 +291,125 @@ class SimBridgeNode(Node):
             self.rejected += 1
             self._warn("command", f"rejected torque command #{self.rejected} from {msg.source!r}: {why}")
             return
+        self.live.on_command()
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self.cmd_stamp = max(self.cmd_stamp, stamp)
-        if self.sync_steps:
+        if self.sync_steps and not self.realtime:
             # Deterministic lockstep: commands take effect only at period boundaries.
-            self._pending.append((stamp, (tau, delta)))
+            if not self.gate.offer(stamp, (tau, delta), self.sim.t):
+                self._warn("future", f"torque command stamped {stamp:.6f} s, after sim time {self.sim.t:.6f} s + "
+                           f"{self.gate.future_slack:g} s: ignored by the lockstep gate "
+                           f"({self.gate.ignored_future} so far)")
+                return
         else:
             self.cmd = (tau, delta)
             self.cmd_arrival = self.sim.t
-        if self._waiting_since is not None and self.timer.is_canceled():
+        if self.timer.is_canceled() and not self.done:
             self.timer.reset()
 
+    def on_status(self, msg: ControllerStatus) -> None:
+        self.live.on_status(bool(msg.watchdog_active), msg.watchdog_reason)
+
     # ------------------------------------------------------------------ stepping
-    def _sync_ready(self) -> bool:
-        """Lockstep: may the next step run? (False: wait for a command.)
-
-        Before the first step, wait (bounded) until a torque-command publisher is
-        matched, so the loop is closed before the clock starts.
-        """
-        k = self.sim.k
-        if not self.sync_steps:
+    def _ready_to_start(self) -> bool:
+        """Before the first step: are the consumers there? (bounded wait, then go anyway)."""
+        if not (self.sync_steps and not self.realtime) and not self.start_when_live:
             return True
-        if k == 0:
-            if (
-                self.count_publishers(self.resolve_topic_name("hand/torque_command")) > 0
-                and self.count_subscribers(self.resolve_topic_name("hand/torque_base")) > 0
-                and (not self.params["wait_for_observer"] or self.bench_pub.get_subscription_count() > 0)
-            ):
-                return self._stop_waiting()
-            what = "a torque-command publisher and a torque-base subscriber"
-            if self.params["wait_for_observer"]:
-                what += " and a matched bench/state subscriber"
-            return self._wait_or_timeout(what)
-        if k % self.sync_steps:
+        sub = lambda topic: self.count_subscribers(self.resolve_topic_name(topic)) > 0  # noqa: E731
+        need = {
+            "a torque-command publisher": self.count_publishers(self.resolve_topic_name("hand/torque_command")) > 0,
+            "a torque-base subscriber": sub("hand/torque_base"),
+        }
+        if self.realtime:
+            need.update({f"a {t} subscriber": sub(t) for t in ("tactile/pze/raw", "joint_states", "tactile/pzr/frames")})
+        if self.params["wait_for_observer"]:
+            need["a matched bench/state subscriber"] = self.bench_pub.get_subscription_count() > 0
+        missing = [k for k, ok in need.items() if not ok]
+        if not missing:
+            self.gate.stop_waiting()
             return True
-        start = (k - self.sync_steps) * self.sim.dt
-        cutoff = start - self.params["sync_slack"] - 1e-9
-        if self.cmd_stamp >= cutoff:
-            if self._sync_lost:
-                self._sync_lost = False
-                self.get_logger().info(f"torque commands caught up at t = {self.sim.t:.3f} s: lockstep sync resumed")
-            self._take_command(cutoff)
-            return self._stop_waiting()
-        if self._sync_lost:
-            # The loop is broken (a wait timed out): run open loop, without waiting each
-            # period, until a command for the current period arrives.
-            return True
-        if self._wait_or_timeout(f"a torque command stamped >= {start:.3f} s"):
-            self._sync_lost = True
+        if self.gate.wait_expired():
+            self._warn("sync", f"waited {self.params['sync_timeout']} s (wall) for {' and '.join(missing)}: "
+                       "none; starting anyway")
             return True
         return False
 
-    def _take_command(self, cutoff: float) -> None:
-        """At a period boundary, apply the EARLIEST command stamped >= ``cutoff``.
-
-        It has surely arrived (the wait saw it or a later one from the same, in-order
-        publisher); later ones may or may not have, depending on the machine's load, so
-        they wait for the next boundary. The loop's sim-time latency is thereby the same
-        on any machine.
-        """
-        keep = [(stamp, tau) for stamp, tau in self._pending if stamp >= cutoff]
-        if keep:
-            i = min(range(len(keep)), key=lambda j: keep[j][0])
-            self.cmd = keep.pop(i)[1]
-            self.cmd_arrival = self.sim.t
-        self._pending = keep
-
-    def _stop_waiting(self) -> bool:
-        self._waiting_since = None
-        return True
-
-    def _wait_or_timeout(self, what: str) -> bool:
+    def _hold_until_live(self) -> None:
+        """Realtime: keep the object in the fixture while the graph is not live (bounded)."""
+        if not (self.start_when_live and self.sim.bench_would_start()):
+            return
+        if self.live.live():
+            if self._holding:
+                self._holding = False
+                self.get_logger().info(
+                    f"graph live: bench protocol starts at t = {self.sim.t:.3f} s (held "
+                    f"{self.bench_held_steps * self.sim.dt * 1e3:.0f} ms)")
+            return
         now = time.monotonic()
-        if self._waiting_since is None:
-            self._waiting_since = now
-        if now - self._waiting_since >= self.params["sync_timeout"]:
-            self.sync_timeouts += 1
-            self._warn("sync", f"no {what} within {self.params['sync_timeout']} s (wall); continuing open loop")
-            self._waiting_since = None
-            return True
-        return False
+        if not self._holding:
+            self._holding, self._hold_wall0 = True, now
+            self.get_logger().info(f"holding the object in the fixture until the graph is live ({self.live.why_not()})")
+        if self._hold_wall0 is not None and now - self._hold_wall0 > self.params["sync_timeout"]:
+            self._warn("live", f"graph not live after {self.params['sync_timeout']} s ({self.live.why_not()}); "
+                       "bench protocol starts anyway")
+            self._hold_wall0 = None
+            self.start_when_live = False
+            return
+        self.sim.hold_bench()
+        self.bench_held_steps += 1
+
+    def _apply_and_step(self) -> None:
+        p = self.params
+        fresh = self.cmd is not None and self.sim.t - self.cmd_arrival <= p["command_freshness"]
+        if not fresh:
+            out = self.sim.step()
+        elif self.cmd[1] is not None and p["command_mode"] == "add":
+            out = self.sim.step(delta=self.cmd[1])
+        else:
+            out = self.sim.step(self.cmd[0])
+        self.publish(out)
 
     def tick(self) -> None:
         if self.done:
             return
         w0 = time.monotonic()
-        p = self.params
-        if p["time_mode"] == "realtime":
-            due = int((w0 - self.wall0) * p["real_time_factor"] / self.sim.dt) - self.sim.k
-            n = max(0, min(due, p["max_steps_per_tick"]))
-        else:
-            n = p["max_steps_per_tick"]
+        if not self._started:
+            if not self._ready_to_start():
+                self._park()
+                return
+            self._started = True
+            self.pacer.start(self.sim.k)
+        n = self.pacer.due(self.sim.k) if self.realtime else self.params["max_steps_per_tick"]
+        slips = self.pacer.slips
         for _ in range(n):
             if self.sim.k >= self.n_steps:
                 self.finish()
                 break
-            if not self._sync_ready():
-                # Park the timer: the command callback (or the next wall check) resumes it.
-                self.timer.cancel()
-                self._resume_later()
-                break
-            fresh = self.cmd is not None and self.sim.t - self.cmd_arrival <= p["command_freshness"]
-            if not fresh:
-                out = self.sim.step()
-            elif self.cmd[1] is not None and p["command_mode"] == "add":
-                out = self.sim.step(delta=self.cmd[1])
+            if not self.realtime:
+                state, cmd = self.gate.check(self.sim.k)
+                if state == "wait":
+                    self._park()
+                    break
+                if state == "timeout":
+                    self._warn("sync", f"no torque command stamped >= {(self.sim.k - self.sync_steps) * self.sim.dt:.3f} s "
+                               f"within {self.params['sync_timeout']} s (wall); continuing open loop")
+                elif state == "resumed":
+                    self.get_logger().info(f"torque commands caught up at t = {self.sim.t:.3f} s: lockstep sync resumed")
+                if cmd is not None:
+                    self.cmd, self.cmd_arrival = cmd, self.sim.t
             else:
-                out = self.sim.step(self.cmd[0])
-            self.publish(out)
+                self._hold_until_live()
+            self._apply_and_step()
+        if self.pacer.slips > slips:
+            self._warn("behind", f"behind real time x{self.params['real_time_factor']:g} at t = {self.sim.t:.3f} s: "
+                       f"schedule slipped {self.pacer.slipped_s * 1e3:.0f} ms in {self.pacer.slips} slips so far "
+                       f"(achieved x{self.pacer.achieved_factor(self.sim.k):.2f})")
         self.busy += time.monotonic() - w0
+
+    def _park(self) -> None:
+        # Park the timer: the command callback (or the next wall check) resumes it.
+        if not self.realtime:
+            self.timer.cancel()
+            self._resume_later()
 
     def _resume_later(self) -> None:
         # A one-shot wall timer re-checks the sync timeout while parked.
@@ -432,8 +466,14 @@ class SimBridgeNode(Node):
         self.done = True
         self.timer.cancel()
         self.close_recorder()
+        extra = ""
+        if self.realtime:
+            extra = (f"; realtime x{self.params['real_time_factor']:g}: achieved x{self.pacer.achieved_factor(self.sim.k):.3f}, "
+                     f"schedule slipped {self.pacer.slipped_s * 1e3:.0f} ms in {self.pacer.slips} slips, bench held "
+                     f"{self.bench_held_steps * self.sim.dt * 1e3:.0f} ms for the graph")
         self.get_logger().info(
-            f"scenario done at t = {self.sim.t:.3f} s ({self.rejected} rejected commands, {self.sync_timeouts} sync timeouts)"
+            f"scenario done at t = {self.sim.t:.3f} s ({self.rejected} rejected commands, {self.gate.timeouts} sync timeouts, "
+            f"{self.gate.ignored_future} future-stamped commands ignored{extra})"
         )
         if self.params["exit_on_end"]:
             self.context.try_shutdown()

@@ -228,4 +228,4 @@ def test_sim_bridge_lockstep_without_a_loop_times_out_once_then_runs_open_loop(t
         stop_process(proc)
     text = log.read_text()
     # One timeout waiting for a command publisher, one at the first period: then open loop.
-    assert "(0 rejected commands, 2 sync timeouts)" in text, text
+    assert "(0 rejected commands, 2 sync timeouts," in text, text

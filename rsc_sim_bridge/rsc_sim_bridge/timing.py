@@ -1,0 +1,219 @@
+"""Timing policies of the simulated hardware, apart from ROS (injected clocks).
+
+- :class:`LockstepGate`: lockstep closed loop. Every ``sync_steps`` physics steps the
+  simulation waits (bounded in wall time) for a torque command stamped at or after the
+  start of the elapsed period minus ``slack``, and applies commands only at those
+  boundaries: the earliest command stamped at or after the cutoff. So the loop has the
+  same sim-time latency, and gives the same trajectory, whatever the machine's load.
+  Commands stamped in the future (after the current sim time plus ``future_slack``) can
+  never answer a period: they are ignored and counted, so one bad stamp cannot open the
+  gate for the rest of a trial.
+- :class:`RealtimePacer`: the wall-clock schedule of the ``realtime`` mode. Steps are due
+  at ``wall0 + k dt / factor``; a tick runs what is due, at most ``max_steps`` of it. A
+  simulation that falls behind by more than ``max_lag`` of sim time does not burst to
+  catch up (a sensor never delivers a backlog at once): the schedule slips, the slip is
+  counted, and the achieved factor is reported.
+- :class:`LiveGate`: "start the traction motor once the hand is up": the graph is live
+  while a controller status without watchdog and a torque command arrived within
+  ``timeout`` of wall time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Generic, TypeVar
+
+C = TypeVar("C")
+
+
+@dataclass
+class LockstepGate(Generic[C]):
+    """Lockstep sync of the simulation with the torque commands (see the module docstring).
+
+    Parameters
+    ----------
+    sync_steps : int
+        Physics steps per period (0: never wait).
+    dt : float
+        [s] physics step.
+    slack : float
+        [s] a command counts for a period if stamped >= period start - slack.
+    timeout : float
+        [s] longest wall wait for a command; then the loop runs open until commands catch up.
+    clock : callable
+        () -> [s] monotonic wall time.
+    future_slack : float
+        [s] a command stamped later than the current sim time plus this is ignored.
+    """
+
+    sync_steps: int
+    dt: float
+    slack: float
+    timeout: float
+    clock: Callable[[], float]
+    future_slack: float = 0.5
+    pending: list[tuple[float, C]] = field(default_factory=list)
+    newest_stamp: float = -math.inf
+    lost: bool = False  # a wait timed out: open loop until a command for the current period arrives
+    timeouts: int = 0
+    ignored_future: int = 0
+    _waiting_since: float | None = None
+
+    def offer(self, stamp: float, command: C, sim_t: float) -> bool:
+        """A command arrived; False if ignored (stamped in the future)."""
+        if stamp > sim_t + self.future_slack:
+            self.ignored_future += 1
+            return False
+        self.newest_stamp = max(self.newest_stamp, stamp)
+        self.pending.append((stamp, command))
+        return True
+
+    def boundary(self, k: int) -> bool:
+        """True if step ``k`` ends a period (a decision point)."""
+        return self.sync_steps > 0 and k > 0 and k % self.sync_steps == 0
+
+    def check(self, k: int) -> tuple[str, C | None]:
+        """May step ``k`` run? ("go" | "wait" | "timeout" | "resumed", command to apply or None)."""
+        if not self.boundary(k):
+            return "go", None
+        start = (k - self.sync_steps) * self.dt
+        cutoff = start - self.slack - 1e-9
+        if self.newest_stamp >= cutoff:
+            state = "resumed" if self.lost else "go"
+            self.lost = False
+            self._waiting_since = None
+            return state, self._take(cutoff)
+        if self.lost:
+            return "go", None
+        if self.wait_expired():
+            self.lost = True
+            return "timeout", None
+        return "wait", None
+
+    def wait_expired(self) -> bool:
+        """Start or continue a bounded wait; True (and counted) once it timed out."""
+        now = self.clock()
+        if self._waiting_since is None:
+            self._waiting_since = now
+        if now - self._waiting_since >= self.timeout:
+            self.timeouts += 1
+            self._waiting_since = None
+            return True
+        return False
+
+    def stop_waiting(self) -> None:
+        self._waiting_since = None
+
+    def _take(self, cutoff: float) -> C | None:
+        """The EARLIEST command stamped >= cutoff (it surely arrived: the wait saw it or a
+        later one from the same in-order publisher); later ones wait for the next boundary."""
+        keep = [(s, c) for s, c in self.pending if s >= cutoff]
+        cmd = None
+        if keep:
+            i = min(range(len(keep)), key=lambda j: keep[j][0])
+            cmd = keep.pop(i)[1]
+        self.pending = keep
+        return cmd
+
+
+@dataclass
+class RealtimePacer:
+    """Wall-clock schedule of the realtime mode (see the module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        [s] physics step.
+    factor : float
+        Sim seconds per wall second.
+    max_steps : int
+        Steps per tick at most.
+    max_lag : float
+        [s] of sim time behind schedule before the schedule slips.
+    clock : callable
+        () -> [s] monotonic wall time.
+    """
+
+    dt: float
+    factor: float
+    max_steps: int
+    max_lag: float
+    clock: Callable[[], float]
+    wall0: float | None = None
+    k0: int = 0
+    slipped_s: float = 0.0  # [s] of sim time the schedule slipped in total
+    slips: int = 0
+
+    def start(self, k: int = 0) -> None:
+        self.wall0, self.k0 = self.clock(), k
+
+    @property
+    def started(self) -> bool:
+        return self.wall0 is not None
+
+    def due(self, k: int) -> int:
+        """Steps to run now (k = steps done so far)."""
+        if self.wall0 is None:
+            return 0
+        target = self.k0 + int((self.clock() - self.wall0) * self.factor / self.dt)
+        behind = target - k
+        if behind * self.dt > self.max_lag:
+            # Slip the schedule: keep max_lag of backlog, forget the rest.
+            keep = int(self.max_lag / self.dt)
+            slip = behind - keep
+            self.wall0 += slip * self.dt / self.factor
+            self.slipped_s += slip * self.dt
+            self.slips += 1
+            behind = keep
+        return max(0, min(behind, self.max_steps))
+
+    def achieved_factor(self, k: int) -> float:
+        """Sim seconds per wall second since the start."""
+        if self.wall0 is None:
+            return math.nan
+        wall = self.clock() - (self.wall0 - self.slipped_s / self.factor)
+        return (k - self.k0) * self.dt / wall if wall > 0 else math.nan
+
+
+@dataclass
+class LiveGate:
+    """Is the graph live? (see the module docstring)
+
+    Parameters
+    ----------
+    timeout : float
+        [s] wall time within which a healthy status and a command must have arrived.
+    clock : callable
+        () -> [s] monotonic wall time.
+    """
+
+    timeout: float
+    clock: Callable[[], float]
+    last_healthy_status: float = -math.inf
+    last_command: float = -math.inf
+    last_reason: str = "no controller status received"
+
+    def on_status(self, watchdog_active: bool, reason: str = "") -> None:
+        if watchdog_active:
+            self.last_reason = f"controller watchdog: {reason or 'active'}"
+            self.last_healthy_status = -math.inf
+        else:
+            self.last_healthy_status = self.clock()
+
+    def on_command(self) -> None:
+        self.last_command = self.clock()
+
+    def live(self) -> bool:
+        now = self.clock()
+        return now - self.last_healthy_status <= self.timeout and now - self.last_command <= self.timeout
+
+    def why_not(self) -> str:
+        now = self.clock()
+        parts = []
+        if now - self.last_healthy_status > self.timeout:
+            parts.append(self.last_reason)
+        if now - self.last_command > self.timeout:
+            parts.append("no torque command")
+        return "; ".join(parts) or "live"
