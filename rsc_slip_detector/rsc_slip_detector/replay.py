@@ -32,7 +32,7 @@ import numpy as np
 
 from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
 from rsc_slip_detector.metrics import aggregate, intervals, score_trial
-from rsc_slip_detector.pairing import EffortBuffer, FramePairer
+from rsc_slip_detector.pairing import EffortBuffer, EffortPairer
 
 RAW, JOINTS, BENCH, SLIP, FEATURES = "tactile/pze/raw", "joint_states", "bench/state", "slip/state", "tactile/pze/features"
 #: [s] after the first ground-truth sample: grasp closing, not scored (see metrics.py).
@@ -120,7 +120,7 @@ def offline_decisions(data: BagData, detector) -> list[tuple[int, bool, float]]:
     # The node's pairing (rsc_slip_detector.pairing) on a clock that never runs out: every
     # frame waits for the joint state that makes its pairing final, as the node does when
     # its joint states are not later than effort_wait.
-    pairer: FramePairer = FramePairer(EffortBuffer(detector.joint_names, 0.1), budget=1.0, clock=lambda: 0.0)
+    pairer = EffortPairer(EffortBuffer(detector.joint_names, 0.1), budget=1.0, clock=lambda: 0.0)
     detector.reset()
     out = []
 

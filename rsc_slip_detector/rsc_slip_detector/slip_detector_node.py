@@ -41,7 +41,7 @@ from rsc_slip_detector.detector import (
     StreamingDetector,
 )
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
-from rsc_slip_detector.pairing import EffortBuffer, FramePairer, Paired
+from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, Paired
 
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
@@ -178,7 +178,7 @@ class SlipDetectorNode(Node):
             )
         self.efforts = EffortBuffer(JOINT_NAMES, self.params["effort_max_age"])
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.pairer: FramePairer[tuple[FeatureFrame, PzeFeatures]] = FramePairer(
+        self.pairer = EffortPairer(
             self.efforts, self.params["effort_wait"], lambda: steady.now().nanoseconds * 1e-9
         )
         self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0, "late_efforts": 0}
@@ -271,7 +271,7 @@ class SlipDetectorNode(Node):
         for p in self.pairer.add_frame((frame, msg), frame.stamp):
             self._decide(p)
 
-    def _decide(self, paired: Paired[tuple[FeatureFrame, PzeFeatures]]) -> None:
+    def _decide(self, paired: Paired) -> None:
         frame, msg = paired.frame
         assert self.detector is not None
         decision = self.detector.step(frame, paired.effort, frame.stamp)

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rsc_slip_detector.pairing import EffortBuffer, FramePairer, latest_at_or_before
+from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, latest_at_or_before
 
 NAMES = ("a", "b")
 
@@ -19,9 +19,9 @@ class FakeClock:
         return self.t
 
 
-def pairer(budget: float = 0.01, max_age: float = 0.1) -> tuple[FramePairer, FakeClock]:
+def pairer(budget: float = 0.01, max_age: float = 0.1) -> tuple[EffortPairer, FakeClock]:
     clk = FakeClock()
-    return FramePairer(EffortBuffer(NAMES, max_age), budget, clk), clk
+    return EffortPairer(EffortBuffer(NAMES, max_age), budget, clk), clk
 
 
 def test_a_frame_waits_for_the_joint_state_after_it_then_takes_the_one_at_or_before():

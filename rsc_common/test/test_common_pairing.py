@@ -1,0 +1,38 @@
+"""The generic stamp pairing (rsc_common.pairing) with a lag, as the controller uses it for models."""
+
+from __future__ import annotations
+
+from rsc_common.pairing import FramePairer, StampedBuffer
+
+
+def test_lagged_pairing_takes_the_value_at_or_before_t_minus_lag():
+    buf: StampedBuffer[str] = StampedBuffer(max_age=0.2, lag=0.02)
+    p: FramePairer[int, str] = FramePairer(buf, budget=0.05, clock=lambda: 0.0)
+    assert buf.put(0.000, "m0") and buf.put(0.010, "m1")
+    out = p.add_frame(1, 0.025)  # instant 5 ms: m0; final, since m1 (10 ms) came after it
+    assert [(x.frame, x.value, x.late) for x in out] == [(1, "m0", False)]
+    assert buf.stamp_at(0.025) == 0.0 and buf.at(0.031) == "m1"
+
+
+def test_a_lagged_item_waits_until_covered_or_the_budget():
+    clock = [0.0]
+    buf: StampedBuffer[str] = StampedBuffer(max_age=0.2, lag=0.02)
+    p: FramePairer[int, str] = FramePairer(buf, budget=0.05, clock=lambda: clock[0])
+    buf.put(0.000, "m0")
+    assert p.add_frame(1, 0.035) == []  # instant 15 ms: m0 is the value, not yet final
+    buf.put(0.020, "m2")
+    out = p.release()
+    assert [(x.frame, x.value, x.late) for x in out] == [(1, "m0", False)]
+    assert p.add_frame(2, 0.060) == []  # instant 40 ms: needs a model after 40 ms
+    clock[0] = 0.06
+    out = p.release()
+    assert [(x.frame, x.value, x.late) for x in out] == [(2, "m2", True)] and p.late == 1
+
+
+def test_refusals_and_restart():
+    buf: StampedBuffer[int] = StampedBuffer(max_age=0.1)
+    assert buf.put(1.0, 1)
+    assert not buf.put(1.0, 2) and buf.out_of_order == 1
+    assert not buf.put(float("nan"), 3) and "non-finite" in buf.last_refusal
+    assert buf.put(0.0, 4) and buf.restarts == 1 and len(buf) == 1
+    assert buf.stale_for(0.5) and not buf.stale_for(0.05)
