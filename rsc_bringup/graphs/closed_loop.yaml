@@ -24,18 +24,45 @@ nodes:
       # keep the object in the fixture until the graph is live (controller out of watchdog).
       start_when_live: true
       exit_on_end: true
+      # Lockstep loses nothing the loop depends on: sensor streams reliable and deep
+      # (realtime experiments set them back to best effort, as a hand's driver would).
+      qos_overrides./tactile/pze/raw.publisher.reliability: reliable
+      qos_overrides./tactile/pze/raw.publisher.depth: 1000
+      qos_overrides./joint_states.publisher.reliability: reliable
+      qos_overrides./joint_states.publisher.depth: 1000
+      qos_overrides./tactile/pzr/frames.publisher.reliability: reliable
+      qos_overrides./tactile/pzr/frames.publisher.depth: 1000
+
   - package: rsc_sensing
     executable: pze_stream
     name: pze_stream
+    parameters:
+      qos_overrides./tactile/pze/raw.subscription.reliability: reliable
+      qos_overrides./tactile/pze/raw.subscription.depth: 1000
+      qos_overrides./tactile/pze/features.publisher.reliability: reliable
+      qos_overrides./tactile/pze/features.publisher.depth: 1000
   - package: rsc_slip_detector
     executable: slip_detector
     name: slip_detector
+    parameters:
+      qos_overrides./tactile/pze/features.subscription.reliability: reliable
+      qos_overrides./tactile/pze/features.subscription.depth: 1000
+      qos_overrides./joint_states.subscription.reliability: reliable
+      qos_overrides./joint_states.subscription.depth: 1000
   - package: rsc_sensing
     executable: contact_estimator
     name: contact_estimator
+    parameters:
+      qos_overrides./tactile/pzr/frames.subscription.reliability: reliable
+      qos_overrides./tactile/pzr/frames.subscription.depth: 1000
+      qos_overrides./joint_states.subscription.reliability: reliable
+      qos_overrides./joint_states.subscription.depth: 1000
   - package: rsc_grasp_model
     executable: grasp_model
     name: grasp_model
+    parameters:
+      qos_overrides./joint_states.subscription.reliability: reliable
+      qos_overrides./joint_states.subscription.depth: 1000
   - package: rsc_controller
     executable: internal_force_controller
     name: internal_force_controller

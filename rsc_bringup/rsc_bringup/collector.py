@@ -36,6 +36,7 @@ class Collected:
     bench_traction: list[float] = field(default_factory=list)
     bench_normals: list[np.ndarray] = field(default_factory=list)
     bench_net_force: list[np.ndarray] = field(default_factory=list)  # contact forces on the object [N]
+    bench_recv: list[float] = field(default_factory=list)  # wall time received [s, perf_counter]
     slip_t: list[float] = field(default_factory=list)
     slip_flag: list[bool] = field(default_factory=list)
     slip_prob: list[float] = field(default_factory=list)
@@ -58,6 +59,8 @@ class Collected:
     chunk_start_ns: list[int] = field(default_factory=list)
     chunk_end_ns: list[int] = field(default_factory=list)
     chunk_recv: list[float] = field(default_factory=list)
+    chunk_first_index: list[int] = field(default_factory=list)
+    chunk_samples: list[int] = field(default_factory=list)
     feat_recv: dict[int, float] = field(default_factory=dict)
 
 
@@ -98,6 +101,7 @@ class GraphCollector:
     def on_bench(self, m: BenchState) -> None:
         c = self.c
         c.bench_t.append(stamp_to_sec(m.header.stamp))
+        c.bench_recv.append(time.perf_counter())
         p, q = m.object_pose.position, m.object_pose.orientation
         c.bench_pos.append(np.array([p.x, p.y, p.z]))
         c.bench_quat.append(np.array([q.x, q.y, q.z, q.w]))
@@ -171,6 +175,8 @@ class GraphCollector:
         self.c.chunk_start_ns.append(t0)
         self.c.chunk_end_ns.append(t0 + dt_ns * max(0, m.num_samples - 1))
         self.c.chunk_recv.append(time.perf_counter())
+        self.c.chunk_first_index.append(int(m.first_sample_index))
+        self.c.chunk_samples.append(int(m.num_samples))
 
     def on_features(self, m: PzeFeatures) -> None:
         self.c.feat_recv.setdefault(self._ns(m.header.stamp), time.perf_counter())
@@ -239,6 +245,65 @@ class GraphCollector:
             if stamp in c.cmd_recv:
                 out["controller"].append((c.cmd_recv[stamp] - t_slip) * 1e3)
         return out
+
+    def sensor_to_command_ms(self) -> list[float]:
+        """Wall time from the probe's receipt of the PzE chunk holding a decision's newest
+        sample to its receipt of the torque command stamped with that sample [ms]."""
+        c = self.c
+        out = []
+        starts = c.chunk_start_ns
+        for stamp, t_cmd in c.cmd_recv.items():
+            i = bisect_right(starts, stamp) - 1
+            if 0 <= i < len(starts) and starts[i] <= stamp <= c.chunk_end_ns[i]:
+                out.append((t_cmd - c.chunk_recv[i]) * 1e3)
+        return out
+
+    def delivery(self, time_step: float = 0.001, hop_samples: int = 16) -> dict[str, dict[str, float]]:
+        """Messages expected and received per topic over the trial, as the probe saw them.
+
+        bench/state: one per physics step; tactile/pze/raw: by sample index (the probe's
+        own best-effort subscription: an upper bound of the graph's losses);
+        slip/state: one per feature hop of the samples the bridge published; commands:
+        one per slip state (answering it, by stamp).
+        """
+        c = self.c
+        out: dict[str, dict[str, float]] = {}
+
+        def row(expected: float, received: float) -> dict[str, float]:
+            return {"expected": float(expected), "received": float(received),
+                    "missing": float(max(0.0, expected - received))}
+
+        if c.bench_t:
+            span = max(c.bench_t) - min(c.bench_t)
+            out["bench/state"] = row(round(span / time_step) + 1, len(set(np.round(np.asarray(c.bench_t) / time_step))))
+        if c.chunk_first_index:
+            first, last = min(c.chunk_first_index), max(c.chunk_first_index)
+            n = c.chunk_samples[-1] if c.chunk_samples else 1
+            out["tactile/pze/raw (probe)"] = row((last - first) // max(n, 1) + 1, len(set(c.chunk_first_index)))
+            samples = last + n - first
+            out["slip/state"] = row(max(0, (samples - 64) // hop_samples + 1), len(c.slip_recv))
+        out["hand/torque_command (per slip state)"] = row(len(c.slip_recv), len(set(c.slip_recv) & set(c.cmd_recv)))
+        return out
+
+    def realtime_factor(self) -> float:
+        """Sim seconds of ground truth per wall second of its receipt (NaN if too short)."""
+        c = self.c
+        if len(c.bench_t) < 2:
+            return float("nan")
+        wall = c.bench_recv[-1] - c.bench_recv[0]
+        return (max(c.bench_t) - min(c.bench_t)) / wall if wall > 0 else float("nan")
+
+    def watchdog_s(self, after: float = 0.0) -> float:
+        """[s] of sensor time the controller reported its watchdog active, from ``after`` on."""
+        t = np.asarray(self.c.status_t)
+        w = np.asarray(self.c.status_watchdog, bool)
+        if t.size < 2:
+            return 0.0
+        order = np.argsort(t, kind="stable")
+        t, w = t[order], w[order]
+        dt = np.diff(t)
+        keep = (t[:-1] >= after) & w[:-1]
+        return float(dt[keep].sum())
 
     def compute_ms(self) -> dict[str, list[float]]:
         return {"slip_detector": list(self.c.slip_compute_ms), "controller_qp": list(self.c.status_qp_ms)}

@@ -57,10 +57,43 @@ class TrialResult:
     wall_s: float
     bag: Path | None = None
     collector: Any = None  # the raw observations (rsc_bringup.collector.Collected)
+    timing: dict[str, Any] | None = None  # clock, real-time factor, delivery, watchdog, wall latency
+
+
+TIME_MODES = ("lockstep", "realtime")
+
+
+def time_overrides(time_mode: str, real_time_factor: float = 1.0) -> list[str]:
+    """Graph overrides of a time mode: lockstep as configured, or the simulator on the wall clock."""
+    if time_mode not in TIME_MODES:
+        raise ValueError(f"time mode must be one of {TIME_MODES}, got {time_mode!r}")
+    if not real_time_factor > 0:
+        raise ValueError(f"real-time factor must be > 0, got {real_time_factor!r}")
+    if time_mode == "lockstep":
+        return []
+    # A hand's driver streams its sensors best effort: what the graph cannot take is lost
+    # (and counted), not queued (closed_loop.yaml makes them reliable for lockstep).
+    qos = [f"{node}.qos_overrides./{topic}.{kind}.{key}={value}"
+           for node, topic, kind in REALTIME_SENSOR_QOS
+           for key, value in (("reliability", "best_effort"), ("depth", 5))]
+    return ["sim_bridge.time_mode=realtime", "sim_bridge.sync_period=0.0",
+            f"sim_bridge.real_time_factor={float(real_time_factor)}", *qos]
+
+
+#: The sensor-stream endpoints that closed_loop.yaml makes reliable for lockstep.
+REALTIME_SENSOR_QOS = (
+    ("sim_bridge", "tactile/pze/raw", "publisher"), ("sim_bridge", "joint_states", "publisher"),
+    ("sim_bridge", "tactile/pzr/frames", "publisher"),
+    ("pze_stream", "tactile/pze/raw", "subscription"), ("pze_stream", "tactile/pze/features", "publisher"),
+    ("slip_detector", "tactile/pze/features", "subscription"), ("slip_detector", "joint_states", "subscription"),
+    ("contact_estimator", "tactile/pzr/frames", "subscription"), ("contact_estimator", "joint_states", "subscription"),
+    ("grasp_model", "joint_states", "subscription"),
+)
 
 
 def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
-                overrides: list[str] | None = None) -> GraphSpec:
+                overrides: list[str] | None = None, time_mode: str = "lockstep",
+                real_time_factor: float = 1.0) -> GraphSpec:
     """The closed-loop graph of one trial."""
     if config not in CONFIGS:
         raise ValueError(f"unknown configuration {config!r}; choose from {sorted(CONFIGS)}")
@@ -86,20 +119,26 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         # until the first /clock, which would reorder the bag's first messages.
         g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder",
                                 parameters={"output": str(record), "use_sim_time": False}))
+    overrides = [*time_overrides(time_mode, real_time_factor), *(overrides or [])]
     if overrides:
         g = g.with_overrides(overrides)
+    if time_mode == "realtime":
+        # On the wall clock the nodes need no /clock: their decisions use sensor stamps,
+        # their watchdogs arrival times; 1 kHz /clock callbacks in six processes cost CPU.
+        g.use_sim_time = False
     return g
 
 
 def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, record: Path | None = None,
                     overrides: list[str] | None = None, timeout: float = 600.0,
-                    kill: tuple[str, float] | None = None) -> TrialResult:
+                    kill: tuple[str, float] | None = None, time_mode: str = "lockstep",
+                    real_time_factor: float = 1.0) -> TrialResult:
     """Run one closed-loop trial as separate processes; see the module docstring.
 
     ``kill = (node, sim_time)`` SIGKILLs that node once the simulation passes sim_time
     (fault injection); its exit code is then not required to be 0.
     """
-    g = trial_graph(scenario, seed, config, record, overrides)
+    g = trial_graph(scenario, seed, config, record, overrides, time_mode, real_time_factor)
     t0 = time.monotonic()
     runner = GraphRunner(g, work_dir, isolate=True)
     killed: tuple[str, ...] = ()
@@ -121,9 +160,73 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
     finally:
         runner.stop()
     runner.check_exit_codes(killed=killed)
-    tr = col.trace(time_step=float(g.node("sim_bridge").parameters.get("time_step", 0.001)))
+    bridge = g.node("sim_bridge").parameters
+    dt = float(bridge.get("time_step", 0.001))
+    tr = col.trace(time_step=dt)
+    timing = {
+        "clock": "wall (simulator realtime)" if bridge.get("time_mode") == "realtime" else "lockstep (sim waits for the graph)",
+        "real_time_factor_requested": float(bridge.get("real_time_factor", 1.0)) if bridge.get("time_mode") == "realtime" else None,
+        "real_time_factor_achieved": col.realtime_factor(),
+        "delivery": col.delivery(dt),
+        "watchdog_s_after_release": col.watchdog_s(after=0.3),
+        "sensor_to_command_wall_ms": col.sensor_to_command_ms(),
+        **bridge_log_figures(runner.log_dir / "sim_bridge.log"),
+    }
     return TrialResult(scenario, seed, config, trial_metrics(tr), tr, col.series(), col.hop_timing_ms(),
-                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record, col.c)
+                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record, col.c, timing)
+
+
+def bridge_log_figures(log: Path) -> dict[str, float | None]:
+    """What the bridge reported at the end of a realtime run (achieved factor, schedule
+    slips, bench held for the graph), parsed from its log; None where absent."""
+    import re
+
+    out: dict[str, float | None] = {"bridge_achieved_factor": None, "schedule_slipped_ms": None,
+                                    "schedule_slips": None, "bench_held_ms": None}
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return out
+    m = re.search(r"achieved x([0-9.]+), schedule slipped (\d+) ms in (\d+) slips, bench held (\d+) ms", text)
+    if m:
+        out.update(bridge_achieved_factor=float(m[1]), schedule_slipped_ms=float(m[2]),
+                   schedule_slips=float(m[3]), bench_held_ms=float(m[4]))
+    return out
+
+
+def percentiles(values: list[float]) -> dict[str, float]:
+    """p50 / p95 / p99 / max of the finite values (NaN when none), with n."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if v.size == 0:
+        return {"p50": float("nan"), "p95": float("nan"), "p99": float("nan"), "max": float("nan"), "n": 0}
+    return {"p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)),
+            "p99": float(np.percentile(v, 99)), "max": float(v.max()), "n": int(v.size)}
+
+
+def timing_summary(results: list[TrialResult]) -> dict[str, Any]:
+    """Real-time figures of a configuration's trials (JSON-ready)."""
+    rows = [r.timing for r in results if r.timing]
+    if not rows:
+        return {}
+    delivery: dict[str, dict[str, float]] = {}
+    for t in rows:
+        for topic, d in t["delivery"].items():
+            acc = delivery.setdefault(topic, {"expected": 0.0, "received": 0.0, "missing": 0.0})
+            for k in acc:
+                acc[k] += d[k]
+    return {
+        "clock": rows[0]["clock"],
+        "real_time_factor_requested": rows[0]["real_time_factor_requested"],
+        "real_time_factor_achieved": summarize([t["real_time_factor_achieved"] for t in rows]),
+        "bridge_achieved_factor": [t["bridge_achieved_factor"] for t in rows],
+        "schedule_slipped_ms": [t["schedule_slipped_ms"] for t in rows],
+        "bench_held_ms": [t["bench_held_ms"] for t in rows],
+        "delivery": delivery,
+        "watchdog_s_after_release": [t["watchdog_s_after_release"] for t in rows],
+        "sensor_to_command_wall_ms": percentiles([x for t in rows for x in t["sensor_to_command_wall_ms"]]),
+        "hop_wall_ms": {k: percentiles([x for r in results for x in r.hops_ms.get(k, [])])
+                        for k in ("pze_stream", "slip_detector", "controller")},
+    }
 
 
 KEYS = ("travel_mm", "time_to_arrest_ms", "reaction_latency_ms", "displacement_during_reaction_mm",
@@ -145,21 +248,27 @@ def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
     out["hop_wall_ms"] = {k: summarize(v) for k, v in hops.items()}
     out["compute_ms"] = {k: summarize(v) for k, v in comp.items()}
     out["wall_s_per_trial"] = summarize([r.wall_s for r in results])
+    out["timing"] = timing_summary(results)
     out["trials"] = [{"seed": r.seed, **{k: r.metrics[k] for k in (*KEYS, "arrested", "max_torque_violation_Nm")}}
                      for r in results]
     return out
 
 
 def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Path,
-               progress: bool = True) -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
+               progress: bool = True, time_mode: str = "lockstep",
+               real_time_factor: float = 1.0) -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
     """Every (configuration, seed) trial of an online scenario; JSON-ready summary."""
     from tqdm import tqdm
 
+    time_overrides(time_mode, real_time_factor)  # validate before starting anything
     results: dict[str, list[TrialResult]] = {c: [] for c in configs}
     jobs = [(c, s) for c in configs for s in seeds]
-    for c, s in tqdm(jobs, desc=scenario, unit="trial", disable=not progress):
-        results[c].append(run_trial_graph(scenario, s, c, work_dir / f"{c}_{s}"))
-    return online_summary(scenario, seeds, results, "graph: one process per node, lockstep simulation"), results
+    for c, s in tqdm(jobs, desc=f"{scenario} ({time_mode})", unit="trial", disable=not progress):
+        results[c].append(run_trial_graph(scenario, s, c, work_dir / f"{time_mode}_{c}_{s}", time_mode=time_mode,
+                                          real_time_factor=real_time_factor))
+    mode = ("graph: one process per node, lockstep simulation" if time_mode == "lockstep" else
+            f"graph: one process per node, simulator on the wall clock x{real_time_factor:g}")
+    return online_summary(scenario, seeds, results, mode), results
 
 
 def online_summary(scenario: str, seeds: list[int], results: dict[str, list[Any]], mode: str) -> dict[str, Any]:

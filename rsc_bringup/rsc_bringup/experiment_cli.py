@@ -16,10 +16,12 @@ from rsc_bringup import report
 from rsc_bringup.experiment import (
     CONFIGS,
     ONLINE_SCENARIOS,
+    TIME_MODES,
     controlled_trials,
     run_online,
     run_online_oracle,
     run_trial_graph,
+    timing_summary,
 )
 
 
@@ -63,7 +65,15 @@ def experiment(argv: list[str]) -> int:
     ap.add_argument("--loop", choices=["graph", "oracle"], default="graph",
                     help="graph: every node its own process (the measurement); oracle: the cores in one process "
                          "with true contacts and the true slip flag 6 ms late (the control method's upper bound)")
+    ap.add_argument("--time", choices=TIME_MODES, default="lockstep",
+                    help="graph loop: lockstep (the simulator waits for the graph: deterministic) or realtime "
+                         "(the simulator on the wall clock, as a hand: the graph must keep up)")
+    ap.add_argument("--real-time-factor", type=float, default=1.0, help="realtime: sim seconds per wall second")
     a = ap.parse_args(argv)
+    if not a.real_time_factor > 0:
+        ap.error("--real-time-factor must be > 0")
+    if a.time != "lockstep" and a.loop != "graph":
+        ap.error("--time realtime applies to --loop graph")
     n = a.trials if a.trials is not None else (20 if a.name == "controlled_trials" else 3)
     if n < 1:
         ap.error("--trials must be >= 1")
@@ -77,14 +87,17 @@ def experiment(argv: list[str]) -> int:
         except ValueError as exc:
             ap.error(str(exc))
     else:
-        data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds, a.work_dir / a.name)
+        data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds, a.work_dir / a.name,
+                             time_mode=a.time, real_time_factor=a.real_time_factor)
     data["wall_s"] = time.monotonic() - t0
     data["paper"] = report.PAPER
     _write_json(a.json, data)
     return 0
 
 
-DEMO_MODES = (("integrated", "internal_force"), ("uniform", "uniform"), ("off", "off"))
+#: (configuration, column, time mode) of the demo's runs.
+DEMO_MODES = (("integrated", "internal_force", "lockstep"), ("uniform", "uniform", "lockstep"),
+              ("off", "off", "lockstep"), ("integrated", "realtime", "realtime"))
 
 
 def demo(argv: list[str]) -> int:
@@ -102,9 +115,10 @@ def demo(argv: list[str]) -> int:
     (out / "bags").mkdir(parents=True)
     runs: dict[str, Any] = {}
     results = {}
-    for config, mode in DEMO_MODES:
-        print(f"[rsc] {a.scenario} seed {a.seed}: {mode} ...", flush=True)
-        r = run_trial_graph(a.scenario, a.seed, config, out / "logs" / mode, record=out / "bags" / mode)
+    for config, mode, time_mode in DEMO_MODES:
+        print(f"[rsc] {a.scenario} seed {a.seed}: {mode} ({time_mode}) ...", flush=True)
+        r = run_trial_graph(a.scenario, a.seed, config, out / "logs" / mode, record=out / "bags" / mode,
+                            time_mode=time_mode)
         results[mode] = r
         runs[mode] = (r.trace, r.series)
         m = r.metrics
@@ -117,7 +131,8 @@ def demo(argv: list[str]) -> int:
         "scenario": a.scenario, "seed": a.seed,
         "modes": {mode: {**r.metrics, "wall_s": r.wall_s, "bag": str(r.bag),
                          "hop_wall_ms": {k: report.summary_of(v) for k, v in r.hops_ms.items()},
-                         "compute_ms": {k: report.summary_of(v) for k, v in r.compute_ms.items()}}
+                         "compute_ms": {k: report.summary_of(v) for k, v in r.compute_ms.items()},
+                         "timing": timing_summary([r])}
                   for mode, r in results.items()},
     }
     _write_json(out / "results.json", summary)

@@ -108,6 +108,24 @@ ROWS = (
 )
 
 
+def realtime_lines(summary: dict[str, Any]) -> list[str]:
+    """The wall-clock figures of the realtime run, if there was one."""
+    t = summary["modes"].get("realtime", {}).get("timing")
+    if not t:
+        return []
+    s2c = t.get("sensor_to_command_wall_ms") or {}
+    missing = {k: v["missing"] for k, v in (t.get("delivery") or {}).items()}
+    return [
+        f"Realtime run (wall clock, x{fmt(t.get('real_time_factor_requested'), 2)} requested, "
+        f"x{fmt(t.get('real_time_factor_achieved'), 2)} achieved; bench held {fmt(t.get('bench_held_ms'), 0)} ms "
+        f"until the graph was live; schedule slipped {fmt(t.get('schedule_slipped_ms'), 0)} ms): PzE chunk -> "
+        f"torque command at the probe, wall clock, p50 {fmt(s2c.get('p50'), 1)} / p95 {fmt(s2c.get('p95'), 1)} / "
+        f"p99 {fmt(s2c.get('p99'), 1)} / max {fmt(s2c.get('max'), 1)} ms; messages missing {missing}; "
+        f"controller watchdog after the fixture release {fmt(t.get('watchdog_s_after_release'), 3)} s.",
+        "",
+    ]
+
+
 def demo_markdown(summary: dict[str, Any], figure: str) -> str:
     modes = list(summary["modes"])
     lines = [
@@ -115,7 +133,9 @@ def demo_markdown(summary: dict[str, Any], figure: str) -> str:
         "",
         "The whole graph ran as separate processes (one per node, started as `ros2 run` would)",
         "against the lockstep simulator; the same trial was run with the internal-force",
-        "controller, the uniform (parallel-jaw) baseline and no reaction. Times are sensor /",
+        "controller, the uniform (parallel-jaw) baseline and no reaction, and once more with the",
+        "internal-force controller against the simulator on the wall clock (`realtime` column:",
+        "the simulator does not wait for the graph, as a hand would not). Times are sensor /",
         "simulation time; definitions in the README (\"Measured numbers\").",
         "",
         markdown_table(["", *modes], [[label, *[summary["modes"][m].get(key) for m in modes]] for label, key, _ in ROWS]),
@@ -130,6 +150,7 @@ def demo_markdown(summary: dict[str, Any], figure: str) -> str:
              for hop in ("pze_stream", "slip_detector", "controller")],
         ),
         "",
+        *realtime_lines(summary),
         "Bags (rosbag2 layout, MCAP) of each run are in `bags/`; replay one with",
         "`./rsc replay bags/<mode>`.",
         "",

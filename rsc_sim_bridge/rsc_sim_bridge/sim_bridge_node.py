@@ -338,6 +338,7 @@ class SimBridgeNode(Node):
         if not (self.start_when_live and self.sim.bench_would_start()):
             return
         if self.live.live():
+            self.start_when_live = False  # the protocol runs from here on, whatever comes
             if self._holding:
                 self._holding = False
                 self.get_logger().info(
@@ -381,7 +382,8 @@ class SimBridgeNode(Node):
         n = self.pacer.due(self.sim.k) if self.realtime else self.params["max_steps_per_tick"]
         slips = self.pacer.slips
         for _ in range(n):
-            if self.sim.k >= self.n_steps:
+            # A bench protocol held for the graph ends as much later.
+            if self.sim.k >= self.n_steps + self.bench_held_steps:
                 self.finish()
                 break
             if not self.realtime:
