@@ -33,6 +33,7 @@ setup(
             "graph.run = rsc_bringup.graph_cli:run",
             "experiment = rsc_bringup.experiment_cli:experiment",
             "demo = rsc_bringup.experiment_cli:demo",
+            "bench.graph = rsc_bringup.bench_graph:main",
         ],
     },
 )

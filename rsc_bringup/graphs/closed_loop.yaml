@@ -16,58 +16,107 @@ nodes:
       # answers the newest slip decision (features every 1.6 ms: slack one hop).
       sync_period: 0.002
       sync_slack: 0.0016
-      # Long enough for every node to start on a loaded machine (the bridge also waits
-      # this long for the controller before its first step): after a timeout the bridge
-      # runs open loop, which a slower-than-simulation pipeline never catches up with.
-      sync_timeout: 30.0
+      # The first decision needs one feature window (64 samples, 6.4 ms) streamed.
+      sync_start: 0.008
+      # Before the first step the bridge waits (at most start_timeout) until every stage
+      # listens; after that an answer takes milliseconds, so a period that waits
+      # sync_timeout means a broken loop (a dead node): the bridge then runs open loop.
+      start_timeout: 60.0
+      sync_timeout: 2.0
       # time_mode realtime: wait for the graph's subscribers before the first step, and
       # keep the object in the fixture until the graph is live (controller out of watchdog).
       start_when_live: true
+      # Before the first step: every stage of the graph is listening.
+      wait_for_subscribers: [tactile/pze/features, slip/state, contacts, grasp/model]
       exit_on_end: true
-      # Lockstep loses nothing the loop depends on: sensor streams reliable and deep
-      # (realtime experiments set them back to best effort, as a hand's driver would).
       qos_overrides./tactile/pze/raw.publisher.reliability: reliable
+      qos_overrides./tactile/pze/raw.publisher.durability: transient_local
       qos_overrides./tactile/pze/raw.publisher.depth: 1000
       qos_overrides./joint_states.publisher.reliability: reliable
+      qos_overrides./joint_states.publisher.durability: transient_local
       qos_overrides./joint_states.publisher.depth: 1000
       qos_overrides./tactile/pzr/frames.publisher.reliability: reliable
+      qos_overrides./tactile/pzr/frames.publisher.durability: transient_local
       qos_overrides./tactile/pzr/frames.publisher.depth: 1000
-
+      qos_overrides./hand/torque_base.publisher.reliability: reliable
+      qos_overrides./hand/torque_base.publisher.durability: transient_local
+      qos_overrides./hand/torque_base.publisher.depth: 1000
+      qos_overrides./bench/state.publisher.reliability: reliable
+      qos_overrides./bench/state.publisher.depth: 5000
+      qos_overrides./hand/torque_command.subscription.reliability: reliable
+      qos_overrides./hand/torque_command.subscription.durability: transient_local
+      qos_overrides./hand/torque_command.subscription.depth: 1000
   - package: rsc_sensing
     executable: pze_stream
     name: pze_stream
     parameters:
       qos_overrides./tactile/pze/raw.subscription.reliability: reliable
+      qos_overrides./tactile/pze/raw.subscription.durability: transient_local
       qos_overrides./tactile/pze/raw.subscription.depth: 1000
       qos_overrides./tactile/pze/features.publisher.reliability: reliable
+      qos_overrides./tactile/pze/features.publisher.durability: transient_local
       qos_overrides./tactile/pze/features.publisher.depth: 1000
   - package: rsc_slip_detector
     executable: slip_detector
     name: slip_detector
     parameters:
+      effort_wait: 1.0   # lockstep: a late joint state costs wall time only (stripped in realtime)
       qos_overrides./tactile/pze/features.subscription.reliability: reliable
+      qos_overrides./tactile/pze/features.subscription.durability: transient_local
       qos_overrides./tactile/pze/features.subscription.depth: 1000
       qos_overrides./joint_states.subscription.reliability: reliable
+      qos_overrides./joint_states.subscription.durability: transient_local
       qos_overrides./joint_states.subscription.depth: 1000
+      qos_overrides./slip/state.publisher.reliability: reliable
+      qos_overrides./slip/state.publisher.durability: transient_local
+      qos_overrides./slip/state.publisher.depth: 1000
   - package: rsc_sensing
     executable: contact_estimator
     name: contact_estimator
     parameters:
       qos_overrides./tactile/pzr/frames.subscription.reliability: reliable
+      qos_overrides./tactile/pzr/frames.subscription.durability: transient_local
       qos_overrides./tactile/pzr/frames.subscription.depth: 1000
       qos_overrides./joint_states.subscription.reliability: reliable
+      qos_overrides./joint_states.subscription.durability: transient_local
       qos_overrides./joint_states.subscription.depth: 1000
+      qos_overrides./contacts.publisher.reliability: reliable
+      qos_overrides./contacts.publisher.durability: transient_local
+      qos_overrides./contacts.publisher.depth: 1000
   - package: rsc_grasp_model
     executable: grasp_model
     name: grasp_model
     parameters:
       qos_overrides./joint_states.subscription.reliability: reliable
+      qos_overrides./joint_states.subscription.durability: transient_local
       qos_overrides./joint_states.subscription.depth: 1000
+      qos_overrides./contacts.subscription.reliability: reliable
+      qos_overrides./contacts.subscription.durability: transient_local
+      qos_overrides./contacts.subscription.depth: 1000
+      qos_overrides./grasp/model.publisher.depth: 1000
   - package: rsc_controller
     executable: internal_force_controller
     name: internal_force_controller
     parameters:
       mode: internal_force
+      model_wait: 1.0    # lockstep: a late grasp model costs wall time only (stripped in realtime)
+      qos_overrides./grasp/model.subscription.depth: 1000
+      qos_overrides./slip/state.subscription.reliability: reliable
+      qos_overrides./slip/state.subscription.durability: transient_local
+      qos_overrides./slip/state.subscription.depth: 1000
+      qos_overrides./hand/torque_base.subscription.reliability: reliable
+      qos_overrides./hand/torque_base.subscription.durability: transient_local
+      qos_overrides./hand/torque_base.subscription.depth: 1000
+      qos_overrides./hand/torque_command.publisher.reliability: reliable
+      qos_overrides./hand/torque_command.publisher.durability: transient_local
+      qos_overrides./hand/torque_command.publisher.depth: 1000
+      qos_overrides./controller/status.publisher.reliability: reliable
+      qos_overrides./controller/status.publisher.depth: 1000
+# Lockstep (the default time mode) loses nothing the loop depends on, also on a loaded
+# machine: every link between nodes is reliable, deep and transient local (a reader that
+# matches its writer late, as discovery does under load, still gets the first samples).
+# `rsc experiment --time realtime` drops these overrides: the nodes' own QoS (sensor
+# streams best effort), as a hand's driver would stream.
 connections:
   - /tactile/pze/raw
   - /tactile/pze/features

@@ -71,24 +71,22 @@ def time_overrides(time_mode: str, real_time_factor: float = 1.0) -> list[str]:
         raise ValueError(f"real-time factor must be > 0, got {real_time_factor!r}")
     if time_mode == "lockstep":
         return []
-    # A hand's driver streams its sensors best effort: what the graph cannot take is lost
-    # (and counted), not queued (closed_loop.yaml makes them reliable for lockstep).
-    qos = [f"{node}.qos_overrides./{topic}.{kind}.{key}={value}"
-           for node, topic, kind in REALTIME_SENSOR_QOS
-           for key, value in (("reliability", "best_effort"), ("depth", 5))]
     return ["sim_bridge.time_mode=realtime", "sim_bridge.sync_period=0.0",
-            f"sim_bridge.real_time_factor={float(real_time_factor)}", *qos]
+            f"sim_bridge.real_time_factor={float(real_time_factor)}"]
 
 
-#: The sensor-stream endpoints that closed_loop.yaml makes reliable for lockstep.
-REALTIME_SENSOR_QOS = (
-    ("sim_bridge", "tactile/pze/raw", "publisher"), ("sim_bridge", "joint_states", "publisher"),
-    ("sim_bridge", "tactile/pzr/frames", "publisher"),
-    ("pze_stream", "tactile/pze/raw", "subscription"), ("pze_stream", "tactile/pze/features", "publisher"),
-    ("slip_detector", "tactile/pze/features", "subscription"), ("slip_detector", "joint_states", "subscription"),
-    ("contact_estimator", "tactile/pzr/frames", "subscription"), ("contact_estimator", "joint_states", "subscription"),
-    ("grasp_model", "joint_states", "subscription"),
-)
+def as_streamed(g: GraphSpec) -> GraphSpec:
+    """The graph with its lockstep QoS overrides and waits removed: each node's own QoS, sensor
+    streams best effort, as a hand's driver streams them (what the graph cannot take is
+    lost and counted, not queued)."""
+    for n in g.nodes:
+        n.parameters = {k: v for k, v in n.parameters.items()
+                        if not k.startswith("qos_overrides.") and k not in LOCKSTEP_ONLY}
+    return g
+
+
+#: Parameters closed_loop.yaml sets for lockstep only (long pairing waits cost wall time there).
+LOCKSTEP_ONLY = ("effort_wait", "model_wait")
 
 
 def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
@@ -115,10 +113,13 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         g.nodes.append(NodeSpec("rsc_bringup", "latency_emulator", "latency_emulator",
                                 parameters={"chunk_period": PROTOTYPE_CHUNK, "transmission_delay": PROTOTYPE_TRANSMISSION}))
     if record is not None:
+        g.node("sim_bridge").parameters["observers"] = 2  # the probe and the recorder
         # Log times on the wall clock, as `ros2 bag record` does by default: sim time is 0
         # until the first /clock, which would reorder the bag's first messages.
         g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder",
                                 parameters={"output": str(record), "use_sim_time": False}))
+    if time_mode == "realtime":
+        g = as_streamed(g)
     overrides = [*time_overrides(time_mode, real_time_factor), *(overrides or [])]
     if overrides:
         g = g.with_overrides(overrides)

@@ -11,8 +11,8 @@ efforts; internal_force_controller: slip states with grasp models):
   message can change it. Until then the item waits.
 - **How long it waits.** At most ``budget`` seconds of the injected clock. Past that, the
   item leaves with the values present and is flagged ``late``. An item does not wait at
-  all when the value stream is absent or stale (its newest stamp is more than ``max_age``
-  before ``t - lag``).
+  all when the value stream is stale (its newest stamp is more than ``max_age`` before
+  ``t - lag``), or absent: never heard from after one item already waited for it in vain.
 - **Order.** Items leave in arrival order, each exactly once.
 - **Bad values.** A value stamped at or before the newest one (by less than ``max_age``)
   is a duplicate or reordered message: refused. One stamped more than ``max_age`` before
@@ -136,10 +136,14 @@ class FramePairer(Generic[F, V]):
         () -> [s] monotonic time (injected: nodes pass their steady wall clock).
     max_pending : int
         Items held at most; beyond, the oldest leaves as late.
+    wait_for_first : bool
+        Wait (the budget) for a stream never heard from: True where its first values come
+        with the items' own (joint states with the first PzE chunks); False where they
+        come later by design (the first grasp model follows the first PzR frame).
     """
 
     def __init__(self, values: StampedBuffer[V], budget: float, clock: Callable[[], float],
-                 max_pending: int = 256) -> None:
+                 max_pending: int = 256, wait_for_first: bool = True) -> None:
         if budget < 0:
             raise ValueError(f"budget must be >= 0 [s], got {budget!r}")
         self.values = values
@@ -149,6 +153,9 @@ class FramePairer(Generic[F, V]):
         self._pending: collections.deque[tuple[F, float, float]] = collections.deque()
         self.late = 0
         self.waited_max = 0.0
+        # An item left late while the value stream had never spoken (or, without
+        # wait_for_first, a silent stream counts as absent from the start).
+        self._gave_up = not wait_for_first
 
     @property
     def efforts(self) -> StampedBuffer[V]:
@@ -170,7 +177,10 @@ class FramePairer(Generic[F, V]):
         while self._pending:
             frame, stamp, arrival = self._pending[0]
             waited = now - arrival
-            final = vb.covers(stamp) or vb.stale_for(stamp)
+            # A stream never heard from is waited for (its first values may be in flight);
+            # once one item waited in vain for it, it counts as absent until it speaks.
+            absent = not len(vb) and self._gave_up
+            final = vb.covers(stamp) or (len(vb) > 0 and vb.stale_for(stamp)) or absent
             overdue = waited >= self.budget or len(self._pending) > self.max_pending
             if not (final or overdue or flush):
                 break
@@ -178,6 +188,7 @@ class FramePairer(Generic[F, V]):
             late = not final
             if late:
                 self.late += 1
+                self._gave_up = not len(vb)
             self.waited_max = max(self.waited_max, waited)
             out.append(Paired(frame, stamp, vb.at(stamp), late, waited))
         return out

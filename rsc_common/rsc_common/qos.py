@@ -5,6 +5,7 @@ from __future__ import annotations
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
+    QoSPolicyKind,
     QoSProfile,
     ReliabilityPolicy,
     qos_profile_sensor_data,
@@ -32,5 +33,12 @@ LATCHED = QoSProfile(
 
 
 def overridable() -> QoSOverridingOptions:
-    """Let users override reliability, depth and history per topic (qos_overrides.*)."""
-    return QoSOverridingOptions.with_default_policies()
+    """Let users override reliability, depth, history and durability per topic (qos_overrides.*).
+
+    Durability: the lockstep graph makes the streams between nodes transient local, so a
+    reader that matches a writer after its first samples (discovery on a loaded machine)
+    still gets them; both ends of a link must then be overridden alike.
+    """
+    return QoSOverridingOptions(
+        policy_kinds=(QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY, QoSPolicyKind.DURABILITY)
+    )

@@ -1,4 +1,4 @@
-"""Take every message a subscription already holds, in one callback.
+"""Take every message a subscription already holds, in one callback; polled subscriptions.
 
 rclpy's executor serves one message per ready subscription per wait, timers first. A node
 that pairs two streams by stamp (slip_detector: feature frames with joint states) must, at
@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.subscription import Subscription
 
@@ -35,3 +36,30 @@ def take_pending(sub: Subscription, callback: Callable[[Any], None] | None = Non
         cb(taken[0])
         n += 1
     return n
+
+
+class Polled(CallbackGroup):
+    """A callback group the executor never runs: its subscriptions are taken on demand.
+
+    An executor leaves the entities it cannot execute out of its wait set, so a message
+    on such a subscription costs no wake-up and no callback; it waits in the
+    middleware's history (the QoS depth) until :func:`take_all` takes it.
+    """
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+def take_all(sub: Subscription) -> list[Any]:
+    """Every message waiting on ``sub``, oldest first."""
+    out: list[Any] = []
+    with sub.handle:
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            out.append(taken[0])
+    return out

@@ -1,52 +1,77 @@
 """Node ``internal_force_controller``: grasp model + slip state + tau_base in, torque command out.
 
 Subscribes ``grasp/model`` (rsc_msgs/GraspModel, reliable + transient local),
-``slip/state`` (rsc_msgs/SlipState, reliable), ``hand/torque_base``
-(rsc_msgs/TorqueCommand, reliable) and ``joint_states`` (sensor QoS); publishes
-``hand/torque_command`` (rsc_msgs/TorqueCommand) and ``controller/status``
-(rsc_msgs/ControllerStatus), both reliable.
+``slip/state`` (rsc_msgs/SlipState, reliable) and ``hand/torque_base``
+(rsc_msgs/TorqueCommand, reliable); publishes ``hand/torque_command``
+(rsc_msgs/TorqueCommand) and ``controller/status`` (rsc_msgs/ControllerStatus), both
+reliable, one of each per cycle, with the same stamp.
 
 - Every grasp model solves the profile QP (warm-started while contact_set_version is
   unchanged, re-initialized when it changes).
-- Every slip state advances the intensity regulation and publishes a command, stamped
-  with the slip state's header.stamp (PzE sensor time).
-- Every tau_base publishes a command with the current alpha, stamped with the last
-  slip state's stamp while it is fresh, else with the tau_base stamp.
+- Every slip state is a cycle: it advances the intensity regulation and publishes a
+  command stamped with the slip state's header.stamp (PzE sensor time).
+- A tau_base only updates the stored base (a hand in ``command_mode: add`` applies its
+  own fresh tau_base + delta_effort). The subscription has no callback (1 kHz): its
+  messages wait in the middleware's history (reliable, depth 10) and each cycle first
+  takes them (checked one by one, a malformed one skipped with a warning), so the
+  newest counts. While the slip state is stale, a steady-clock timer (``base_period``)
+  takes them too and, if one arrived since the last command, publishes a command that
+  follows tau_base, stamped with the tau_base stamp (a ``replace``-mode hand keeps its
+  base; steady so that a lockstep simulator that stops /clock until it gets a command
+  still gets one).
 - A timer (``watchdog_period``, node clock: /clock under use_sim_time) checks input
   ages (time since reception): slip state or grasp model older than
   ``watchdog_timeout`` -> alpha decays to 0, the command falls back to tau_base at once
-  (published on the transition), the status says why.
+  (published on the transition), the status says why. Each slip state restarts its
+  period (the slip cycle checks the same ages), so it only fires once slip states
+  pause; the tau_base timer runs only while the slip state is stale.
 - No command is published before the first tau_base (the controller only adds to it).
-  Joint states are only tracked (age, count): J comes with the grasp model.
+  Joint states are not subscribed: J comes with the grasp model.
 
-The control law is :class:`rsc_controller.controller.InternalForceController`.
+The timing policy is :class:`rsc_controller.cycle.ControllerCycle`, the control law
+:class:`rsc_controller.controller.InternalForceController`.
 """
 
 from __future__ import annotations
 
+import array
 import math
 from collections import Counter
 from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import NamedOrder, matrix_from
 from rsc_common.node_runtime import run_node
+from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
+from rsc_common.qos import LATCHED, RELIABLE, overridable
+from rsc_common.subscriptions import Polled, take_all, take_pending
 from rsc_common.warnings import ThrottledWarner
-from rsc_controller.controller import MODES, ControlOutput, GraspModelView, InternalForceController, watchdog
+from rsc_controller.controller import MODES, GraspModelView, InternalForceController
+from rsc_controller.cycle import SLIP_STATE, ControllerCycle, Cycle, SlipInput
 from rsc_controller.intensity import IntensityParams
 from rsc_description import JOINT_NAMES, default_hand
 from rsc_msgs.msg import ControllerStatus, GraspModel, SlipState, TorqueCommand
+
+#: [s] the grasp model of a slip state stamped t is the newest stamped at or before t - MODEL_LAG:
+#: two PzR periods (10 ms each), so in operation the model that makes the pairing final has
+#: already arrived (contact estimation + model take ~3 ms) and a slip state never waits.
+MODEL_LAG = 0.02
 
 PARAMS = (
     ParamSpec("mode", "internal_force", "Reaction to slip.", choices=MODES),
     ParamSpec("watchdog_timeout", 0.05, "Age beyond which slip state or grasp model are stale [s].", low=0.001, high=10.0),
     ParamSpec("watchdog_period", 0.005, "Period of the watchdog check [s].", low=0.0005, high=1.0, read_only=True),
+    ParamSpec(
+        "base_period", 0.005,
+        "While the slip state is stale, period of the commands that follow tau_base (steady clock; "
+        "default: the default watchdog_period) [s].",
+        low=0.0005, high=1.0, read_only=True,
+    ),
     ParamSpec("alpha_rate", 200.0, "Growth rate of the force intensity while slipping, at confidence 1 [N/s].", low=0.0, high=10000.0),
     ParamSpec("duration_gain", 0.0, "Extra relative growth per second of ongoing slip [1/s].", low=0.0, high=1000.0),
     ParamSpec("hold_time", 0.2, "Time alpha is held after slip stops [s].", low=0.0, high=60.0),
@@ -55,6 +80,12 @@ PARAMS = (
     ParamSpec("single_step", False, "The paper's prototype: one step of step_size per slip onset, held [bool]."),
     ParamSpec("step_size", 10.0, "Intensity step per slip onset when single_step is true [N].", low=0.0, high=1000.0),
     ParamSpec("max_dt", 0.05, "Longest integration step of alpha (gaps are not integrated) [s].", low=0.0, high=1.0),
+    ParamSpec(
+        "model_wait", 0.02,
+        "Longest wall time a slip state waits for the grasp model that makes its stamp pairing final "
+        "(a model stamped after the slip stamp - model lag); then it is decided with the models present [s].",
+        low=0.0, high=10.0,
+    ),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
 
@@ -98,8 +129,13 @@ def model_view(msg: GraspModel) -> GraspModelView:
     return view
 
 
-def _copy(stamp: Time) -> Time:
-    return Time(sec=stamp.sec, nanosec=stamp.nanosec)
+def _stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _f64(x: np.ndarray) -> array.array:
+    """float64[] field value without a per-element conversion."""
+    return array.array("d", np.ascontiguousarray(x, dtype=np.float64).tobytes())
 
 
 class InternalForceControllerNode(Node):
@@ -112,26 +148,45 @@ class InternalForceControllerNode(Node):
             raise ParameterRefused(str(exc)) from exc
         tau_min, tau_max = default_hand().torque_limits()
         self.ctrl = InternalForceController(str(self.params["mode"]), tau_min, tau_max, intensity)
+        self.cycle = ControllerCycle(self.ctrl, self._now, float(self.params["watchdog_timeout"]))
         self.joint_names: tuple[str, ...] = JOINT_NAMES
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
-        self.tau_base: np.ndarray | None = None
-        self.tau_base_stamp = Time()
-        self.slip: SlipState | None = None
-        self.slip_time: float | None = None
-        self.model_time: float | None = None
         self.model_stamp = Time()
-        self.joint_state_time: float | None = None
-        self._stale = True
-        self._stale_reason = "no slip state received; no grasp model received"
         self._base_order = NamedOrder(self.joint_names, "tau_base", "efforts")
+        # One message of each kind, refilled every cycle (publish serializes at once).
+        self._cmd = TorqueCommand(joint_names=list(self.joint_names))
+        self._status = ControllerStatus(joint_names=list(self.joint_names))
         self.cmd_pub = self.create_publisher(TorqueCommand, "hand/torque_command", RELIABLE, qos_overriding_options=overridable())
         self.status_pub = self.create_publisher(ControllerStatus, "controller/status", RELIABLE, qos_overriding_options=overridable())
-        self.create_subscription(GraspModel, "grasp/model", self.on_model, LATCHED, qos_overriding_options=overridable())
+        # Slip states and grasp models are paired by stamp (rsc_common.pairing): the model of
+        # a slip state stamped t is the newest one stamped at or before t - MODEL_LAG, final
+        # once a model stamped after that has arrived; so which model a decision used does
+        # not depend on arrival order (a lockstep trial is the same on any load).
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.models: StampedBuffer[tuple[GraspModelView, Time]] = StampedBuffer(
+            max_age=float(self.params["watchdog_timeout"]), lag=MODEL_LAG)
+        self.pairer: FramePairer[SlipInput, tuple[GraspModelView, Time]] = FramePairer(
+            self.models, float(self.params["model_wait"]), lambda: steady.now().nanoseconds * 1e-9,
+            wait_for_first=False)
+        self._applied_model: GraspModelView | None = None
+        self.bases: StampedBuffer[tuple[np.ndarray, int]] = StampedBuffer(
+            max_age=float(self.params["watchdog_timeout"]), maxlen=256)
+        self.model_sub = self.create_subscription(
+            GraspModel, "grasp/model", self.on_model, LATCHED, qos_overriding_options=overridable())
+        self.create_timer(max(float(self.params["model_wait"]), 1e-3), self._expire_pairs, clock=steady)
         self.create_subscription(SlipState, "slip/state", self.on_slip, RELIABLE, qos_overriding_options=overridable())
-        self.create_subscription(TorqueCommand, "hand/torque_base", self.on_base, RELIABLE, qos_overriding_options=overridable())
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
-        self.create_timer(float(self.params["watchdog_period"]), self.on_timer)
+        self.base_sub = self.create_subscription(
+            TorqueCommand, "hand/torque_base", self.on_base, RELIABLE, qos_overriding_options=overridable(),
+            callback_group=Polled(),
+        )
+        # Every executor wake-up costs ~0.3 ms of Python here, so the timers only run when
+        # they have work: each slip state restarts the watchdog period (the slip cycle
+        # checks the ages itself), and the follow timer runs only while the slip state is
+        # stale.
+        self.watchdog_timer = self.create_timer(float(self.params["watchdog_period"]), self.on_timer)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.follow_timer = self.create_timer(float(self.params["base_period"]), self.on_follow, clock=steady)
 
     # -- helpers --------------------------------------------------------------------------
     def _on_params(self, changes: dict[str, Any]) -> str | None:
@@ -144,13 +199,13 @@ class InternalForceControllerNode(Node):
         self.ctrl.regulator.params = intensity
         if "mode" in changes:
             self.ctrl.set_mode(str(merged["mode"]))
+        self.cycle.watchdog_timeout = float(merged["watchdog_timeout"])
+        self.models.max_age = float(merged["watchdog_timeout"])
+        self.pairer.budget = float(merged["model_wait"])
         return None
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
-
-    def _check(self, now: float) -> tuple[bool, str]:
-        return watchdog(now, self.slip_time, self.model_time, float(self.params["watchdog_timeout"]))
 
     # -- inputs ---------------------------------------------------------------------------
     def on_model(self, msg: GraspModel) -> None:
@@ -159,112 +214,149 @@ class InternalForceControllerNode(Node):
         except ValueError as exc:
             self._warn("bad_grasp_model", f"grasp model skipped: {exc}")
             return
-        if view.joint_names != self.joint_names:
-            if self.model_time is not None:
-                self.tau_base = None  # joint order changed: the stored tau_base no longer applies
-            self._base_order = NamedOrder(view.joint_names, "tau_base", "efforts")
-        self.joint_names = view.joint_names
-        self.ctrl.set_model(view)
-        self.model_time = self._now()
-        self.model_stamp = _copy(msg.header.stamp)
+        st = msg.header.stamp
+        stamp = Time(sec=st.sec, nanosec=st.nanosec)
+        t = st.sec + st.nanosec * 1e-9
+        if t == self.models.newest:
+            self.counts["models_republished"] += 1  # the same model again (latched, republished)
+            return
+        if not self.models.put(t, (view, stamp)):
+            self._warn("bad_grasp_model", f"grasp model skipped: {self.models.last_refusal}")
+            return
         self.counts["models"] += 1
+        for p in self.pairer.release():
+            self._slip_cycle(p)
+
+    def _expire_pairs(self) -> None:
+        if len(self.pairer) and self.pairer.oldest_wait() >= self.pairer.budget:
+            # Models already delivered first (the executor serves timers first).
+            take_pending(self.model_sub)
+            for p in self.pairer.release():
+                self._slip_cycle(p)
+
+    def _apply_model(self, view: GraspModelView, stamp: Time) -> None:
+        if view.joint_names != self.joint_names:
+            if self.cycle.model_time is not None:
+                self.cycle.clear_base()  # joint order changed: the stored tau_base no longer applies
+            self._base_order = NamedOrder(view.joint_names, "tau_base", "efforts")
+            self._cmd.joint_names = list(view.joint_names)
+            self._status.joint_names = list(view.joint_names)
+        self.joint_names = view.joint_names
+        self.cycle.set_model(view)
+        self._applied_model = view
+        self.model_stamp = stamp
 
     def on_slip(self, msg: SlipState) -> None:
         for what, v in (("confidence", msg.confidence), ("slip_duration", msg.slip_duration)):
             if not math.isfinite(v):
                 self._warn("bad_slip_state", f"slip state with non-finite {what}; skipped")
                 return
-        self.slip = msg
-        self.slip_time = self._now()
         self.counts["slip_states"] += 1
-        self.cycle(advance=True, stamp=msg.header.stamp)
+        st = msg.header.stamp
+        slip = SlipInput(bool(msg.slip), float(msg.confidence), float(msg.slip_duration),
+                         st.sec * 1_000_000_000 + st.nanosec)
+        take_pending(self.model_sub)  # models already delivered, before pairing this decision
+        for p in self.pairer.add_frame(slip, slip.stamp_ns * 1e-9):
+            self._slip_cycle(p)
+
+    def _slip_cycle(self, paired: Paired[SlipInput, tuple[GraspModelView, Time]]) -> None:
+        if paired.late:
+            self.counts["late_models"] += 1
+            self._warn("late_model", f"slip state decided after {paired.waited * 1e3:.1f} ms without a grasp model "
+                       f"stamped after it - {MODEL_LAG * 1e3:g} ms ({self.counts['late_models']} so far)")
+        if paired.value is not None:
+            view, stamp = paired.value
+            if view is not self._applied_model:
+                self._apply_model(view, stamp)
+            else:
+                self.cycle.model_time = self.cycle.clock()  # the paired model is current
+        self.take_bases()
+        # The decision is built on the tau_base stamped at or before it (by stamp, not the
+        # newest arrived), so the cap and the increment do not depend on arrival order.
+        base = self.bases.at(paired.stamp)
+        if base is not None:
+            self.cycle.on_base(*base)
+        self._publish(self.cycle.on_slip(paired.frame))
+        self.watchdog_timer.reset()
+        self._follow_while_stale()
 
     def on_base(self, msg: TorqueCommand) -> None:
+        """Store one tau_base (taken by :meth:`take_bases`; also a valid callback)."""
         # Without names, efforts of the model's length are in the model's joint order.
         names = msg.joint_names or (self.joint_names if len(msg.effort) == len(self.joint_names) else ())
         tb, why = self._base_order.reorder(names, msg.effort)
         if tb is None:
             self._warn("bad_torque_base", f"{why}; skipped")
             return
-        self.tau_base = tb
-        self.tau_base_stamp = _copy(msg.header.stamp)
         self.counts["torque_base"] += 1
-        now = self._now()
-        stale, _ = self._check(now)
-        stamp = self.slip.header.stamp if (self.slip is not None and not stale) else msg.header.stamp
-        self.cycle(advance=False, stamp=stamp)
+        st = msg.header.stamp
+        ns = st.sec * 1_000_000_000 + st.nanosec
+        self.bases.put(ns * 1e-9, (tb, ns))  # a duplicate (a parked simulator repeating it) is refused
+        self.cycle.on_base(tb, ns)
 
-    def on_joints(self, msg: JointState) -> None:
-        self.joint_state_time = self._now()
-        self.counts["joint_states"] += 1
+    def take_bases(self) -> None:
+        for msg in take_all(self.base_sub):
+            self.on_base(msg)
+
+    def on_follow(self) -> None:
+        self.take_bases()
+        cyc = self.cycle.follow()
+        if cyc is not None:
+            self._publish(cyc)
+        self._follow_while_stale()
 
     def on_timer(self) -> None:
-        now = self._now()
-        stale, why = self._check(now)
-        if stale:
-            became = not self._stale
-            self._stale, self._stale_reason = True, why
-            # Decay alpha; publish on the transition so the hand drops the increment now.
-            out = self._step(now, advance=True)
-            if became and out is not None:
-                self.counts["watchdog_trips"] += 1
-                self.get_logger().warning(f"watchdog: {why}; command falls back to tau_base")
-                self._publish(out, self.tau_base_stamp)
-        else:
-            self._stale, self._stale_reason = False, ""
+        self.take_bases()
+        cyc = self.cycle.on_timer()
+        if cyc is not None:
+            self._publish(cyc)
+        self._follow_while_stale()
 
-    # -- cycle ----------------------------------------------------------------------------
-    def _step(self, now: float, advance: bool) -> ControlOutput | None:
-        stale, why = self._check(now)
-        self._stale, self._stale_reason = stale, why
-        slip = self.slip
-        flag = bool(slip.slip) if slip is not None else False
-        conf = float(slip.confidence) if slip is not None else 0.0
-        dur = float(slip.slip_duration) if slip is not None else 0.0
-        tb = self.tau_base if self.tau_base is not None else np.zeros(len(self.joint_names))
-        if tb.shape != self.ctrl.tau_limits[0].shape:
-            return None
-        out = self.ctrl.step(now, flag, conf, dur, tb, stale=stale, watchdog_reason=why, advance=advance)
-        return out
+    def _follow_while_stale(self) -> None:
+        if self.cycle.following == self.follow_timer.is_canceled():
+            if self.cycle.following:
+                self.follow_timer.reset()
+            else:
+                self.follow_timer.cancel()
 
-    def cycle(self, advance: bool, stamp: Time) -> None:
-        out = self._step(self._now(), advance)
-        if out is None:
-            return
-        self._publish(out, stamp)
-
-    def _publish(self, out: ControlOutput, stamp: Time) -> None:
-        stamp = _copy(stamp)
-        if self.tau_base is not None:
-            cmd = TorqueCommand()
+    # -- output ---------------------------------------------------------------------------
+    def _publish(self, cyc: Cycle) -> None:
+        out = cyc.out
+        if cyc.tripped:
+            self.counts["watchdog_trips"] += 1
+            self.get_logger().warning(f"watchdog: {cyc.tripped}; command falls back to tau_base")
+        stamp = _stamp(cyc.stamp_ns)
+        tau_base = self.cycle.tau_base
+        if cyc.has_base and tau_base is not None:
+            cmd = self._cmd
             cmd.header.stamp = stamp
-            cmd.joint_names = list(self.joint_names)
-            cmd.effort = out.tau_cmd.tolist()
+            cmd.effort = _f64(out.tau_cmd)
             # What RSC adds (after the clamp): a hand that runs the upstream loop itself
             # applies its own fresh tau_base plus this (TorqueCommand.msg).
-            cmd.delta_effort = (out.tau_cmd - self.tau_base).tolist()
+            cmd.delta_effort = _f64(out.tau_cmd - tau_base)
             cmd.source = f"rsc:{out.mode}"
+            cmd.stamp_source = (TorqueCommand.STAMP_SLIP_STATE if cyc.cause == SLIP_STATE
+                                else TorqueCommand.STAMP_TORQUE_BASE)
             self.cmd_pub.publish(cmd)
             self.counts["commands"] += 1
-        st = ControllerStatus()
+        st = self._status
         st.header.stamp = stamp
         st.mode = out.mode
-        st.joint_names = list(self.joint_names)
         model = self.ctrl.model
         st.num_contacts = model.n if model is not None else 0
-        st.f0_star = np.asarray(out.f0, dtype=float).tolist()
+        st.f0_star = _f64(out.f0)
         st.alpha = float(out.alpha)
         st.alpha_max = float(out.alpha_max) if math.isfinite(out.alpha_max) else float("inf")
-        st.delta_tau = out.delta_tau.tolist()
+        st.delta_tau = _f64(out.delta_tau)
         st.slip = out.slip
         st.qp_status = int(out.qp_status)
         st.qp_solve_time_ms = float(out.qp_solve_time_ms)
         st.qp_iterations = int(out.qp_iterations)
         st.watchdog_active = bool(out.watchdog_active)
-        reasons = [r for r in (out.watchdog_reason, "" if self.tau_base is not None else "no tau_base received yet") if r]
+        reasons = [r for r in (out.watchdog_reason, "" if cyc.has_base else "no tau_base received yet") if r]
         st.watchdog_reason = "; ".join(reasons)
-        st.grasp_model_stamp = _copy(self.model_stamp)
-        st.torque_base_stamp = _copy(self.tau_base_stamp)
+        st.grasp_model_stamp = self.model_stamp
+        st.torque_base_stamp = _stamp(self.cycle.tau_base_stamp_ns)
         self.status_pub.publish(st)
 
 

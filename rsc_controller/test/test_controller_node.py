@@ -70,6 +70,7 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
     pub_b = node.create_publisher(TorqueCommand, "hand/torque_base", RELIABLE)
     t = [10.0]
     last_slip = [0.0]
+    slip_ns: set[int] = set()
 
     def feed(slip: bool | None, contacts: bool = True) -> None:
         t[0] += 0.01
@@ -82,8 +83,11 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
         base.header.stamp = sec_to_stamp(t[0])
         pub_b.publish(base)
         if slip is not None:
-            pub_s.publish(slip_state(t[0], slip))
-            last_slip[0] = t[0]
+            # Slip stamps differ from tau_base stamps, so a command tells which drove it.
+            ts = t[0] - 0.0001
+            pub_s.publish(slip_state(ts, slip))
+            slip_ns.add(stamp_to_ns(sec_to_stamp(ts)))
+            last_slip[0] = ts
         drain()
 
     def drain() -> None:
@@ -126,6 +130,10 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
         pairs = [(s, by_stamp[stamp_to_ns(s.header.stamp)]) for s in status
                  if s.alpha > 0.5 and not s.watchdog_active and stamp_to_ns(s.header.stamp) in by_stamp]
         assert pairs, "no torque command with the stamp of a reinforcing status"
+        # One command per cycle: while the slip state is fresh each command answers one
+        # slip state (its stamp) and a tau_base alone publishes nothing.
+        fresh = [stamp_to_ns(s.header.stamp) for s in status if not s.watchdog_active]
+        assert fresh and all(k in slip_ns and len(by_stamp.get(k, [])) == 1 for k in fresh)
         st, match = pairs[-1]
         assert st.mode == "internal_force" and st.slip and st.num_contacts == 3
         np.testing.assert_allclose(st.f0_star, prof.f0, atol=1e-6)

@@ -2,19 +2,26 @@
 
 Subscribes ``contacts`` (rsc_msgs/ContactSet, reliable) and ``joint_states``
 (sensor_msgs/JointState, sensor QoS); publishes ``grasp/model`` (rsc_msgs/GraspModel,
-reliable + transient local) at once when the set of contacting pads changes and at
-``publish_rate`` otherwise, from the newest contact set, stamped with that contact
-set's stamp, as long as that contact set is younger than ``contact_timeout`` (an old
-set republished would look fresh to the controller). The model itself is
+reliable + transient local) once per contact set, stamped with that contact set's
+stamp (the controller pairs its slip decisions with models by stamp, so every set's model
+must exist); the ``publish_rate`` timer only models a set that was not modelled yet, and
+never republishes an old one (it would look fresh to the controller). The model itself is
 :class:`rsc_grasp_model.model.GraspModeler`.
 
 It never crashes on a contact set: one that cannot give a model (fewer than two
 contacts, coincident or collinear contacts, NaN, a unit error, an unknown link, a frame
 other than the palm) is published with graspable = false and the reason, and counted.
+
+The model uses the latest joint state received before it is computed. Joint states come
+at 1 kHz, models at the contact rate: the joint-state subscription has no callback
+(:class:`Polled`); each model computation first takes the joint states that arrived
+(checked one by one, malformed ones skipped with a warning, as a callback would) and
+keeps the newest valid positions.
 """
 
 from __future__ import annotations
 
+import array
 from collections import Counter
 from typing import Any
 
@@ -24,8 +31,10 @@ from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import NamedOrder
 from rsc_common.node_runtime import run_node
+from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
+from rsc_common.subscriptions import Polled, take_all
 from rsc_common.warnings import ThrottledWarner
 from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
@@ -53,6 +62,11 @@ PARAMS = (
 )
 
 
+def _f64(x: np.ndarray) -> array.array:
+    """float64[] field value without a per-element conversion (row-major)."""
+    return array.array("d", np.ascontiguousarray(x, dtype=np.float64).tobytes())
+
+
 def _as_stamp_copy(stamp: Any) -> Any:
     from builtin_interfaces.msg import Time
 
@@ -73,13 +87,13 @@ def model_message(result: GraspModelResult, header: Any, version: int) -> GraspM
     msg.joint_names = list(result.joint_names)
     msg.contact_pads = list(result.pads) if n else []
     msg.contact_links = list(result.links) if n else []
-    msg.contact_positions = result.positions.ravel().tolist()
-    msg.contact_frames = result.frames.ravel().tolist()
-    msg.grasp_matrix = result.G.ravel().tolist()
-    msg.hand_jacobian = result.J.ravel().tolist()
-    msg.null_space_basis = result.V.ravel().tolist() if n else []
-    msg.tau_min = result.tau_min.tolist()
-    msg.tau_max = result.tau_max.tolist()
+    msg.contact_positions = _f64(result.positions)
+    msg.contact_frames = _f64(result.frames)
+    msg.grasp_matrix = _f64(result.G)
+    msg.hand_jacobian = _f64(result.J)
+    msg.null_space_basis = _f64(result.V) if n else []
+    msg.tau_min = _f64(result.tau_min)
+    msg.tau_max = _f64(result.tau_max)
     msg.graspable = bool(result.graspable)
     msg.controllable = bool(result.controllable)
     msg.reason = result.reason
@@ -106,7 +120,13 @@ class GraspModelNode(Node):
         self.version = 0
         self.pub = self.create_publisher(GraspModel, "grasp/model", LATCHED, qos_overriding_options=overridable())
         self.create_subscription(ContactSet, "contacts", self.on_contacts, RELIABLE, qos_overriding_options=overridable())
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
+        # Only the newest joint state matters: taken when a model is computed.
+        self.joint_sub = self.create_subscription(
+            JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable(),
+            callback_group=Polled(),
+        )
+        self._published_stamp = None
+        self._q_by_stamp: StampedBuffer[np.ndarray] = StampedBuffer(max_age=0.05, maxlen=512)
         self.timer = self.create_timer(1.0 / float(self.params["publish_rate"]), self.on_timer)
 
     # -- parameters -----------------------------------------------------------------------
@@ -132,7 +152,20 @@ class GraspModelNode(Node):
         if q is None:
             self._warn("bad_joint_state", f"{why}; skipped")
             return
-        self.q = q
+        st = msg.header.stamp
+        if self._q_by_stamp.put(st.sec + st.nanosec * 1e-9, q) or not len(self._q_by_stamp):
+            self.q = q
+
+    def take_joints(self, stamp: float | None = None) -> None:
+        """Take the joint states that arrived since the last model; with ``stamp`` (a
+        contact set's), use the joint state stamped at or before it if there is one
+        (rsc_common.pairing: by stamp, not by arrival), else the newest valid one."""
+        for msg in take_all(self.joint_sub):
+            self.on_joints(msg)
+        if stamp is not None:
+            q = self._q_by_stamp.at(stamp)
+            if q is not None:
+                self.q = q
 
     def on_contacts(self, msg: ContactSet) -> None:
         self.counts["contact_sets"] += 1
@@ -142,7 +175,10 @@ class GraspModelNode(Node):
         if pads != self._pads:
             self._pads = pads
             self.version += 1
-            self.publish_model()
+        # One model per contact set, stamped with it: a consumer pairs models with its
+        # decisions by stamp (rsc_controller), so each set's model must exist, whenever
+        # it is computed (a timer on a lockstep simulator's clock stops while it waits).
+        self.publish_model()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -154,7 +190,8 @@ class GraspModelNode(Node):
             # Republishing an old contact set would look fresh downstream.
             self.counts["contacts_stale"] += 1
             return
-        self.publish_model()
+        if self._published_stamp != self.latest.header.stamp:
+            self.publish_model()  # a set not modelled yet (never, while every set is)
 
     # -- model ----------------------------------------------------------------------------
     def compute(self, msg: ContactSet) -> GraspModelResult:
@@ -169,6 +206,7 @@ class GraspModelNode(Node):
             nrm[i] = (c.normal.x, c.normal.y, c.normal.z)
         pads = [c.pad_name for c in msg.contacts]
         links = [c.link or c.pad_name for c in msg.contacts]
+        self.take_joints(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         # Two separated blobs on one pad are two contacts of the same link (the contact
         # estimator reports them so); coincident ones are refused by min_separation.
         try:
@@ -187,6 +225,7 @@ class GraspModelNode(Node):
         result = self.compute(msg)
         self.pub.publish(model_message(result, msg.header, self.version))
         self.counts["published"] += 1
+        self._published_stamp = msg.header.stamp
 
 
 def main(args: list[str] | None = None) -> int:

@@ -112,9 +112,35 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
         # 4. Still alive and correct afterwards.
         out = exchange(contact_set(4.0, grasp.positions, grasp.normals, grasp.pads), want=lambda m: m.controllable)
         assert out.graspable and out.controllable
+
+        # 5. The model follows the joint state stamped at or before its contact set (taken
+        #    when it is computed); a malformed one is skipped with a warning.
+        q2 = grasp.q.copy()
+        q2[1] += 0.05
+        ref2 = GraspModeler(kin).update(grasp.positions, grasp.normals, grasp.pads, q2)
+        broken = joint_state(4.5, q2)
+        broken.position = [0.0] * 3
+
+        def uses_q2(m: GraspModel) -> bool:
+            J = matrix_from(m.hand_jacobian, 3 * m.num_contacts, m.num_joints, "J")
+            return bool(np.allclose(J, ref2.J, atol=1e-12))
+
+        set5 = contact_set(5.0, grasp.positions, grasp.normals, grasp.pads)
+        key5 = stamp_to_ns(set5.header.stamp)
+
+        def step5() -> None:
+            pub_j.publish(broken)
+            pub_j.publish(joint_state(4.5, q2))
+            pub_c.publish(set5)
+            ex.spin_once(timeout_sec=0.05)
+
+        assert wait_for(lambda: key5 in got and uses_q2(got[key5]), 30.0, spin=step5), "model did not follow q2"
+        assert not np.allclose(ref2.J, ref.J)
         assert proc.poll() is None
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
         code = stop_process(proc)
-    assert code == 0
+    log = proc.stdout.read().decode() if proc.stdout else ""
+    assert code == 0, log
+    assert "joint state with 14 names but 3 positions" in log

@@ -13,7 +13,16 @@
 #
 # Invariants: len(joint_names) == len(effort); len(delta_effort) is 0 or len(effort).
 
+# stamp_source: what header.stamp is the stamp of. A lockstep simulator waits for, and
+#   applies, only the commands that answer a slip decision (STAMP_SLIP_STATE; 0 = not
+#   stated, counted as such for publishers that predate the field).
+uint8 STAMP_UNSPECIFIED = 0
+uint8 STAMP_SLIP_STATE = 1    # the PzE stamp of the slip state that drove the cycle
+uint8 STAMP_TORQUE_BASE = 2   # the slip state is stale: the stamp of the tau_base it follows
+uint8 STAMP_UPSTREAM = 3      # the upstream's own cycle (hand/torque_base)
+
 std_msgs/Header header
+uint8 stamp_source
 string[] joint_names
 float64[] effort              # [N m] commanded joint torque
 float64[] delta_effort        # [N m] increment over the upstream torque (see above)

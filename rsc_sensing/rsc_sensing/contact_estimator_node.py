@@ -1,13 +1,19 @@
 """Node ``contact_estimator``: PzR taxel frames + joint states in, contact set out.
 
 Subscribes ``tactile/pzr/frames`` (rsc_msgs/PzrFrame, sensor QoS) and ``joint_states``
-(sensor_msgs/JointState, sensor QoS), publishes ``contacts`` (rsc_msgs/ContactSet,
-reliable) once per PzR frame, stamped with the PzR frame's stamp, positions and normals
-in the palm frame. The joint state used is the buffered one nearest in time to the PzR
-stamp; if it is farther than ``max_joint_state_age`` the kinematics is stale and every
-pad is dropped (detection state still advances). Pads that cannot be used (missing,
-wrong size, non-finite taxels, unknown name, pitch mismatch, duplicates) are dropped
-and listed in ``dropped_pads`` / ``dropped_reasons``, with a throttled warning.
+(sensor_msgs/JointState, sensor QoS, history ``joint_buffer_size``), publishes
+``contacts`` (rsc_msgs/ContactSet, reliable) once per PzR frame, stamped with the PzR
+frame's stamp, positions and normals in the palm frame. The joint state used is the
+buffered one nearest in time to the PzR stamp; if it is farther than
+``max_joint_state_age`` the kinematics is stale and every pad is dropped (detection
+state still advances). Pads that cannot be used (missing, wrong size, non-finite
+taxels, unknown name, pitch mismatch, duplicates) are dropped and listed in
+``dropped_pads`` / ``dropped_reasons``, with a throttled warning.
+
+Joint states come at 1 kHz, PzR frames at ~100 Hz: the joint-state subscription has no
+callback (:class:`Polled`). Its messages wait in the middleware's history, and each PzR
+frame first takes those that arrived into the buffer (checked and reordered one by one,
+malformed ones skipped with a warning, as a callback would), then picks the nearest.
 
 The estimation itself is :class:`rsc_sensing.contact_estimation.ContactEstimator`.
 """
@@ -22,12 +28,14 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import NamedOrder, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.subscriptions import Polled, take_all
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import Contact, ContactSet, PzrFrame
@@ -71,7 +79,8 @@ class ContactEstimatorNode(Node):
             raise ParameterRefused(str(exc)) from exc
         self.estimator = ContactEstimator(config=config)
         self.pad = self.estimator.hand.pad
-        self.joints: deque[tuple[float, Time, np.ndarray]] = deque(maxlen=int(self.params["joint_buffer_size"]))
+        size = int(self.params["joint_buffer_size"])
+        self.joints: deque[tuple[float, Time, np.ndarray]] = deque(maxlen=size)
         self._joints = NamedOrder(JOINT_NAMES, "joint state", "positions")
         #: Counts of frames, publications and each kind of problem (for tests and diagnostics).
         self.counts: Counter[str] = Counter()
@@ -80,7 +89,13 @@ class ContactEstimatorNode(Node):
         self.create_subscription(
             PzrFrame, "tactile/pzr/frames", self.on_frame, SENSOR, qos_overriding_options=overridable()
         )
-        self.create_subscription(JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable())
+        # Taken at each PzR frame: the middleware keeps as many as the buffer does.
+        joint_qos = QoSProfile(history=SENSOR.history, depth=size, reliability=SENSOR.reliability,
+                               durability=SENSOR.durability)
+        self.joint_sub = self.create_subscription(
+            JointState, "joint_states", self.on_joints, joint_qos, qos_overriding_options=overridable(),
+            callback_group=Polled(),
+        )
 
     # -- parameters -----------------------------------------------------------------------
     def _on_params(self, changes: dict[str, Any]) -> str | None:
@@ -101,7 +116,13 @@ class ContactEstimatorNode(Node):
             return
         self.joints.append((stamp_to_sec(msg.header.stamp), msg.header.stamp, q))
 
+    def take_joints(self) -> None:
+        """Buffer the joint states that arrived since the last PzR frame."""
+        for msg in take_all(self.joint_sub):
+            self.on_joints(msg)
+
     def _nearest_joints(self, t: float) -> tuple[np.ndarray | None, Time, str]:
+        self.take_joints()
         if not self.joints:
             return None, Time(), "no joint state received"
         tj, stamp, q = min(self.joints, key=lambda item: abs(item[0] - t))

@@ -70,6 +70,23 @@ PARAMS = (
         high=1.0,
         read_only=True,
     ),
+    ParamSpec(
+        "sync_start",
+        0.0,
+        "Lockstep: sim time of the first period boundary that waits; set it to the time the first slip "
+        "decision can exist (one PzE feature window streamed: 64 samples = 6.4 ms, so 8 ms) [s].",
+        low=0.0,
+        high=10.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        "start_timeout",
+        30.0,
+        "Longest wall-clock wait before the first step for the graph to listen (lockstep with sync, or realtime "
+        "with start_when_live); then the bridge starts anyway, with a warning [s].",
+        low=0.001,
+        high=600.0,
+    ),
     ParamSpec("sync_timeout", 1.0, "Lockstep: longest wall-clock wait for a torque command [s].", low=0.001, high=60.0),
     ParamSpec(
         "wait_for_observer",
@@ -86,6 +103,15 @@ PARAMS = (
         "subscriber and a torque-command publisher exists; then hold the object in the fixture (the bench protocol "
         "waits) until the graph is live: a controller/status without watchdog and a torque command within "
         "live_timeout (wall), as a lab starts the traction once the hand is up.",
+        read_only=True,
+    ),
+    ParamSpec("observers", 1, "wait_for_observer: how many matched bench/state subscribers to wait for [1].",
+              low=1, high=100, read_only=True),
+    ParamSpec(
+        "wait_for_subscribers",
+        [""],
+        "Before the first step (lockstep with sync, or realtime with start_when_live) also wait until these "
+        "topics have a subscriber: the graph's intermediate stages, so a trial starts with every node listening.",
         read_only=True,
     ),
     ParamSpec("live_timeout", 0.05, "Realtime: the graph is live if status and command arrived within this [s].",
@@ -188,7 +214,8 @@ class _Reused:
         # The upstream torque adds nothing on top of itself: delta_effort = 0 (not empty:
         # an empty float64[] followed by a string makes rclpy's serialized buffer 4 bytes
         # longer than the CDR content, which the rosbags reader refuses).
-        self.base = TorqueCommand(joint_names=list(JOINT_NAMES), delta_effort=[0.0] * len(JOINT_NAMES), source="upstream")
+        self.base = TorqueCommand(joint_names=list(JOINT_NAMES), delta_effort=[0.0] * len(JOINT_NAMES), source="upstream",
+                                  stamp_source=TorqueCommand.STAMP_UPSTREAM)
         self.base.header.frame_id = M.FRAME
 
 
@@ -237,7 +264,7 @@ class SimBridgeNode(Node):
         self.pzr_pub = self.create_publisher(PzrFrame, "tactile/pzr/frames", SENSOR, qos_overriding_options=qo)
         self.bench_pub = self.create_publisher(BenchState, "bench/state", RELIABLE, qos_overriding_options=qo)
         self.base_pub = self.create_publisher(TorqueCommand, "hand/torque_base", RELIABLE, qos_overriding_options=qo)
-        self.create_subscription(
+        self.cmd_sub = self.create_subscription(
             TorqueCommand, "hand/torque_command", self.on_command, RELIABLE, qos_overriding_options=qo
         )
         self.duration = p["duration"] or self.sim.duration
@@ -246,10 +273,14 @@ class SimBridgeNode(Node):
         self.cmd: tuple[np.ndarray, np.ndarray | None] | None = None  # (effort, delta_effort or None)
         self.cmd_arrival = -math.inf  # sim time of arrival
         self.rejected = 0
+        self.not_answers = 0  # lockstep: commands not answering a slip decision (ignored)
+        self.start_timeouts = 0
         self.realtime = p["time_mode"] == "realtime"
         wall = time.monotonic
         self.gate: LockstepGate[tuple[np.ndarray, np.ndarray | None]] = LockstepGate(
-            self.sync_steps, self.sim.dt, p["sync_slack"], p["sync_timeout"], wall
+            self.sync_steps, self.sim.dt, p["sync_slack"], p["sync_timeout"], wall,
+            start_step=round(p["sync_start"] / self.sim.dt),
+            first_timeout=p["start_timeout"],
         )
         self.pacer = RealtimePacer(self.sim.dt, p["real_time_factor"], p["max_steps_per_tick"], p["max_lag"], wall)
         self.live = LiveGate(p["live_timeout"], wall)
@@ -294,7 +325,12 @@ class SimBridgeNode(Node):
         self.live.on_command()
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         if self.sync_steps and not self.realtime:
-            # Deterministic lockstep: commands take effect only at period boundaries.
+            # Deterministic lockstep: commands take effect only at period boundaries, and
+            # only those that answer a slip decision (a controller following tau_base while
+            # its slip input is stale would otherwise let the simulation run ahead of it).
+            if msg.stamp_source not in (TorqueCommand.STAMP_SLIP_STATE, TorqueCommand.STAMP_UNSPECIFIED):
+                self.not_answers += 1
+                return
             if not self.gate.offer(stamp, (tau, delta), self.sim.t):
                 self._warn("future", f"torque command stamped {stamp:.6f} s, after sim time {self.sim.t:.6f} s + "
                            f"{self.gate.future_slack:g} s: ignored by the lockstep gate "
@@ -315,20 +351,32 @@ class SimBridgeNode(Node):
         if not (self.sync_steps and not self.realtime) and not self.start_when_live:
             return True
         sub = lambda topic: self.count_subscribers(self.resolve_topic_name(topic)) > 0  # noqa: E731
+        # The graph downstream is up (discovered), and this bridge's own streams are matched
+        # to their readers (a sample sent before the match is lost): every trial starts
+        # with every node listening, on a loaded machine too.
         need = {
-            "a torque-command publisher": self.count_publishers(self.resolve_topic_name("hand/torque_command")) > 0,
-            "a torque-base subscriber": sub("hand/torque_base"),
+            "a matched torque-command publisher": self.cmd_sub.get_publisher_count() > 0,
+            "a matched torque-base subscriber": self.base_pub.get_subscription_count() > 0,
+            "a matched tactile/pze/raw subscriber": self.pze_pub.get_subscription_count() > 0,
+            "a matched joint_states subscriber": self.joint_pub.get_subscription_count() > 0,
+            "a matched tactile/pzr/frames subscriber": self.pzr_pub.get_subscription_count() > 0,
         }
-        if self.realtime:
-            need.update({f"a {t} subscriber": sub(t) for t in ("tactile/pze/raw", "joint_states", "tactile/pzr/frames")})
+        # The stages between the sensor streams and the controller (the graph configures them).
+        need.update({f"a {t} subscriber": sub(t) for t in self.params["wait_for_subscribers"] if t})
+        if not self.params["tactile"]:
+            for k in ("a matched tactile/pze/raw subscriber", "a matched tactile/pzr/frames subscriber"):
+                need.pop(k)
         if self.params["wait_for_observer"]:
-            need["a matched bench/state subscriber"] = self.bench_pub.get_subscription_count() > 0
+            n = self.params["observers"]
+            need[f"{n} matched bench/state subscriber(s)"] = self.bench_pub.get_subscription_count() >= n
         missing = [k for k, ok in need.items() if not ok]
         if not missing:
-            self.gate.stop_waiting()
             return True
-        if self.gate.wait_expired():
-            self._warn("sync", f"waited {self.params['sync_timeout']} s (wall) for {' and '.join(missing)}: "
+        if self._start_wait is None:
+            self._start_wait = time.monotonic()
+        if time.monotonic() - self._start_wait >= self.params["start_timeout"]:
+            self.start_timeouts += 1
+            self._warn("sync", f"waited {self.params['start_timeout']} s (wall) for {' and '.join(missing)}: "
                        "none; starting anyway")
             return True
         return False
@@ -474,8 +522,9 @@ class SimBridgeNode(Node):
                      f"schedule slipped {self.pacer.slipped_s * 1e3:.0f} ms in {self.pacer.slips} slips, bench held "
                      f"{self.bench_held_steps * self.sim.dt * 1e3:.0f} ms for the graph")
         self.get_logger().info(
-            f"scenario done at t = {self.sim.t:.3f} s ({self.rejected} rejected commands, {self.gate.timeouts} sync timeouts, "
-            f"{self.gate.ignored_future} future-stamped commands ignored{extra})"
+            f"scenario done at t = {self.sim.t:.3f} s ({self.rejected} rejected commands, {self.gate.timeouts + self.start_timeouts} sync timeouts, "
+            f"{self.gate.ignored_future} future-stamped commands ignored, {self.not_answers} not answering a slip "
+            f"decision{extra})"
         )
         if self.params["exit_on_end"]:
             self.context.try_shutdown()

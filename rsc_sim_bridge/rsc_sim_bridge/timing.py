@@ -7,7 +7,8 @@
   same sim-time latency, and gives the same trajectory, whatever the machine's load.
   Commands stamped in the future (after the current sim time plus ``future_slack``) can
   never answer a period: they are ignored and counted, so one bad stamp cannot open the
-  gate for the rest of a trial.
+  gate for the rest of a trial. Boundaries before ``start_step`` do not wait: no slip
+  decision can exist before one feature window of samples has been streamed.
 - :class:`RealtimePacer`: the wall-clock schedule of the ``realtime`` mode. Steps are due
   at ``wall0 + k dt / factor``; a tick runs what is due, at most ``max_steps`` of it. A
   simulation that falls behind by more than ``max_lag`` of sim time does not burst to
@@ -54,6 +55,8 @@ class LockstepGate(Generic[C]):
     timeout: float
     clock: Callable[[], float]
     future_slack: float = 0.5
+    start_step: int = 0  # boundaries before this step do not wait (no decision can exist yet)
+    first_timeout: float = 0.0  # [s] bound of the waits before the first command (0: timeout)
     pending: list[tuple[float, C]] = field(default_factory=list)
     newest_stamp: float = -math.inf
     lost: bool = False  # a wait timed out: open loop until a command for the current period arrives
@@ -72,7 +75,7 @@ class LockstepGate(Generic[C]):
 
     def boundary(self, k: int) -> bool:
         """True if step ``k`` ends a period (a decision point)."""
-        return self.sync_steps > 0 and k > 0 and k % self.sync_steps == 0
+        return self.sync_steps > 0 and k > 0 and k >= self.start_step and k % self.sync_steps == 0
 
     def check(self, k: int) -> tuple[str, C | None]:
         """May step ``k`` run? ("go" | "wait" | "timeout" | "resumed", command to apply or None)."""
@@ -93,11 +96,17 @@ class LockstepGate(Generic[C]):
         return "wait", None
 
     def wait_expired(self) -> bool:
-        """Start or continue a bounded wait; True (and counted) once it timed out."""
+        """Start or continue a bounded wait; True (and counted) once it timed out.
+
+        Until the first command has been offered the bound is ``first_timeout``: the first
+        decision of a graph (a detector's first inference, JIT and allocations included)
+        takes far longer than the next ones, on a loaded machine seconds.
+        """
         now = self.clock()
         if self._waiting_since is None:
             self._waiting_since = now
-        if now - self._waiting_since >= self.timeout:
+        bound = self.timeout if math.isfinite(self.newest_stamp) else max(self.timeout, self.first_timeout)
+        if now - self._waiting_since >= bound:
             self.timeouts += 1
             self._waiting_since = None
             return True

@@ -214,6 +214,8 @@ def test_sim_bridge_lockstep_without_a_loop_times_out_once_then_runs_open_loop(t
             "-p",
             "sync_timeout:=0.2",
             "-p",
+            "start_timeout:=0.2",
+            "-p",
             "duration:=0.3",
             "-p",
             "exit_on_end:=true",

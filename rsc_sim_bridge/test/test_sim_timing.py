@@ -88,3 +88,10 @@ def test_live_gate_needs_a_healthy_status_and_a_command_recently():
     g.on_status(False)
     clk.t = 0.06
     assert not g.live()  # both are old now
+
+
+def test_boundaries_before_the_start_step_do_not_wait():
+    clk = Clock()
+    g = LockstepGate(sync_steps=2, dt=0.001, slack=0.0016, timeout=1.0, clock=clk, start_step=8)
+    assert [g.check(k)[0] for k in (2, 4, 6)] == ["go", "go", "go"]
+    assert g.check(8)[0] == "wait"

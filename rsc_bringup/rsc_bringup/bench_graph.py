@@ -1,0 +1,704 @@
+"""``./rsc bench graph``: the product nodes' own capacity on the wall clock, no simulator.
+
+A recorded bag's sensor topics (``tactile/pze/raw`` PzeChunk, ``joint_states``,
+``tactile/pzr/frames``, ``hand/torque_base``, as the recorded CDR bytes) are played on
+the WALL clock at x1, x2, x4, ... into the five product nodes (pze_stream,
+slip_detector, contact_estimator, grasp_model, internal_force_controller: the
+``closed_loop`` graph minus sim_bridge, ``use_sim_time`` false, no /clock, the nodes'
+own QoS (the graph file's lockstep ``qos_overrides`` dropped; ``--set`` adds any)), started as
+separate processes (:class:`rsc_bringup.runner.GraphRunner`) and, second mode, composed
+on one executor in one process (:func:`rsc_bringup.composed.run_composed`, through
+``rsc graph run --composed``). Every (mode, rate) run starts a fresh graph in a ROS
+domain of its own (domain_coordinator) with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+
+Playing. Message i is due at ``w0 + (t_i - t_0) / F`` (wall, monotonic), t_i its bag
+time: the header stamp, except a PzE chunk, which is due when its last sample period
+ends (``stamp + num_samples / sample_rate``), as a sensor delivers it; equal times go
+in the bridge's order (PzE, joints, PzR, tau_base). The player sleeps until a message
+is due and never spins during the play, so it cannot delay the graph; it keeps, per
+PzE chunk, the wall time (CLOCK_REALTIME) just before it published it.
+
+Observing. A probe in the same process subscribes (raw, deep queues: reliable where
+the publisher is, best effort with a deep history on the best-effort feature frames)
+``hand/torque_command``, ``slip/state``, ``tactile/pze/features``, ``contacts`` and
+``grasp/model``, and takes each message's DDS reception time (``received_timestamp``
+of the message info, CLOCK_REALTIME, stamped by the middleware on arrival, so the
+probe's own Python does not enter the figures). Messages are taken after the play.
+A torque command's header stamp is the PzE stamp of the slip state that drove it (the
+newest sample of the feature window), so its latency is its reception time minus the
+publish time of the PzE chunk that holds that sample (the first command per stamp
+counts). Commands whose stamp is no feature frame's (tau_base stamps: watchdog
+fallback) are counted apart (``commands_fallback``).
+
+Before playing, the run waits (on conditions, with a timeout) until every node is in
+the graph, every node has its input subscriptions, every player publisher is matched
+with every subscriber discovered on its topic and every probe subscription with a
+publisher; then it primes the graph (:func:`prime`): inputs stamped before the slice go
+through until every stage has answered, which proves the links between the nodes are
+matched too, and a rejected one-channel chunk restarts pze_stream's stream. To leave
+room for the priming, a slice stamped before 2 s has every header stamp shifted by
+whole seconds (``slice.stamps_shifted_s``); nothing else in the recorded bytes changes.
+
+Report (JSON, and a table on stderr). Top level: ``bag``, ``slice`` (``start_s``,
+``duration_s``, ``messages`` per input topic, ``pze_samples``, ``stamps_shifted_s``), ``rates``, ``modes``,
+``machine`` (``cpus``, ``loadavg_before``, ``loadavg_after``), ``runs[mode][rate]``,
+``capacity_factor[mode]``, ``targets``. Each run: ``rate``, ``achieved_rate`` (bag
+seconds per wall second over the play), ``max_lateness_ms`` (the player behind its
+schedule), ``latency_ms`` (``p50``, ``p95``, ``p99``, ``max``, ``n``: sensor stamp ->
+torque command, wall clock), ``hops_ms`` (p50/p99 of chunk -> feature frame and chunk
+-> slip state), ``p99_ratio_to_x1``, ``topics`` (``expected``, ``received``,
+``dropped`` for ``features`` = samples/hop, ``slip_states`` = features, ``contacts`` =
+PzR frames, ``commands`` = slip states; ``grasp_models`` received only),
+``commands_total``, ``commands_fallback``, ``cpu_s`` (per node process, or
+``composed``, and ``player``: utime + stime from /proc/<pid>/stat over the play),
+``cpu_percent`` (the same per play wall second), ``play_wall_s``, ``priming_attempts``, ``priming_s``,
+``ok`` (no drop and p99 <= 10 ms), ``exit_codes``, ``loadavg_1min``; or ``error``. ``capacity_factor``: the largest rate
+that is ok with every lower rate tested ok too (0 if x1 fails).
+
+Timings are wall-clock figures of whatever else the machine runs: the JSON carries the
+load average; compare runs of one invocation, not across machines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import array
+import bisect
+import gc
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rsc_bringup.graph import GraphSpec, load_graph
+
+RAW, JOINTS, PZR, BASE = "/tactile/pze/raw", "/joint_states", "/tactile/pzr/frames", "/hand/torque_base"
+FEATURES, SLIP, CONTACTS, MODEL, CMD = (
+    "/tactile/pze/features", "/slip/state", "/contacts", "/grasp/model", "/hand/torque_command",
+)
+#: Played topics, in the bridge's publishing order (ties of due times keep it).
+INPUTS = (RAW, JOINTS, PZR, BASE)
+#: Each node's input subscriptions that must exist before the play starts.
+NODE_INPUTS = {
+    "pze_stream": (RAW,),
+    "slip_detector": (FEATURES, JOINTS),
+    "contact_estimator": (PZR, JOINTS),
+    "grasp_model": (CONTACTS, JOINTS),
+    "internal_force_controller": (MODEL, SLIP, BASE),
+}
+P99_TARGET_MS = 10.0
+#: Header stamps below this are the priming's; a slice that starts earlier is shifted.
+PRIME_ROOM_NS = 2_000_000_000
+DEFAULT_BAG = "bags/closed_loop_tri_asym_10N_seed0"
+
+
+# -- the bag ------------------------------------------------------------------------------
+@dataclass
+class Recording:
+    """A slice of a bag's sensor topics, in play order."""
+
+    due_ns: np.ndarray  # (N,) int64 bag time at which each message is due [ns]
+    topic: list[str]
+    raw: list[bytes]
+    chunk_stamp_ns: np.ndarray  # (C,) PzE chunk stamps (sample 0), increasing [ns]
+    chunk_index: np.ndarray  # (C,) position of each chunk in the play order
+    pze_samples: int
+    counts: dict[str, int] = field(default_factory=dict)
+    first_stamp_ns: int = 0  # the earliest header stamp of the slice (after the shift)
+    shift_s: int = 0  # whole seconds added to every header stamp (room for the priming)
+
+
+def cdr_stamp_ns(data: bytes) -> int:
+    """header.stamp [ns] of a CDR-serialized message whose first field is a std_msgs/Header."""
+    fmt = "<iI" if data[1] == 1 else ">iI"  # encapsulation CDR_LE / CDR_BE
+    sec, nanosec = struct.unpack_from(fmt, data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def shift_stamp(data: bytes, seconds: int) -> bytes:
+    """The same CDR message with ``seconds`` added to its header.stamp.sec."""
+    out = bytearray(data)
+    fmt = "<i" if data[1] == 1 else ">i"
+    struct.pack_into(fmt, out, 4, struct.unpack_from(fmt, data, 4)[0] + seconds)
+    return bytes(out)
+
+
+def load_recording(bag: Path, start: float = 0.0, duration: float | None = None) -> Recording:
+    """The sensor messages of ``bag`` due in [start, start + duration) (bag time, s, from its first)."""
+    from mcap.reader import make_reader
+    from rclpy.serialization import deserialize_message
+
+    from rsc_msgs.msg import PzeChunk
+    from rsc_slip_detector.replay import mcap_files
+
+    items: list[tuple[int, int, str, bytes, int]] = []
+    for f in mcap_files(Path(bag)):
+        with open(f, "rb") as fh:
+            for _schema, channel, message in make_reader(fh).iter_messages():
+                topic = "/" + channel.topic.lstrip("/")
+                if topic not in INPUTS:
+                    continue
+                data = bytes(message.data)
+                stamp = cdr_stamp_ns(data)
+                due, n = stamp, 0
+                if topic == RAW:
+                    msg = deserialize_message(data, PzeChunk)
+                    n = int(msg.num_samples)
+                    due = stamp + round(n / float(msg.sample_rate) * 1e9)
+                items.append((due, INPUTS.index(topic), topic, data, n))
+    if not items:
+        raise ValueError(f"bag {bag} has none of the topics {list(INPUTS)}")
+    items.sort(key=lambda it: (it[0], it[1]))
+    t0 = items[0][0] + round(start * 1e9)
+    t1 = t0 + round(duration * 1e9) if duration is not None else None
+    items = [it for it in items if it[0] >= t0 and (t1 is None or it[0] < t1)]
+    if not any(it[2] == RAW for it in items):
+        raise ValueError(f"no {RAW} message in the slice start={start} s, duration={duration} s of {bag}")
+    # The priming (see run_once) is stamped before the slice: make room for it.
+    first = min(cdr_stamp_ns(it[3]) for it in items)
+    shift = max(0, -(-(PRIME_ROOM_NS - first) // 1_000_000_000))
+    if shift:
+        items = [(d + shift * 1_000_000_000, k, t, shift_stamp(b, shift), n) for d, k, t, b, n in items]
+    chunks = [(cdr_stamp_ns(it[3]), i) for i, it in enumerate(items) if it[2] == RAW]
+    rec = Recording(
+        due_ns=np.array([it[0] for it in items], dtype=np.int64),
+        topic=[it[2] for it in items],
+        raw=[it[3] for it in items],
+        chunk_stamp_ns=np.array([c[0] for c in chunks], dtype=np.int64),
+        chunk_index=np.array([c[1] for c in chunks], dtype=np.int64),
+        pze_samples=sum(it[4] for it in items),
+    )
+    if np.any(np.diff(rec.chunk_stamp_ns) <= 0):
+        raise ValueError(f"{bag}: PzE chunk stamps are not increasing")
+    rec.counts = {t: rec.topic.count(t) for t in INPUTS}
+    rec.first_stamp_ns, rec.shift_s = first + shift * 1_000_000_000, shift
+    return rec
+
+
+def bench_graph_spec(overrides: list[str] | None = None) -> GraphSpec:
+    """``closed_loop`` without sim_bridge, on the wall clock (nothing publishes /clock), with
+    the nodes' own QoS: the graph file's ``qos_overrides`` serve the lockstep simulator
+    (which waits for the graph); a hand does not wait. ``overrides`` (``node.param=value``)
+    apply last."""
+    g = load_graph("closed_loop")
+    g.nodes = [n for n in g.nodes if n.name != "sim_bridge"]
+    g.name, g.use_sim_time = "bench_graph", False
+    for n in g.nodes:
+        n.required = False
+        n.parameters = {k: v for k, v in n.parameters.items() if k != "use_sim_time" and not k.startswith("qos_overrides.")}
+    g.connections = [c for c in dict.fromkeys([*g.connections, JOINTS])]
+    return g.with_overrides(overrides or [])
+
+
+def graph_yaml(g: GraphSpec) -> dict[str, Any]:
+    return {
+        "name": g.name, "use_sim_time": g.use_sim_time, "connections": list(g.connections),
+        "nodes": [{"package": n.package, "executable": n.executable, "name": n.name, "namespace": n.namespace,
+                   "parameters": dict(n.parameters), "remappings": dict(n.remappings)} for n in g.nodes],
+    }
+
+
+def expected_features(samples: int) -> int:
+    """Frames pze_stream makes from ``samples`` continuous samples (its default window and hop)."""
+    from rsc_sensing.pze_stream_node import PARAMS
+
+    d = {p.name: p.default for p in PARAMS}
+    w, h = int(d["window_samples"]), int(d["hop_samples"])
+    return 0 if samples < w else (samples - w) // h + 1
+
+
+# -- process accounting -------------------------------------------------------------------
+_TICK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process [s] (NaN if it is gone)."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return float("nan")
+    fields = text[text.rfind(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / _TICK
+
+
+def _stats(values_ms: list[float]) -> dict[str, float]:
+    a = np.asarray(values_ms, dtype=float)
+    if a.size == 0:
+        return {"p50": float("nan"), "p95": float("nan"), "p99": float("nan"), "max": float("nan"), "n": 0}
+    p50, p95, p99 = np.percentile(a, [50, 95, 99])
+    return {"p50": float(p50), "p95": float(p95), "p99": float(p99), "max": float(a.max()), "n": int(a.size)}
+
+
+# -- one run ------------------------------------------------------------------------------
+class Probe:
+    """Publishers of the played topics and raw, deep subscriptions to the graph's outputs."""
+
+    def __init__(self, node: Any, depth: int) -> None:
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        from rsc_common.qos import RELIABLE, SENSOR
+        from rsc_msgs.msg import ContactSet, GraspModel, PzeChunk, PzeFeatures, PzrFrame, SlipState, TorqueCommand
+
+        self.node = node
+        self.pubs = {
+            RAW: node.create_publisher(PzeChunk, RAW, SENSOR),
+            JOINTS: node.create_publisher(JointState, JOINTS, SENSOR),
+            PZR: node.create_publisher(PzrFrame, PZR, SENSOR),
+            BASE: node.create_publisher(TorqueCommand, BASE, RELIABLE),
+        }
+        deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        deep_be = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.got: dict[str, list[tuple[int, int]]] = {t: [] for t in (FEATURES, SLIP, CONTACTS, MODEL, CMD)}
+        self.subs = []
+        for topic, typ, qos in ((FEATURES, PzeFeatures, deep_be), (SLIP, SlipState, deep), (CONTACTS, ContactSet, deep),
+                                (MODEL, GraspModel, deep), (CMD, TorqueCommand, deep)):
+            self.subs.append(node.create_subscription(typ, topic, self._recorder(self.got[topic]), qos, raw=True))
+
+    @staticmethod
+    def _recorder(out: list[tuple[int, int]]) -> Callable[[bytes, dict], None]:
+        def on_message(data: bytes, info: dict) -> None:
+            out.append((cdr_stamp_ns(data), int(info["received_timestamp"])))
+
+        return on_message
+
+    def not_ready(self) -> list[str]:
+        """What keeps the play from starting (empty when ready)."""
+        node = self.node
+        out = []
+        for name, topics in NODE_INPUTS.items():
+            for t in topics:
+                if not any(i.node_name == name for i in node.get_subscriptions_info_by_topic(t)):
+                    out.append(f"{name} has no subscription on {t}")
+        for t, pub in self.pubs.items():
+            found = len(node.get_subscriptions_info_by_topic(t))
+            if found == 0 or pub.get_subscription_count() < found:
+                out.append(f"{t}: {pub.get_subscription_count()} of {found} subscribers matched")
+        for sub in self.subs:
+            if sub.get_publisher_count() == 0:
+                out.append(f"probe subscription {sub.topic_name} has no publisher")
+        return out
+
+
+def play(rec: Recording, pubs: dict[str, Any], rate: float) -> tuple[np.ndarray, dict[str, float]]:
+    """Publish ``rec`` at ``rate`` x bag time; the wall time [ns, CLOCK_REALTIME] of each publish."""
+    n = len(rec.raw)
+    offs = ((rec.due_ns - rec.due_ns[0]) / rate).astype(np.int64).tolist()
+    publish = [pubs[t].publish for t in rec.topic]
+    raw = rec.raw
+    sent = [0] * n
+    late = 0
+    gc_was = gc.isenabled()
+    gc.disable()  # no collector pause inside the measurement
+    try:
+        w0 = time.monotonic_ns() + 2_000_000
+        for i in range(n):
+            due = w0 + offs[i]
+            now = time.monotonic_ns()
+            if due > now:
+                time.sleep((due - now) * 1e-9)
+            else:
+                late = max(late, now - due)
+            sent[i] = time.time_ns()
+            publish[i](raw[i])
+    finally:
+        if gc_was:
+            gc.enable()
+    sent_ns = np.array(sent, dtype=np.int64)
+    span_wall = (sent_ns[-1] - sent_ns[0]) * 1e-9
+    span_bag = (rec.due_ns[-1] - rec.due_ns[0]) * 1e-9
+    return sent_ns, {
+        "achieved_rate": span_bag / span_wall if span_wall > 0 else float("nan"),
+        "max_lateness_ms": late * 1e-6,
+        "play_wall_s": span_wall,
+    }
+
+
+def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]]) -> dict[str, Any]:
+    """Counts, drops and latencies of one run (see the module docstring)."""
+    chunk_sent = sent_ns[rec.chunk_index]
+    stamps = rec.chunk_stamp_ns.tolist()
+
+    def since_chunk(stamp: int, recv: int) -> float | None:
+        i = bisect.bisect_right(stamps, stamp + 1000) - 1  # 1 us: stamps rounded to the ns
+        return None if i < 0 else (recv - int(chunk_sent[i])) * 1e-6
+
+    def first_per_stamp(msgs: list[tuple[int, int]]) -> dict[int, int]:
+        out: dict[int, int] = {}
+        for s, r in msgs:
+            if s >= rec.first_stamp_ns and (s not in out or r < out[s]):
+                out[s] = r
+        return out
+
+    feats, slips, cmds = first_per_stamp(got[FEATURES]), first_per_stamp(got[SLIP]), first_per_stamp(got[CMD])
+    frame_stamps = set(feats) | set(slips)
+    driven = {s: r for s, r in cmds.items() if s in frame_stamps}
+    lat = [v for s, r in driven.items() if (v := since_chunk(s, r)) is not None]
+    n_feat = expected_features(rec.pze_samples)
+    expected = {"features": n_feat, "slip_states": n_feat, "contacts": rec.counts[PZR], "commands": n_feat}
+    received = {"features": len(feats), "slip_states": len(slips), "contacts": len(first_per_stamp(got[CONTACTS])),
+                "commands": len(driven)}
+    topics: dict[str, dict[str, int | None]] = {
+        k: {"expected": expected[k], "received": received[k], "dropped": max(0, expected[k] - received[k])} for k in expected
+    }
+    topics["grasp_models"] = {"expected": None, "received": sum(1 for st, _ in got[MODEL] if st >= rec.first_stamp_ns),
+                              "dropped": None}
+    hop = {}
+    for name, d in (("features", feats), ("slip_states", slips)):
+        st = _stats([v for s, r in d.items() if (v := since_chunk(s, r)) is not None])
+        hop[name] = {"p50": st["p50"], "p99": st["p99"]}
+    return {
+        "latency_ms": _stats(lat),
+        "hops_ms": hop,
+        "topics": topics,
+        "commands_total": sum(1 for st, _ in got[CMD] if st >= rec.first_stamp_ns),
+        "commands_fallback": len(cmds) - len(driven),
+    }
+
+
+def _drain(spin: Callable[[], None], probe: Probe, rec: Recording, expected: dict[str, int], quiet_s: float = 1.0,
+           cap_s: float = 30.0) -> None:
+    """Take what the probe received until every expected message is in (counted as
+    :func:`analyse` counts them), or nothing new came for ``quiet_s``."""
+    keys = (FEATURES, SLIP, CONTACTS, CMD)
+    t0 = rec.first_stamp_ns
+
+    def complete() -> bool:
+        got = probe.got
+        slips = {st for st, _ in got[SLIP] if st >= t0}
+        return (len({st for st, _ in got[FEATURES] if st >= t0}) >= expected[FEATURES]
+                and len(slips) >= expected[SLIP]
+                and len({st for st, _ in got[CONTACTS] if st >= t0}) >= expected[CONTACTS]
+                and len({st for st, _ in got[CMD] if st in slips}) >= expected[CMD])
+
+    t_end = time.monotonic() + cap_s
+    last, last_change, checked = None, time.monotonic(), 0.0
+    while time.monotonic() < t_end:
+        spin()
+        now = time.monotonic()
+        counts = tuple(len(probe.got[k]) for k in keys)
+        if counts != last:
+            last, last_change = counts, now
+            if now - checked > 0.05:  # a few sets of ~1000 stamps: not after every message
+                checked = now
+                if complete():
+                    return
+        elif now - last_change > quiet_s:
+            return
+
+
+def _wait_ready(spin: Callable[[], None], probe: Probe, alive: Callable[[], None], timeout: float,
+                missing_nodes: Callable[[], list[str]]) -> None:
+    t0 = time.monotonic()
+    while True:
+        alive()
+        why = missing_nodes() + probe.not_ready()
+        if not why:
+            return
+        if time.monotonic() - t0 > timeout:
+            raise RuntimeError(f"graph not ready after {timeout:.0f} s: {why}")
+        spin()
+
+
+def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callable[[], None], timeout: float) -> int:
+    """Push data through every link until each stage has answered; returns the attempts.
+
+    Discovery by the probe does not prove that the nodes matched one another (a sample
+    sent before that is lost on a best-effort link). So, as ``rsc replay`` does, the
+    player sends stamped-before-the-slice inputs (zero PzE chunks, the slice's first
+    joint state, PzR frame and tau_base, restamped) until features, a slip state, a
+    command stamped with a slip state's stamp, contacts and a grasp model came back,
+    then a one-channel chunk that
+    pze_stream rejects with a stream restart, so the slice starts a fresh stream.
+    """
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from rsc_msgs.msg import PzeChunk, PzrFrame, TorqueCommand
+
+    first = {t: rec.raw[rec.topic.index(t)] for t in INPUTS if t in rec.topic}
+    chunk0 = deserialize_message(first[RAW], PzeChunk)
+    extra = [(t, deserialize_message(first[t], typ)) for t, typ in ((JOINTS, JointState), (PZR, PzrFrame),
+                                                                     (BASE, TorqueCommand)) if t in first]
+    n_prime = 2 * int(chunk0.num_samples) + 64 + 16  # one feature frame of the default layout, and more
+
+    def chunk(index: int, n: int, c: int, stamp_ns: int) -> Any:
+        m = PzeChunk()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        m.header.frame_id = chunk0.header.frame_id
+        m.sample_rate = chunk0.sample_rate
+        m.first_sample_index, m.num_channels, m.num_samples = index, c, n
+        m.channel_names = list(chunk0.channel_names)[:c]
+        m.data = array.array("f", bytes(4 * n * c))
+        return m
+
+    want = [FEATURES, SLIP, CONTACTS if PZR in first else None, MODEL if PZR in first else None,
+            CMD if BASE in first else None]
+    want = [w for w in want if w is not None]
+
+    def answered(topic: str) -> bool:
+        if topic == CMD:  # a command that answers a slip state (not a tau_base fallback)
+            slips = {st for st, _ in probe.got[SLIP]}
+            return any(st in slips for st, _ in probe.got[CMD])
+        return bool(probe.got[topic])
+
+    deadline = time.monotonic() + timeout
+    attempt = 0
+    stamp = 500_000_000
+    while not all(answered(w) for w in want):
+        if time.monotonic() > deadline:
+            missing = [w for w in want if not answered(w)]
+            raise RuntimeError(f"priming: nothing came back on {missing} within {timeout:.0f} s")
+        alive()
+        stamp = 500_000_000 + min(attempt, 60) * 20_000_000  # [0.5, 1.7] s: before the slice
+        for topic, msg in extra:
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            probe.pubs[topic].publish(msg)
+        probe.pubs[RAW].publish(chunk((attempt + 1) * 10 * n_prime, n_prime, int(chunk0.num_channels), stamp))
+        attempt += 1
+        t_end = time.monotonic() + 0.5
+        while time.monotonic() < t_end and not all(answered(w) for w in want):
+            spin()
+    probe.pubs[RAW].publish(chunk(0, 1, 1, stamp))  # rejected by pze_stream: the slice starts a fresh stream
+    for v in probe.got.values():
+        v.clear()
+    return attempt
+
+
+def run_once(mode: str, rate: float, rec: Recording, graph: GraphSpec, log_dir: Path,
+             connect_timeout: float = 120.0) -> dict[str, Any]:
+    """One fresh graph in its own ROS domain, one play at ``rate``; the run's report."""
+    import domain_coordinator
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from rsc_bringup.runner import GraphRunner
+    from rsc_common.testing import stop_process
+
+    log_dir.mkdir(parents=True, exist_ok=True)
+    n_feat = expected_features(rec.pze_samples)
+    depth = max(1000, 4 * len(rec.raw))
+    expected = {FEATURES: n_feat, SLIP: n_feat, CONTACTS: rec.counts[PZR], CMD: n_feat}
+    report: dict[str, Any] = {"rate": rate}
+    load0 = os.getloadavg()
+    if mode == "processes":
+        runner = GraphRunner(graph, log_dir, isolate=True)
+        holder: dict[str, Probe] = {}
+        try:
+            runner.start(before_launch=lambda node: holder.setdefault("probe", Probe(node, depth)))
+            probe = holder["probe"]
+
+            def alive() -> None:
+                bad = runner.failed()
+                if bad:
+                    raise RuntimeError(runner._describe_failures(bad, "failed"))
+
+            _wait_ready(lambda: runner.spin_once(0.02), probe, alive, connect_timeout, runner.missing)
+            t_prime = time.monotonic()
+            report["priming_attempts"] = prime(lambda: runner.spin_once(0.02), probe, rec, alive, connect_timeout)
+            report["priming_s"] = round(time.monotonic() - t_prime, 3)
+            pids = {p.name: p.proc.pid for p in runner.procs}
+            report.update(_measured_play(rec, rate, probe, pids, lambda: runner.spin_once(0.02), expected))
+            alive()
+        finally:
+            report["exit_codes"] = runner.stop()
+    elif mode == "composed":
+        with domain_coordinator.domain_id() as domain:
+            env = os.environ.copy()
+            env.update({"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+            gfile = log_dir / "graph.yaml"
+            gfile.write_text(yaml.safe_dump(graph_yaml(graph), sort_keys=False))
+            cmd = [sys.executable, "-m", "rsc_bringup.cli", "graph", "run", str(gfile), "--composed", "--log-dir", str(log_dir)]
+            ctx = Context()
+            rclpy.init(context=ctx, domain_id=domain)
+            node = Node("rsc_bench_probe", context=ctx)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            proc = None
+            try:
+                probe = Probe(node, depth)
+                with open(log_dir / "composed.log", "wb") as out:
+                    proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
+                missing = GraphRunner(graph, log_dir, probe=node).missing
+
+                def alive() -> None:
+                    if proc.poll() is not None:
+                        tail = (log_dir / "composed.log").read_text(errors="replace").splitlines()[-15:]
+                        raise RuntimeError(f"composed graph exited with {proc.returncode}:\n" + "\n".join(tail))
+
+                def spin() -> None:
+                    ex.spin_once(timeout_sec=0.02)
+
+                _wait_ready(spin, probe, alive, connect_timeout, missing)
+                t_prime = time.monotonic()
+                report["priming_attempts"] = prime(spin, probe, rec, alive, connect_timeout)
+                report["priming_s"] = round(time.monotonic() - t_prime, 3)
+                report.update(_measured_play(rec, rate, probe, {"composed": proc.pid}, spin, expected))
+                alive()
+            finally:
+                report["exit_codes"] = {"composed": stop_process(proc) if proc is not None else -1}
+                ex.shutdown()
+                node.destroy_node()
+                rclpy.try_shutdown(context=ctx)
+    else:
+        raise ValueError(f"unknown mode {mode!r}")
+    report["loadavg_1min"] = {"before": round(load0[0], 2), "after": round(os.getloadavg()[0], 2)}
+    return report
+
+
+def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, int], spin: Callable[[], None],
+                   expected: dict[str, int]) -> dict[str, Any]:
+    me = os.getpid()
+    cpu0 = {n: cpu_seconds(p) for n, p in pids.items()} | {"player": cpu_seconds(me)}
+    sent_ns, pace = play(rec, probe.pubs, rate)
+    cpu1 = {n: cpu_seconds(p) for n, p in pids.items()} | {"player": cpu_seconds(me)}
+    _drain(spin, probe, rec, expected)
+    out = dict(pace)
+    out.update(analyse(rec, sent_ns, probe.got))
+    cpu = {n: round(cpu1[n] - cpu0[n], 3) for n in cpu0}
+    out["cpu_s"] = cpu
+    wall = pace["play_wall_s"]
+    out["cpu_percent"] = {n: round(100.0 * v / wall, 1) if wall > 0 else float("nan") for n, v in cpu.items()}
+    return out
+
+
+# -- command line -------------------------------------------------------------------------
+def _capacity(runs: dict[str, dict[str, Any]]) -> float:
+    best = 0.0
+    for key in sorted(runs, key=float):
+        if not runs[key].get("ok"):
+            break
+        best = float(key)
+    return best
+
+
+def _table(report: dict[str, Any]) -> str:
+    lines = [f"{'mode':<10} {'rate':>5} {'achvd':>6} {'p50':>7} {'p95':>7} {'p99':>7} {'max':>7}  "
+             f"{'drops f/s/c/cmd':<18} {'cpu %':>6}  ok"]
+    for mode, runs in report["runs"].items():
+        for key, r in runs.items():
+            if "error" in r:
+                lines.append(f"{mode:<10} {key:>5}  error: {r['error'].splitlines()[0][:80]}")
+                continue
+            lat = {k: (v if v is not None and np.isfinite(v) else float("nan")) for k, v in r["latency_ms"].items()}
+            t = r["topics"]
+            drops = "/".join(str(t[k]["dropped"]) for k in ("features", "slip_states", "contacts", "commands"))
+            cpu = sum(v for n, v in r["cpu_percent"].items() if n != "player")
+            lines.append(f"{mode:<10} {key:>5} {r['achieved_rate']:>6.2f} {lat['p50']:>7.2f} {lat['p95']:>7.2f} "
+                         f"{lat['p99']:>7.2f} {lat['max']:>7.1f}  {drops:<18} {cpu:>6.0f}  {'yes' if r['ok'] else 'no'}")
+        lines.append(f"{mode:<10} capacity factor {report['capacity_factor'][mode]:g} "
+                     f"(target >= 3, x1 p99 <= {P99_TARGET_MS:g} ms, nothing dropped)")
+    return "\n".join(lines)
+
+
+def _clean(x: Any) -> Any:
+    """NaN and inf as null: the report is strict JSON."""
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return x
+
+
+def _interrupt(*_: object) -> None:
+    # SIGTERM ends the bench like Ctrl-C: the runs' finally blocks stop their nodes.
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str]) -> int:
+    """Product capacity: a bag's sensor topics on the wall clock at xF into the five nodes (JSON)."""
+    ap = argparse.ArgumentParser(prog="rsc bench graph", description=main.__doc__)
+    ap.add_argument("--bag", default=DEFAULT_BAG, help=f"rosbag2 folder with the sensor topics (default {DEFAULT_BAG})")
+    ap.add_argument("--rates", default="1,2,4,8", help="comma-separated play rates (x bag time)")
+    ap.add_argument("--modes", default="processes,composed", help="processes, composed or both")
+    ap.add_argument("--start", type=float, default=0.0, help="[s] bag time to start at, from its first message")
+    ap.add_argument("--duration", type=float, default=None, help="[s] bag time to play (default: all)")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE", help="parameter override")
+    ap.add_argument("--json", type=Path, help="write the report here")
+    ap.add_argument("--log-dir", type=Path, help="node logs (default: a temporary folder)")
+    ap.add_argument("--connect-timeout", type=float, default=120.0, help="[s] for the graph to be ready")
+    a = ap.parse_args(argv)
+    try:
+        rates = [float(r) for r in a.rates.split(",") if r.strip()]
+    except ValueError:
+        ap.error(f"--rates: not a list of numbers: {a.rates!r}")
+    modes = [m.strip() for m in a.modes.split(",") if m.strip()]
+    if not rates or any(r <= 0 for r in rates):
+        ap.error("--rates must be positive")
+    if not modes or any(m not in ("processes", "composed") for m in modes):
+        ap.error("--modes: processes and/or composed")
+    if a.duration is not None and a.duration <= 0:
+        ap.error("--duration must be > 0")
+    bag = Path(a.bag)
+    if not bag.is_absolute() and not bag.exists() and "RSC_ROOT" in os.environ:
+        bag = Path(os.environ["RSC_ROOT"]) / bag
+    try:
+        rec = load_recording(bag, a.start, a.duration)
+        graph = bench_graph_spec(a.set)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"rsc bench graph: {exc}", file=sys.stderr)
+        return 2
+    log_root = a.log_dir or Path(tempfile.mkdtemp(prefix="rsc_bench_graph_"))
+    span = (rec.due_ns[-1] - rec.due_ns[0]) * 1e-9
+    report: dict[str, Any] = {
+        "bag": str(a.bag),
+        "slice": {"start_s": a.start, "duration_s": span, "messages": {t.lstrip("/"): rec.counts[t] for t in INPUTS},
+                  "pze_samples": rec.pze_samples, "stamps_shifted_s": rec.shift_s},
+        "rates": rates, "modes": modes,
+        "machine": {"cpus": os.cpu_count(), "loadavg_before": list(os.getloadavg())},
+        "runs": {}, "capacity_factor": {},
+        "targets": {"p99_ms_at_x1": P99_TARGET_MS, "capacity_factor": 3.0, "dropped": 0},
+        "log_dir": str(log_root),
+    }
+    failed = False
+    signal.signal(signal.SIGTERM, _interrupt)
+    for mode in modes:
+        runs: dict[str, Any] = {}
+        for rate in rates:
+            key = f"{rate:g}"
+            print(f"[bench graph] {mode} x{key}: {span:.2f} s of bag ...", file=sys.stderr, flush=True)
+            try:
+                r = run_once(mode, rate, rec, graph, log_root / f"{mode}_x{key}", a.connect_timeout)
+            except RuntimeError as exc:
+                r, failed = {"rate": rate, "error": str(exc)}, True
+            if "error" not in r:
+                drops = sum(v["dropped"] for v in r["topics"].values() if v["dropped"] is not None)
+                p99 = r["latency_ms"]["p99"]
+                r["ok"] = bool(drops == 0 and np.isfinite(p99) and p99 <= P99_TARGET_MS)
+                if any(c != 0 for c in r["exit_codes"].values()):
+                    failed = True
+            runs[key] = r
+        x1 = runs.get("1", {}).get("latency_ms", {}).get("p99")
+        for r in runs.values():
+            if "latency_ms" in r:
+                p99 = r["latency_ms"]["p99"]
+                r["p99_ratio_to_x1"] = p99 / x1 if x1 and np.isfinite(x1) and np.isfinite(p99) else None
+        report["runs"][mode] = runs
+        report["capacity_factor"][mode] = _capacity(runs)
+    report["machine"]["loadavg_after"] = list(os.getloadavg())
+    text = json.dumps(_clean(report), indent=2, allow_nan=False)
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(text + "\n")
+    print(text)
+    print(_table(report), file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

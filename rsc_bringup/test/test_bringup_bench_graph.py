@@ -1,0 +1,73 @@
+"""``rsc bench graph`` on a short slice of the closed-loop bag: it runs and reports its keys.
+
+Behaviour only: whatever the machine's load, the command plays the slice into the five
+product nodes and prints the documented JSON. No figure is asserted (a benchmark prints
+numbers; see DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from rsc_bringup.bench_graph import CMD, PRIME_ROOM_NS, RAW, cdr_stamp_ns, expected_features, load_recording
+
+ROOT = Path(__file__).resolve().parents[2]
+BAG = ROOT / "bags" / "closed_loop_tri_asym_10N_seed0"
+
+
+def test_recording_slice_is_in_play_order_with_chunks_due_after_their_samples() -> None:
+    rec = load_recording(BAG, start=0.1, duration=0.05)
+    assert np.all(np.diff(rec.due_ns) >= 0)
+    # Stamped from 0.1 s: shifted by whole seconds to leave room for the priming before it.
+    assert rec.shift_s == 2 and rec.first_stamp_ns >= PRIME_ROOM_NS
+    assert min(cdr_stamp_ns(b) for b in rec.raw) == rec.first_stamp_ns
+    assert set(rec.counts) == {RAW, "/joint_states", "/tactile/pzr/frames", "/hand/torque_base"}
+    assert rec.counts[RAW] == 50 and rec.pze_samples == 500
+    # A chunk of 10 samples at 10 kHz is due 1 ms after its stamp (sample 0).
+    i = int(rec.chunk_index[0])
+    assert rec.due_ns[i] - cdr_stamp_ns(rec.raw[i]) == 1_000_000
+    assert expected_features(500) == (500 - 64) // 16 + 1
+    assert CMD == "/hand/torque_command"
+
+
+def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    env = os.environ.copy()
+    cmd = [sys.executable, "-m", "rsc_bringup.cli", "bench", "graph", "--bag", str(BAG), "--rates", "1",
+           "--modes", "processes", "--start", "0.3", "--duration", "0.3", "--json", str(out),
+           "--log-dir", str(tmp_path / "logs")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    printed = json.loads(proc.stdout)
+    report = json.loads(out.read_text())
+    assert printed == report
+    for key in ("bag", "slice", "rates", "modes", "machine", "runs", "capacity_factor", "targets"):
+        assert key in report, key
+    assert report["rates"] == [1.0] and report["modes"] == ["processes"]
+    assert report["slice"]["messages"]["tactile/pze/raw"] == 300
+    run = report["runs"]["processes"]["1"]
+    assert "error" not in run, run.get("error")
+    for key in ("achieved_rate", "max_lateness_ms", "latency_ms", "hops_ms", "p99_ratio_to_x1", "topics",
+                "commands_total", "commands_fallback", "cpu_s", "cpu_percent", "play_wall_s", "priming_attempts", "ok",
+                "exit_codes"):
+        assert key in run, key
+    assert set(run["latency_ms"]) == {"p50", "p95", "p99", "max", "n"}
+    assert set(run["topics"]) == {"features", "slip_states", "contacts", "commands", "grasp_models"}
+    feats = run["topics"]["features"]
+    assert feats["expected"] == expected_features(3000)
+    assert feats["dropped"] == max(0, feats["expected"] - feats["received"])
+    assert run["topics"]["contacts"]["expected"] == report["slice"]["messages"]["tactile/pzr/frames"]
+    assert set(run["cpu_s"]) == {"pze_stream", "slip_detector", "contact_estimator", "grasp_model",
+                                 "internal_force_controller", "player"}
+    assert all(code == 0 for code in run["exit_codes"].values()), run["exit_codes"]
+    # Something went through the whole graph: slip states came back and drove commands.
+    assert run["topics"]["slip_states"]["received"] > 0 and run["topics"]["commands"]["received"] > 0
+    assert run["p99_ratio_to_x1"] == 1.0 or (run["latency_ms"]["n"] == 0 and run["p99_ratio_to_x1"] is None)
+    assert report["capacity_factor"]["processes"] in (0.0, 1.0)
+    assert "capacity factor" in proc.stderr
