@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rsc_common.conversions import sec_to_stamp
 from rsc_common.testing import probe_node, start_node, stop_process, wait_for
@@ -22,12 +22,18 @@ from rsc_sensing.pze_features import (
 )
 
 RATE = 10_000.0
-QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# Transient local at both ends of both links: a sample published before the other side's
+# match completed (discovery is asynchronous on each side, slow on a loaded machine) is
+# still delivered.
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE_ARGS = [
     "-p", "qos_overrides./tactile/pze/raw.subscription.reliability:=reliable",
     "-p", "qos_overrides./tactile/pze/raw.subscription.depth:=1000",
     "-p", "qos_overrides./tactile/pze/features.publisher.reliability:=reliable",
     "-p", "qos_overrides./tactile/pze/features.publisher.depth:=1000",
+    "-p", "qos_overrides./tactile/pze/raw.subscription.durability:=transient_local",
+    "-p", "qos_overrides./tactile/pze/features.publisher.durability:=transient_local",
 ]
 
 

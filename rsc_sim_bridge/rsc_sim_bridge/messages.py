@@ -143,5 +143,5 @@ def bench_state(T: Types, out: StepOutput, scenario: str, seed: int) -> Any:
 def torque_command(T: Types, t: float, effort: np.ndarray, source: str) -> Any:
     return T("rsc_msgs/msg/TorqueCommand")(
         header=header(T, t), joint_names=list(JOINT_NAMES), effort=T.f64(effort), delta_effort=T.f64(np.zeros(len(effort))),
-        source=source,
+        source=source, stamp_source=3,  # TorqueCommand.STAMP_UPSTREAM: the upstream's own cycle
     )
