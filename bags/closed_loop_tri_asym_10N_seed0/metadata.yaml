@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 12440049865
+    nanoseconds: 15084231039
   starting_time:
-    nanoseconds_since_epoch: 1797073050696571589
-  message_count: 19488
+    nanoseconds_since_epoch: 1797296882734537241
+  message_count: 16347
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_36986bc989dd9135f513ecd7d7eee70f3e8ddd4c9a600dd7cd8f9ff73bf34d19
-    message_count: 100
+    message_count: 200
   - topic_metadata:
       name: /slip/state
       type: rsc_msgs/msg/SlipState
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c5b5db8d9cccc7797965be17a58dda4c01a3ac7d38e1e3dd29256e23747dfad1
-    message_count: 1247
+    message_count: 1240
   - topic_metadata:
       name: /hand/torque_base
       type: rsc_msgs/msg/TorqueCommand
@@ -203,8 +203,8 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_a3f73dd9c2fc7e7614b3b76b13520a44af2a7e6171d9bf3c3e149722dc5e99cb
-    message_count: 2000
+      type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
+    message_count: 2274
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -225,8 +225,8 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_a3f73dd9c2fc7e7614b3b76b13520a44af2a7e6171d9bf3c3e149722dc5e99cb
-    message_count: 3247
+      type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
+    message_count: 1493
   - topic_metadata:
       name: /controller/status
       type: rsc_msgs/msg/ControllerStatus
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
-    message_count: 3247
+    message_count: 1493
   - topic_metadata:
       name: /bench/state
       type: rsc_msgs/msg/BenchState
@@ -278,10 +278,10 @@ rosbag2_bagfile_information:
   files:
   - path: closed_loop_tri_asym_10N_seed0_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797073050696571589
+      nanoseconds_since_epoch: 1797296882734537241
     duration:
-      nanoseconds: 12440049865
-    message_count: 19488
+      nanoseconds: 15084231039
+    message_count: 16347
   custom_data:
     writer: rsc_sim_bridge
   ros_distro: jazzy

@@ -106,7 +106,12 @@ def demo(argv: list[str]) -> int:
     ap.add_argument("--out", type=Path, default=Path("reports/demo"), help="report folder (replaced)")
     ap.add_argument("--scenario", default="tri_asym_10N", choices=list(ONLINE_SCENARIOS))
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--real-time-factor", type=float, default=0.25,
+                    help="pace of the realtime run (default 0.25: the highest factor the simulator holds beside "
+                         "the graph on the 2-core development machine; x1 is measured in the README)")
     a = ap.parse_args(argv)
+    if not a.real_time_factor > 0:
+        ap.error("--real-time-factor must be > 0")
     out = a.out
     if out.exists():
         import shutil
@@ -118,7 +123,7 @@ def demo(argv: list[str]) -> int:
     for config, mode, time_mode in DEMO_MODES:
         print(f"[rsc] {a.scenario} seed {a.seed}: {mode} ({time_mode}) ...", flush=True)
         r = run_trial_graph(a.scenario, a.seed, config, out / "logs" / mode, record=out / "bags" / mode,
-                            time_mode=time_mode)
+                            time_mode=time_mode, real_time_factor=a.real_time_factor)
         results[mode] = r
         runs[mode] = (r.trace, r.series)
         m = r.metrics

@@ -115,13 +115,18 @@ def realtime_lines(summary: dict[str, Any]) -> list[str]:
         return []
     s2c = t.get("sensor_to_command_wall_ms") or {}
     missing = {k: v["missing"] for k, v in (t.get("delivery") or {}).items()}
+
+    def first(x: Any) -> Any:
+        return x[0] if isinstance(x, list) and x else (x.get("median") if isinstance(x, dict) else x)
+
     return [
         f"Realtime run (wall clock, x{fmt(t.get('real_time_factor_requested'), 2)} requested, "
-        f"x{fmt(t.get('real_time_factor_achieved'), 2)} achieved; bench held {fmt(t.get('bench_held_ms'), 0)} ms "
-        f"until the graph was live; schedule slipped {fmt(t.get('schedule_slipped_ms'), 0)} ms): PzE chunk -> "
-        f"torque command at the probe, wall clock, p50 {fmt(s2c.get('p50'), 1)} / p95 {fmt(s2c.get('p95'), 1)} / "
-        f"p99 {fmt(s2c.get('p99'), 1)} / max {fmt(s2c.get('max'), 1)} ms; messages missing {missing}; "
-        f"controller watchdog after the fixture release {fmt(t.get('watchdog_s_after_release'), 3)} s.",
+        f"x{fmt(first(t.get('real_time_factor_achieved')), 2)} achieved; bench held "
+        f"{fmt(first(t.get('bench_held_ms')), 0)} ms until the graph was live; schedule slipped "
+        f"{fmt(first(t.get('schedule_slipped_ms')), 0)} ms): PzE chunk -> torque command at the probe, wall clock, "
+        f"p50 {fmt(s2c.get('p50'), 1)} / p95 {fmt(s2c.get('p95'), 1)} / p99 {fmt(s2c.get('p99'), 1)} / "
+        f"max {fmt(s2c.get('max'), 1)} ms; messages missing at the probe {missing}; controller watchdog after "
+        f"the fixture release {fmt(first(t.get('watchdog_s_after_release')), 3)} s.",
         "",
     ]
 

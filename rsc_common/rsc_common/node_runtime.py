@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable
 
@@ -19,6 +20,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     an external shutdown give 0. Other exceptions propagate (non-zero exit, traceback),
     as a bug should.
     """
+    # A node started from a non-interactive shell's background job inherits SIGINT
+    # ignored (POSIX); its supervisor's SIGINT must still stop it.
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     rclpy.init(args=args if args is not None else sys.argv)
     node: Node | None = None
     try:

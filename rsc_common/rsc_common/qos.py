@@ -15,6 +15,17 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 #: PzE chunks, PzR frames, joint states, feature frames: newest data wins.
 SENSOR = qos_profile_sensor_data
 
+#: A fast sensor stream into a node that must see every sample (PzE chunks at 1 kHz into
+#: pze_stream, feature frames and joint states into the detector): best effort as the
+#: driver sends it, but 0.1 s deep, so a subscriber stalled by the scheduler for less than
+#: that loses nothing (the default sensor depth of 5 dropped chunks at every 5 ms stall).
+SENSOR_STREAM = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.BEST_EFFORT,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
 #: Slip state, grasp model, torque commands, status: every message matters.
 RELIABLE = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,

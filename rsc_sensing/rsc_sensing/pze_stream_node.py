@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import SENSOR, overridable
+from rsc_common.qos import SENSOR, SENSOR_STREAM, overridable
 from rsc_common.warnings import ThrottledWarner
 from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (
@@ -96,7 +96,7 @@ class PzeStreamNode(Node):
             PzeFeatures, "tactile/pze/features", SENSOR, qos_overriding_options=overridable()
         )
         self.sub = self.create_subscription(
-            PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR, qos_overriding_options=overridable()
+            PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR_STREAM, qos_overriding_options=overridable()
         )
         self.get_logger().info(
             f"window {config.window_samples} samples ({config.window_s * 1e3:.1f} ms), hop {config.hop_samples} "

@@ -74,15 +74,7 @@ class Trial:
 
 
 def sample_at(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Latest value at or before each time ``t`` (the first value before the first stamp).
-
-    Parameters
-    ----------
-    t_src : ndarray, shape (m,)
-        Increasing stamps [s].
-    values : ndarray, shape (m, ...)
-    t : ndarray, shape (F,)
-    """
+    """Latest value at or before each time ``t``: :func:`latest_at_or_before` without lag."""
     return latest_at_or_before(t_src, values, t, lag=0.0)
 
 
