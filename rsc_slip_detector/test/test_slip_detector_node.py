@@ -69,7 +69,11 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
     jpub = node.create_publisher(JointState, "joint_states", QOS)
     sub = node.create_subscription(SlipState, "slip/state", got.append, QOS)
     log = tmp_path / "slip_detector.log"
-    proc = start_node("rsc_slip_detector", "slip_detector", [*RELIABLE_ARGS, "-p", f"detector:={kind}"], log_path=log)
+    # effort_wait 1 s: this test publishes from Python and may be descheduled between a
+    # frame and the joint state after it; the budget path is tested on the core
+    # (test_slip_detector_pairing), here every pairing must be final.
+    proc = start_node("rsc_slip_detector", "slip_detector",
+                      [*RELIABLE_ARGS, "-p", f"detector:={kind}", "-p", "effort_wait:=1.0"], log_path=log)
     spin = lambda: ex.spin_once(timeout_sec=0.02)  # noqa: E731
     try:
         assert wait_for(lambda: fpub.get_subscription_count() > 0 and jpub.get_subscription_count() > 0
