@@ -60,7 +60,9 @@ nodes:
     executable: slip_detector
     name: slip_detector
     parameters:
-      effort_wait: 1.0   # lockstep: a late joint state costs wall time only (stripped in realtime)
+      # Lockstep: waiting costs wall time only (stripped in realtime). Long enough for a
+      # reader that matches its writer late on a loaded start (the history then arrives).
+      effort_wait: 30.0
       qos_overrides./tactile/pze/features.subscription.reliability: reliable
       qos_overrides./tactile/pze/features.subscription.durability: transient_local
       qos_overrides./tactile/pze/features.subscription.depth: 1000
@@ -99,7 +101,7 @@ nodes:
     name: internal_force_controller
     parameters:
       mode: internal_force
-      model_wait: 1.0    # lockstep: a late grasp model costs wall time only (stripped in realtime)
+      model_wait: 30.0   # as effort_wait (stripped in realtime)
       qos_overrides./grasp/model.subscription.depth: 1000
       qos_overrides./slip/state.subscription.reliability: reliable
       qos_overrides./slip/state.subscription.durability: transient_local

@@ -84,7 +84,7 @@ PARAMS = (
         "model_wait", 0.02,
         "Longest wall time a slip state waits for the grasp model that makes its stamp pairing final "
         "(a model stamped after the slip stamp - model lag); then it is decided with the models present [s].",
-        low=0.0, high=10.0,
+        low=0.0, high=60.0,
     ),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )

@@ -64,7 +64,7 @@ PARAMS = (
         "Longest wall time a feature frame waits for the joint state that makes its effort pairing final; "
         "past it the frame is decided with the efforts present and its status says so [s].",
         low=0.0,
-        high=1.0,
+        high=60.0,
     ),
     ParamSpec(
         "baseline_path",
