@@ -194,8 +194,10 @@ class ReplaySession:
         stream_args = [*overrides(RAW, "subscription"), *overrides(FEATURES, "publisher"),
                        "-p", f"window_samples:={config.window_samples}", "-p", f"hop_samples:={config.hop_samples}",
                        "-p", f"band_edges_hz:={list(config.band_edges_hz)}"]
+        # effort_wait 1 s: a replay reproduces the decisions, so a frame waits for the joint
+        # state after it also when the player or the machine stalls past the live 10 ms.
         det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"),
-                    "-p", f"detector:={self.detector_kind}", *self.extra_args]
+                    "-p", f"detector:={self.detector_kind}", "-p", "effort_wait:=1.0", *self.extra_args]
         log_dir = self.log_dir
         if log_dir:
             log_dir.mkdir(parents=True, exist_ok=True)
