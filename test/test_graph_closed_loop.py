@@ -55,25 +55,38 @@ def test_internal_force_disturbs_the_object_clearly_less_than_uniform(integrated
     assert mi["induced_rotation_deg"] < 0.5 * mu["induced_rotation_deg"], (mi, mu)
 
 
-def test_killing_the_detector_falls_back_to_tau_base(tmp_path):
+def test_killing_the_detector_holds_the_grip_and_the_respawned_detector_rejoins(tmp_path):
+    """kill -9 of the detector after the reaction: the controller's watchdog trips and says
+    so, the reinforcement is held (the safe state: commands stay tau_base + increment, within
+    the hand's limits), the runner respawns the detector and the loop comes back (a status
+    with fresh inputs after the trip); the object stays held."""
     kill_at = 1.3  # [s] sim time, after the reaction to the traction step
-    r = run_trial_graph(SCENARIO, 0, "integrated", tmp_path, kill=("slip_detector", kill_at))
+    r = run_trial_graph(SCENARIO, 0, "integrated", tmp_path, kill=("slip_detector", kill_at),
+                        overrides=["sim_bridge.duration=3.0"])
     others = {n: c for n, c in r.exit_codes.items() if n != "slip_detector"}
     assert all(c == 0 for c in others.values()), others
     assert r.metrics["max_torque_violation_Nm"] == 0.0
     c = r.collector
-    timeout = 0.05  # the controller's default watchdog_timeout [s]
-    # The controller's status says why, within the timeout (+ one watchdog period + transport).
-    trips = [t for t, w in zip(c.status_t, c.status_watchdog, strict=True) if w and t >= kill_at]
-    assert trips, "the watchdog never tripped after the detector died"
-    # After the timeout every command is tau_base itself: it carries the stamp of the
-    # tau_base it answers (no fresh slip state left to stamp it with) and its efforts.
+    st = np.asarray(c.status_t)
+    wd = np.asarray(c.status_watchdog, bool)
+    alpha = np.asarray(c.status_alpha)
+    trips = np.flatnonzero(wd & (st >= kill_at))
+    assert trips.size, "the watchdog never tripped after the detector died"
+    before = alpha[(st < kill_at) & (st > kill_at - 0.01)]
+    assert before.size and before.max() > 0.5, "no reinforcement at the kill: the test would prove nothing"
+    # Held: the first stale statuses keep the alpha built before the kill (no drop to 0).
+    held = alpha[trips[:20]]
+    assert held.min() >= 0.9 * before.max(), f"reinforcement dropped at the trip: {held.min():.2f} N"
+    # The stale commands are tau_base + that increment, not tau_base.
     base = {round(t, 6): e for t, e in zip(c.base_t, c.base_effort, strict=True)}
-    assert len(c.cmd_t) == len(c.cmd_effort), "some torque commands were malformed"
-    late = [(t, e) for t, e in zip(c.cmd_t, c.cmd_effort, strict=True) if t >= kill_at + timeout + 0.02]
-    assert len(late) > 50, "too few commands after the watchdog timeout"
-    matched = [(t, e, base[round(t, 6)]) for t, e in late if round(t, 6) in base]
-    # The probe may miss a few tau_base messages under load, never most of them.
-    assert len(matched) >= 0.9 * len(late), f"only {len(matched)} of {len(late)} commands answer a seen tau_base"
-    for t, e, b in matched:
-        np.testing.assert_array_equal(e, b, err_msg=f"command at {t:.4f} s is not tau_base")
+    t_trip = st[trips[0]]
+    stale = [(t, e) for t, e in zip(c.cmd_t, c.cmd_effort, strict=True) if t_trip <= t <= t_trip + 0.2]
+    matched = [(e, base[round(t, 6)]) for t, e in stale if round(t, 6) in base]
+    assert matched, "no command during the stale period answers a seen tau_base"
+    assert all(np.abs(e - b).max() > 1e-3 for e, b in matched), "a stale command fell back to tau_base"
+    # Respawned and back: a status with fresh inputs after the trip, and no dropped object.
+    assert "[rsc runner] slip_detector exited with code -9; respawning" in (tmp_path / "slip_detector.log").read_text()
+    assert np.any(~wd & (st > t_trip)), "the loop never came back after the detector was respawned"
+    tr = r.trace
+    i = int(np.searchsorted(tr.t, kill_at))
+    assert float(np.max(np.abs(tr.displacement[i:] - tr.displacement[i]))) < 2e-3

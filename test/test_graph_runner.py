@@ -82,3 +82,48 @@ def test_composed_mode_runs_all_nodes_in_one_process(tmp_path):
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     assert code == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
+def test_a_dead_node_is_respawned_up_to_its_limit_and_rejoins_the_graph(tmp_path):
+    """kill -9 of a node with ``respawn: 1``: the runner restarts it (a new process, back in
+    the graph with its subscription); a second death exhausts the limit and fails the graph
+    (unless it was killed on purpose, which is then reported as such)."""
+    spec = dict(RELAY)
+    spec["nodes"] = [{**RELAY["nodes"][0], "respawn": 1}, RELAY["nodes"][1]]
+    g = parse_graph(spec)
+    assert g.node("pze_stream").respawn == 1
+    with GraphRunner(g, tmp_path) as runner:
+        from rsc_common.qos import SENSOR
+        from rsc_msgs.msg import PzeChunk
+
+        runner.probe.create_publisher(PzeChunk, "tactile/pze/raw", SENSOR)
+        runner.wait_connected(timeout=60.0)
+        proc = next(p for p in runner.procs if p.name == "pze_stream")
+        first_pid = proc.proc.pid
+
+        def endpoints() -> set[bytes]:
+            return {bytes(i.endpoint_gid) for i in runner.probe.get_subscriptions_info_by_topic("/tactile/pze/raw")}
+
+        old = endpoints()
+        assert old
+        runner.kill("pze_stream")
+        runner.respawn_dead()
+        assert proc.proc.pid != first_pid and proc.respawns_left == 0 and proc.exits == [-9]
+        # Back in the graph: a subscription endpoint the killed process did not have (the
+        # killed one may linger in discovery until its lease ends).
+        from rsc_common.testing import wait_for
+
+        assert wait_for(lambda: bool(endpoints() - old), 60.0, spin=lambda: runner.spin_once(0.05))
+        assert runner.run(timeout=0.3) == "timeout"  # no failure reported for the respawned node
+        proc.proc.kill()
+        proc.proc.wait()
+        with pytest.raises(GraphError, match="pze_stream failed"):
+            runner.run(timeout=5.0)
+    assert "respawning (0 respawns left)" in (tmp_path / "pze_stream.log").read_text()
+
+
+def test_graph_refuses_a_negative_respawn():
+    spec = dict(RELAY)
+    spec["nodes"] = [{**RELAY["nodes"][0], "respawn": -1}, RELAY["nodes"][1]]
+    with pytest.raises(ValueError, match="respawn"):
+        parse_graph(spec)

@@ -23,6 +23,10 @@ nodes:
       # sync_timeout means a broken loop (a dead node): the bridge then runs open loop.
       start_timeout: 60.0
       sync_timeout: 2.0
+      # After a sync timeout (a dead node) time flows as on a hand, at the real-time
+      # factor this graph holds on a 2-core machine (x0.25; x1 on this machine measures
+      # its lack of capacity, not the fault handling), until commands answer again.
+      lost_real_time_factor: 0.25
       # time_mode realtime: wait for the graph's subscribers before the first step, and
       # keep the object in the fixture until the graph is live (controller out of watchdog).
       start_when_live: true
@@ -49,6 +53,7 @@ nodes:
   - package: rsc_sensing
     executable: pze_stream
     name: pze_stream
+    respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
       qos_overrides./tactile/pze/raw.subscription.reliability: reliable
       qos_overrides./tactile/pze/raw.subscription.durability: transient_local
@@ -59,6 +64,7 @@ nodes:
   - package: rsc_slip_detector
     executable: slip_detector
     name: slip_detector
+    respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
       # Lockstep: waiting costs wall time only (stripped in realtime). Long enough for a
       # reader that matches its writer late on a loaded start (the history then arrives).
@@ -75,6 +81,7 @@ nodes:
   - package: rsc_sensing
     executable: contact_estimator
     name: contact_estimator
+    respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
       qos_overrides./tactile/pzr/frames.subscription.reliability: reliable
       qos_overrides./tactile/pzr/frames.subscription.durability: transient_local
@@ -88,6 +95,7 @@ nodes:
   - package: rsc_grasp_model
     executable: grasp_model
     name: grasp_model
+    respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
       qos_overrides./joint_states.subscription.reliability: reliable
       qos_overrides./joint_states.subscription.durability: transient_local
@@ -99,6 +107,7 @@ nodes:
   - package: rsc_controller
     executable: internal_force_controller
     name: internal_force_controller
+    respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
       mode: internal_force
       model_wait: 30.0   # as effort_wait (stripped in realtime)

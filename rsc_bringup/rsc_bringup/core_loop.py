@@ -33,7 +33,7 @@ from rsc_bringup.metrics import SCORE_START, TrialTrace, object_motion, reaction
 from rsc_controller.controller import GraspModelView, InternalForceController
 from rsc_controller.intensity import IntensityParams
 from rsc_controller.qp import QPStatus
-from rsc_description import PAD_NAMES
+from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 
 #: Configurations the oracle loop runs (the paper prototype's chunked delivery is graph-only).
@@ -135,7 +135,7 @@ def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None =
         every = max(1, round(cfg.period / sim.dt))
         delay_steps = round(cfg.detection_delay / sim.dt)
         modeler = GraspModeler()
-        ctrl = InternalForceController(cfg.mode, sim.tau_min, sim.tau_max, cfg.intensity)
+        ctrl = InternalForceController(cfg.mode, sim.tau_min, sim.tau_max, cfg.intensity, joint_names=JOINT_NAMES)
         axis = sim.axis
         T = round(sim.duration / sim.dt)
         t = np.zeros(T)

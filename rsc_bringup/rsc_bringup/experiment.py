@@ -58,6 +58,7 @@ class TrialResult:
     bag: Path | None = None
     collector: Any = None  # the raw observations (rsc_bringup.collector.Collected)
     timing: dict[str, Any] | None = None  # clock, real-time factor, delivery, watchdog, wall latency
+    log_dir: Path | None = None  # the node logs and the parameter file of the trial
 
 
 TIME_MODES = ("lockstep", "realtime")
@@ -174,7 +175,8 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
         **bridge_log_figures(runner.log_dir / "sim_bridge.log"),
     }
     return TrialResult(scenario, seed, config, trial_metrics(tr), tr, col.series(), col.hop_timing_ms(),
-                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record, col.c, timing)
+                       col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record, col.c, timing,
+                       runner.log_dir)
 
 
 def bridge_log_figures(log: Path) -> dict[str, float | None]:

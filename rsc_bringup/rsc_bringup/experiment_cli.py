@@ -23,6 +23,8 @@ from rsc_bringup.experiment import (
     run_trial_graph,
     timing_summary,
 )
+from rsc_bringup.graph_cli import refusal_in
+from rsc_common.errors import exits_on_config_error
 
 
 def _clean(x: Any) -> Any:
@@ -50,10 +52,21 @@ def _write_json(path: Path | None, data: dict[str, Any]) -> None:
     print(f"[rsc] wrote {path}")
 
 
+def _refused(prog: str, exc: Exception) -> int | None:
+    """A trial's node refused its configuration (exit code 2): one line, exit code 2."""
+    why = refusal_in(str(exc))
+    if why is None:
+        return None
+    print(f"{prog}: {why}", file=sys.stderr, flush=True)
+    return 2
+
+
+@exits_on_config_error("rsc experiment")
 def experiment(argv: list[str]) -> int:
     """Run a paper experiment: controlled_trials or an online closed-loop scenario."""
     ap = argparse.ArgumentParser(prog="rsc experiment", description=experiment.__doc__)
-    ap.add_argument("name", choices=["controlled_trials", *ONLINE_SCENARIOS])
+    ap.add_argument("name", choices=["controlled_trials", "faults", *ONLINE_SCENARIOS],
+                    help="faults: kill -9 each node of the closed loop at --kill-at (sim time) on tri_asym_10N")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here (default: stdout)")
     ap.add_argument("--trials", type=int, default=None,
                     help="trials per configuration (default: 20 for controlled_trials, 3 online)")
@@ -69,6 +82,10 @@ def experiment(argv: list[str]) -> int:
                     help="graph loop: lockstep (the simulator waits for the graph: deterministic) or realtime "
                          "(the simulator on the wall clock, as a hand: the graph must keep up)")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="realtime: sim seconds per wall second")
+    ap.add_argument("--kill-at", type=float, default=1.1, help="faults: sim time of the kill [s]")
+    ap.add_argument("--duration", type=float, default=6.0,
+                    help="faults: trial duration [s] (long enough for the node to restart and rejoin)")
+    ap.add_argument("--nodes", nargs="+", default=None, help="faults: the nodes to kill (default: every product node)")
     a = ap.parse_args(argv)
     if not a.real_time_factor > 0:
         ap.error("--real-time-factor must be > 0")
@@ -79,7 +96,15 @@ def experiment(argv: list[str]) -> int:
         ap.error("--trials must be >= 1")
     seeds = list(range(a.seed, a.seed + n))
     t0 = time.monotonic()
-    if a.name == "controlled_trials":
+    if a.name == "faults":
+        from rsc_bringup.faults import FAULT_NODES, run_faults
+
+        try:
+            data = run_faults(a.work_dir / "faults", tuple(a.nodes or FAULT_NODES), seed=a.seed, kill_at=a.kill_at,
+                              duration=a.duration)
+        except ValueError as exc:
+            ap.error(str(exc))
+    elif a.name == "controlled_trials":
         data = controlled_trials(seeds, a.detector)
     elif a.loop == "oracle":
         try:
@@ -87,8 +112,16 @@ def experiment(argv: list[str]) -> int:
         except ValueError as exc:
             ap.error(str(exc))
     else:
-        data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds, a.work_dir / a.name,
-                             time_mode=a.time, real_time_factor=a.real_time_factor)
+        from rsc_bringup.runner import GraphError
+
+        try:
+            data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds,
+                                 a.work_dir / a.name, time_mode=a.time, real_time_factor=a.real_time_factor)
+        except GraphError as exc:
+            code = _refused("rsc experiment", exc)
+            if code is None:
+                raise
+            return code
     data["wall_s"] = time.monotonic() - t0
     data["paper"] = report.PAPER
     _write_json(a.json, data)
@@ -100,6 +133,7 @@ DEMO_MODES = (("integrated", "internal_force", "lockstep"), ("uniform", "uniform
               ("off", "off", "lockstep"), ("integrated", "realtime", "realtime"))
 
 
+@exits_on_config_error("rsc demo")
 def demo(argv: list[str]) -> int:
     """The main job: the asymmetric three-finger trial closed loop, internal_force vs uniform vs off, with report."""
     ap = argparse.ArgumentParser(prog="rsc demo", description=demo.__doc__)

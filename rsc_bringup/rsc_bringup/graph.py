@@ -12,23 +12,48 @@ A graph file is YAML::
         parameters: {scenario: tri_asym_10N, time_mode: lockstep}
         remappings: {joint_states: /hand/joint_states}
         required: true          # the graph ends when this node exits (default false)
+        respawn: 3              # restart it when it dies, at most this many times (default 0)
+        respawn_delay: 0.0      # [s] wall time before a restart (default 0)
     connections:                # topics that must have a publisher AND a subscriber
       - /tactile/pze/raw        # before the graph counts as connected
       - /slip/state
 
 Parameters may be overridden with ``node.param=value`` strings (value parsed as YAML).
+
+A malformed file, an unknown key, node or ``--set`` item raises
+:class:`rsc_common.errors.ConfigError` (a ``ValueError``) naming it;
+:func:`check_parameters` refuses parameter names a node does not declare (read from its
+module's ``PARAMS`` table without importing it), before anything is started.
 """
 
 from __future__ import annotations
 
+import ast
 import copy
+import importlib.util
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from rsc_common.errors import ConfigError, did_you_mean
 from rsc_description.paths import shipped_path
+
+#: Parameters every rclpy node declares itself, and prefixes of legitimate undeclared
+#: overrides (QoS overrides, declared when the publisher or subscription is created).
+RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
+LEGITIMATE_PREFIXES = ("qos_overrides.",)
+
+_NODE_KEYS = ("package", "executable", "name", "namespace", "parameters", "remappings", "required",
+              "respawn", "respawn_delay")
+
+
+class UnknownNode(ConfigError, KeyError):
+    """A ``--set`` item or a lookup names no node of the graph (also a KeyError)."""
+
+    __str__ = ValueError.__str__  # KeyError's would quote the message
 
 
 @dataclass
@@ -40,6 +65,8 @@ class NodeSpec:
     parameters: dict[str, Any] = field(default_factory=dict)
     remappings: dict[str, str] = field(default_factory=dict)
     required: bool = False
+    respawn: int = 0  # restarts after the process dies, at most (launch_ros: respawn + a limit)
+    respawn_delay: float = 0.0  # [s] wall time before each restart
 
     @property
     def fqn(self) -> str:
@@ -69,7 +96,8 @@ class GraphSpec:
         for n in self.nodes:
             if n.name == name:
                 return n
-        raise KeyError(f"graph {self.name!r} has no node {name!r}; nodes: {[n.name for n in self.nodes]}")
+        names = [n.name for n in self.nodes]
+        raise UnknownNode(f"graph {self.name!r} has no node {name!r}{did_you_mean(name, names)}; nodes: {names}")
 
     def params_yaml(self) -> dict[str, Any]:
         """rosparam-style mapping ``{fqn: {ros__parameters: {...}}}`` for every node."""
@@ -88,8 +116,11 @@ class GraphSpec:
             key, sep, raw = item.partition("=")
             node_name, dot, param = key.partition(".")
             if not sep or not dot or not param:
-                raise ValueError(f"override {item!r} is not of the form node.param=value")
-            value = yaml.safe_load(raw)
+                raise ConfigError(f"--set {item!r} is not of the form node.param=value")
+            try:
+                value = yaml.safe_load(raw)
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"--set {item!r}: the value is not valid YAML ({_yaml_problem(exc)})") from exc
             # YAML 1.1 reads off/on/yes/no as booleans: only true/false mean a bool here.
             if isinstance(value, bool) and raw.strip().lower() not in ("true", "false"):
                 value = raw.strip()
@@ -97,24 +128,37 @@ class GraphSpec:
         return g
 
 
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    mark = getattr(exc, "problem_mark", None)
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    return where + str(getattr(exc, "problem", None) or exc)
+
+
 def _as_str_dict(value: Any, what: str) -> dict[str, Any]:
     if value is None:
         return {}
     if not isinstance(value, dict):
-        raise ValueError(f"{what} must be a mapping, got {type(value).__name__}")
+        raise ConfigError(f"{what} must be a mapping, got {type(value).__name__}")
     return {str(k): v for k, v in value.items()}
 
 
 def parse_graph(data: dict[str, Any], source: str = "<graph>") -> GraphSpec:
     if not isinstance(data, dict) or "nodes" not in data:
-        raise ValueError(f"{source}: a graph needs a 'nodes' list")
+        raise ConfigError(f"{source}: a graph needs a 'nodes' list")
+    top = ("name", "use_sim_time", "nodes", "connections")
+    for key in data:
+        if key not in top:
+            raise ConfigError(f"{source}: unknown key {key!r}{did_you_mean(str(key), top)}; known keys: {', '.join(top)}")
+    if not isinstance(data["nodes"], list):
+        raise ConfigError(f"{source}: 'nodes' must be a list, got {type(data['nodes']).__name__}")
     nodes: list[NodeSpec] = []
     for i, raw in enumerate(data["nodes"]):
         if not isinstance(raw, dict) or "package" not in raw or "executable" not in raw:
-            raise ValueError(f"{source}: node #{i} needs 'package' and 'executable'")
-        unknown = set(raw) - {"package", "executable", "name", "namespace", "parameters", "remappings", "required"}
+            raise ConfigError(f"{source}: node #{i} needs 'package' and 'executable'")
+        unknown = sorted(str(k) for k in set(raw) - set(_NODE_KEYS))
         if unknown:
-            raise ValueError(f"{source}: node #{i} has unknown keys {sorted(unknown)}")
+            raise ConfigError(f"{source}: node #{i} has unknown keys {unknown}{did_you_mean(unknown[0], _NODE_KEYS)}; "
+                              f"known: {', '.join(_NODE_KEYS)}")
         nodes.append(
             NodeSpec(
                 package=str(raw["package"]),
@@ -124,12 +168,17 @@ def parse_graph(data: dict[str, Any], source: str = "<graph>") -> GraphSpec:
                 parameters=_as_str_dict(raw.get("parameters"), f"{source}: node #{i} parameters"),
                 remappings={k: str(v) for k, v in _as_str_dict(raw.get("remappings"), f"{source}: node #{i} remappings").items()},
                 required=bool(raw.get("required", False)),
+                respawn=int(raw.get("respawn", 0)),
+                respawn_delay=float(raw.get("respawn_delay", 0.0)),
             )
         )
+    for i, n in enumerate(nodes):
+        if n.respawn < 0 or n.respawn_delay < 0:
+            raise ConfigError(f"{source}: node #{i} ({n.name}): respawn and respawn_delay must be >= 0")
     names = [n.fqn for n in nodes]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
-        raise ValueError(f"{source}: duplicate node names {sorted(dup)}")
+        raise ConfigError(f"{source}: duplicate node names {sorted(dup)}")
     return GraphSpec(
         name=str(data.get("name", Path(source).stem)),
         nodes=nodes,
@@ -150,5 +199,75 @@ def load_graph(name_or_path: str | Path) -> GraphSpec:
         p = graphs_dir() / f"{name_or_path}.yaml"
     if not p.is_file():
         shipped = sorted(x.stem for x in graphs_dir().glob("*.yaml"))
-        raise FileNotFoundError(f"no graph {str(name_or_path)!r} (shipped graphs: {shipped})")
-    return parse_graph(yaml.safe_load(p.read_text()), str(p))
+        raise FileNotFoundError(f"no graph {str(name_or_path)!r}{did_you_mean(str(name_or_path), shipped)} "
+                                f"(shipped graphs: {shipped})")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{p}: not valid YAML: {_yaml_problem(exc)}") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read the graph: {exc}") from exc
+    return parse_graph(data, str(p))
+
+
+def declared_parameters(package: str, executable: str) -> tuple[str, ...] | None:
+    """Names of the parameters ``package/executable`` declares, or None if unknown.
+
+    Read from the ``PARAMS`` table (a literal tuple of ``ParamSpec("name", ...)``) of the
+    module its console script runs, parsed, not imported (a node module may import torch
+    or PyBullet). None when the module or the table cannot be read that way: the node
+    then checks its overrides itself when it starts.
+    """
+    dist = package.replace("_", "-")
+    module = None
+    for ep in entry_points(group="console_scripts"):
+        if ep.name == executable and ep.dist is not None and ep.dist.name.replace("_", "-") == dist:
+            module = ep.module
+            break
+    if module is None:
+        return None
+    try:
+        spec = importlib.util.find_spec(module)
+        origin = spec.origin if spec is not None else None
+        tree = ast.parse(Path(origin).read_text(encoding="utf-8")) if origin else None
+    except (ImportError, OSError, SyntaxError, ValueError):
+        return None
+    if tree is None:
+        return None
+    for stmt in tree.body:
+        target = stmt.targets[0] if isinstance(stmt, ast.Assign) and len(stmt.targets) == 1 else (
+            stmt.target if isinstance(stmt, ast.AnnAssign) else None)
+        if not (isinstance(target, ast.Name) and target.id == "PARAMS"):
+            continue
+        value = stmt.value
+        if not isinstance(value, (ast.Tuple, ast.List)):
+            return None
+        names = []
+        for el in value.elts:
+            if not (isinstance(el, ast.Call) and getattr(el.func, "id", None) == "ParamSpec" and el.args
+                    and isinstance(el.args[0], ast.Constant) and isinstance(el.args[0].value, str)):
+                return None
+            names.append(el.args[0].value)
+        return tuple(names)
+    return None
+
+
+def check_parameters(graph: GraphSpec) -> None:
+    """Refuse a parameter (graph file or ``--set``) that its node does not declare.
+
+    Raises
+    ------
+    ConfigError
+        ``node sim_bridge: unknown parameter 'sceanrio' (did you mean 'scenario'?)``.
+    """
+    for n in graph.nodes:
+        declared = declared_parameters(n.package, n.executable)
+        if declared is None:
+            continue
+        known = (*declared, *RCLPY_PARAMETERS)
+        for p in n.parameters:
+            if p not in known and not p.startswith(LEGITIMATE_PREFIXES):
+                raise ConfigError(
+                    f"graph {graph.name!r}: node {n.name} ({n.package}/{n.executable}): unknown parameter "
+                    f"{p!r}{did_you_mean(p, declared)}"
+                )

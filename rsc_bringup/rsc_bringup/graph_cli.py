@@ -3,15 +3,47 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 from pathlib import Path
 
 import yaml
 
-from rsc_bringup.graph import graphs_dir, load_graph
+from rsc_bringup.graph import check_parameters, graphs_dir, load_graph
+from rsc_common.errors import exits_on_config_error, report
+
+#: How a node's refusal line starts (rsc_common.node_runtime.REFUSED; not imported here:
+#: that module imports rclpy).
+_REFUSED = "[rsc] refused to start: "
 
 
+def refusal_of(runner: object) -> str | None:
+    """``"<node>: <reason>"`` of the first node of ``runner`` (a GraphRunner) that exited
+    with code 2 (a refused configuration), from the refusal line of its log; else None."""
+    for p in getattr(runner, "procs", []):
+        if p.proc.poll() != 2:
+            continue
+        try:
+            lines = p.log.read_text(errors="replace").splitlines()
+        except OSError:
+            lines = []
+        why = next((ln[len(_REFUSED):] for ln in reversed(lines) if ln.startswith(_REFUSED)), "exit code 2")
+        return f"{p.name}: {why}"
+    return None
+
+
+def refusal_in(message: str) -> str | None:
+    """``"<node>: <reason>"`` from a GraphError message whose node exited with code 2
+    (the runner quotes each failed node's last log lines); else None."""
+    m = re.search(r"^(\S+) [^\n]*\(exit code 2\)", message, re.MULTILINE)
+    if m is None:
+        return None
+    why = next((ln[len(_REFUSED):] for ln in message.splitlines() if ln.startswith(_REFUSED)), "exit code 2")
+    return f"{m.group(1)}: {why}"
+
+
+@exits_on_config_error("rsc graph list")
 def list_graphs(argv: list[str]) -> int:
     """List the shipped graph configurations."""
     argparse.ArgumentParser(prog="rsc graph list", description=list_graphs.__doc__).parse_args(argv)
@@ -21,6 +53,7 @@ def list_graphs(argv: list[str]) -> int:
     return 0
 
 
+@exits_on_config_error("rsc graph show")
 def show(argv: list[str]) -> int:
     """Print a graph's nodes, parameters and remappings (after --set overrides)."""
     ap = argparse.ArgumentParser(prog="rsc graph show", description=show.__doc__)
@@ -28,6 +61,7 @@ def show(argv: list[str]) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE")
     a = ap.parse_args(argv)
     g = load_graph(a.graph).with_overrides(a.set)
+    check_parameters(g)
     for n in g.nodes:
         print(f"{n.fqn}: {n.package}/{n.executable}{'  (required)' if n.required else ''}")
         print(f"    ros2 run {n.package} {n.executable} --ros-args {' '.join(n.ros_args())}")
@@ -35,6 +69,7 @@ def show(argv: list[str]) -> int:
     return 0
 
 
+@exits_on_config_error("rsc graph run")
 def run(argv: list[str]) -> int:
     """Run a graph: one process per node (default) or all nodes in one process (--composed)."""
     ap = argparse.ArgumentParser(prog="rsc graph run", description=run.__doc__)
@@ -48,11 +83,12 @@ def run(argv: list[str]) -> int:
     ap.add_argument("--isolate", action="store_true",
                     help="run in a free ROS domain of its own (default: the environment's ROS_DOMAIN_ID)")
     a = ap.parse_args(argv)
+    # A bad graph file, --set item or parameter name: one line, exit code 2, nothing started.
     try:
         g = load_graph(a.graph).with_overrides(a.set)
+        check_parameters(g)
     except (FileNotFoundError, ValueError, KeyError) as exc:
-        print(f"rsc graph run: {exc}", file=sys.stderr)
-        return 2
+        return report("rsc graph run", exc)
     log_dir = a.log_dir or Path(tempfile.mkdtemp(prefix=f"rsc_{g.name}_"))
     if a.composed:
         from rsc_bringup.composed import run_composed
@@ -72,8 +108,13 @@ def run(argv: list[str]) -> int:
     except KeyboardInterrupt:
         print("[rsc] interrupted", flush=True)
     except GraphError as exc:
-        print(f"[rsc] graph failed:\n{exc}", file=sys.stderr, flush=True)
+        refused = refusal_of(runner)
         runner.stop()
+        if refused is not None:
+            # A node refused its configuration (a value, a file): its one line, exit code 2.
+            print(f"rsc graph run: {refused}", file=sys.stderr, flush=True)
+            return 2
+        print(f"[rsc] graph failed:\n{exc}", file=sys.stderr, flush=True)
         return 1
     codes = runner.stop()
     print("[rsc] exit codes: " + ", ".join(f"{k}={v}" for k, v in codes.items()), flush=True)

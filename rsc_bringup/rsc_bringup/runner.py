@@ -3,8 +3,10 @@
 The runner resolves every executable through the ament index (package prefix +
 ``lib/<package>/<executable>``), hands each its parameters in one rosparam file and its
 remappings as ``-r`` arguments, waits until every node is in the graph and every listed
-connection has a publisher and a subscriber, watches the processes, and stops them with
-SIGINT, checking their exit codes.
+connection has a publisher and a subscriber, watches the processes, restarts a node that
+dies when its spec allows (``respawn``: at most that many times, after
+``respawn_delay``, as launch_ros' ``respawn`` does), and stops them with SIGINT, checking
+their exit codes.
 """
 
 from __future__ import annotations
@@ -37,6 +39,12 @@ class NodeProcess:
     proc: subprocess.Popen
     log: Path
     required: bool
+    cmd: list[str] | None = None
+    respawns_left: int = 0
+    respawn_delay: float = 0.0
+    died_at: float | None = None  # [s] monotonic time its death was seen (respawn pending)
+    exits: list[int] | None = None  # exit codes of earlier incarnations
+    respawned_at: list[float] | None = None  # [s] monotonic start times of the restarts
 
     def tail(self, lines: int = 15) -> str:
         try:
@@ -113,16 +121,50 @@ class GraphRunner:
             cmd = [str(exe), "--ros-args", *spec.ros_args(params)]
             with open(log, "wb") as out:
                 proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=self.env)
-            self.procs.append(NodeProcess(spec.name, proc, log, spec.required))
+            self.procs.append(NodeProcess(spec.name, proc, log, spec.required, cmd, spec.respawn, spec.respawn_delay,
+                                          exits=[], respawned_at=[]))
         return ready
+
+    def respawn_dead(self) -> list[str]:
+        """Restart every dead node that may still be respawned (after its delay); return
+        the names restarted now. Its log continues in the same file."""
+        now = time.monotonic()
+        out = []
+        for p in self.procs:
+            code = p.proc.poll()
+            if code is None or p.respawns_left <= 0 or p.cmd is None:
+                continue
+            if code == 2:
+                # A refused configuration (run_node's exit code 2) refuses again: fail now.
+                p.respawns_left = 0
+                continue
+            if p.died_at is None:
+                p.died_at = now
+                p.exits.append(code)
+            if now - p.died_at < p.respawn_delay:
+                continue
+            with open(p.log, "ab") as out_f:
+                out_f.write(f"\n[rsc runner] {p.name} exited with code {code}; respawning "
+                            f"({p.respawns_left - 1} respawns left)\n".encode())
+                out_f.flush()
+                p.proc = subprocess.Popen(p.cmd, stdout=out_f, stderr=subprocess.STDOUT, env=self.env)
+            p.respawns_left -= 1
+            p.died_at = None
+            p.respawned_at.append(now)
+            self.killed.discard(p.name)
+            self.exit_codes.pop(p.name, None)
+            out.append(p.name)
+        return out
 
     def spin_once(self, timeout: float = 0.01) -> None:
         assert self.executor is not None
         self.executor.spin_once(timeout_sec=timeout)
 
     def failed(self) -> list[NodeProcess]:
-        """Processes that exited with a non-zero code (those killed on purpose excepted)."""
-        return [p for p in self.procs if p.proc.poll() not in (None, 0) and p.name not in self.killed]
+        """Processes that exited with a non-zero code (those killed on purpose, and those
+        that will be respawned, excepted)."""
+        return [p for p in self.procs
+                if p.proc.poll() not in (None, 0) and p.name not in self.killed and p.respawns_left <= 0]
 
     def missing(self) -> list[str]:
         """Nodes not yet in the graph and connections without publisher or subscriber."""
@@ -139,6 +181,7 @@ class GraphRunner:
         """Block until every node and connection is there; return the time it took [s]."""
         t0 = time.monotonic()
         while True:
+            self.respawn_dead()
             bad = self.failed()
             if bad:
                 raise GraphError(self._describe_failures(bad, "exited during start-up"))
@@ -175,11 +218,12 @@ class GraphRunner:
         """
         t0 = time.monotonic()
         while True:
+            self.respawn_dead()
             bad = self.failed()
             if bad:
                 raise GraphError(self._describe_failures(bad, "failed"))
             for p in self.procs:
-                if p.required and p.proc.poll() is not None:
+                if p.required and p.proc.poll() is not None and p.respawns_left <= 0:
                     return f"required node {p.name} exited"
             if until is not None and until():
                 return "condition met"
@@ -189,16 +233,19 @@ class GraphRunner:
             if on_spin is not None:
                 on_spin()
 
-    def kill(self, name: str) -> None:
-        """SIGKILL one node (fault injection)."""
+    def kill(self, name: str) -> float:
+        """SIGKILL one node (fault injection); return the monotonic time of the kill. A node
+        that may be respawned is restarted by the next :meth:`run` (or :meth:`respawn_dead`)."""
         for p in self.procs:
             if p.name == name:
+                t = time.monotonic()
                 p.proc.kill()
                 p.proc.wait()
                 self.killed.add(name)
                 self.exit_codes[name] = p.proc.returncode
-                p.required = False
-                return
+                if p.respawns_left <= 0:
+                    p.required = False
+                return t
         raise KeyError(name)
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:

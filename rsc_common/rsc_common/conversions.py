@@ -2,27 +2,52 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
 
+#: Range of ``builtin_interfaces/Time.sec`` (int32) and ``nanosec`` (uint32) on the wire.
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+UINT32_MAX = 2**32 - 1
+NSEC_PER_SEC = 1_000_000_000
+
 
 def stamp_to_sec(stamp: Time) -> float:
-    """Seconds of a ``builtin_interfaces/Time``."""
-    return stamp.sec + stamp.nanosec * 1e-9
+    """Seconds of a ``builtin_interfaces/Time``.
+
+    Never raises on a wire value: any int32 ``sec`` and uint32 ``nanosec`` (even one of
+    10^9 or more, which a valid stamp never has) give a finite float. Whether the stamp
+    is acceptable is :func:`rsc_common.validation.check_stamp`'s question.
+    """
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
 
 
 def sec_to_stamp(t: float) -> Time:
-    """``builtin_interfaces/Time`` of ``t`` seconds (t >= 0), rounded to the nanosecond."""
+    """``builtin_interfaces/Time`` of ``t`` seconds, rounded to the nanosecond.
+
+    Raises
+    ------
+    ValueError
+        If ``t`` is not finite, negative, or beyond the int32 seconds of the message
+        (it would wrap to 1901). A node turns this into a dropped message, never a crash.
+    """
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"time must be finite, got {t!r} s")
     ns = round(t * 1e9)
     if ns < 0:
         raise ValueError(f"time must be >= 0, got {t!r} s")
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = divmod(ns, NSEC_PER_SEC)
+    if sec > INT32_MAX:
+        raise ValueError(f"time must be < 2^31 s (int32 seconds of builtin_interfaces/Time), got {t!r} s")
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def stamp_to_ns(stamp: Time) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+    """Integer nanoseconds of a stamp (exact for any int32/uint32 pair)."""
+    return int(stamp.sec) * NSEC_PER_SEC + int(stamp.nanosec)
 
 
 def matrix_from(data: Sequence[float], rows: int, cols: int, what: str) -> np.ndarray:

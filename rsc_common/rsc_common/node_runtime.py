@@ -8,30 +8,52 @@ from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
-from rsc_common.params import ParameterRefused
+from rsc_common.errors import ConfigError, one_line, report
+
+#: What a node's construction raises for a configuration it refuses. At start-up a node's
+#: only inputs are its parameters and the files they name, so besides ConfigError (and
+#: its ParameterRefused) a ValueError (a core refusing a value, e.g. pinocchio's "does
+#: not contain a valid URDF model") or a missing file is a refused configuration too.
+CONFIG_ERRORS: tuple[type[BaseException], ...] = (ConfigError, ValueError, FileNotFoundError, NotADirectoryError)
+
+
+#: The start of a node's refusal line (the graph runner's callers look for it in logs).
+REFUSED = "[rsc] refused to start"
+
+
+def report_config_error(exc: BaseException) -> int:
+    """Print ``[rsc] refused to start: <message>`` as one line on stderr; return 2."""
+    return report(REFUSED, exc)
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Create the node, spin it until SIGINT or shutdown, clean up; return the exit code.
 
-    A refused start-up parameter is reported on stderr and gives exit code 2; SIGINT and
-    an external shutdown give 0. Other exceptions propagate (non-zero exit, traceback),
-    as a bug should.
+    A refused configuration while the node is built (:data:`CONFIG_ERRORS`: an unknown or
+    invalid start-up parameter, a bad scenario, a missing file) is reported as one line on
+    stderr and gives exit code 2; SIGINT and an external shutdown give 0. Other exceptions
+    propagate (non-zero exit, traceback), as a bug should.
     """
     # A node started from a non-interactive shell's background job inherits SIGINT
     # ignored (POSIX); its supervisor's SIGINT must still stop it.
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
-    rclpy.init(args=args if args is not None else sys.argv)
+    try:
+        rclpy.init(args=args if args is not None else sys.argv)
+    except _rclpy.RCLError as exc:
+        # A malformed --ros-args part (a -p rule, an unreadable params file): rcl logs
+        # "Failed to parse global arguments" itself; this line says which part.
+        text = one_line(exc).split(", at /")[0]
+        return report_config_error(ConfigError(f"bad command-line arguments: {text}"))
     node: Node | None = None
     try:
         try:
             node = factory()
-        except ParameterRefused as exc:
-            print(f"[rsc] refused to start: {exc}", file=sys.stderr, flush=True)
-            return 2
+        except CONFIG_ERRORS as exc:
+            return report_config_error(exc)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

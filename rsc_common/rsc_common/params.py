@@ -5,10 +5,18 @@ gets a ``ParameterDescriptor`` (description with units, a numeric range, read-on
 it fits), and a set-parameters callback registered *before* declaration validates the
 type, the range and the allowed choices, so command-line overrides and runtime changes
 are refused with a reason that names the parameter.
+
+Types are strict: a parameter keeps its declared type for the node's lifetime. An integer
+given for a double parameter (``-p alpha_rate:=150``, ``ros2 param set ... 150``) is stored
+as the double 150.0 (integer arrays for double arrays likewise); any other type is
+refused. A start-up override that names no declared parameter (a typo in ``-p``, a params
+file or a graph's ``--set``) is refused with the closest declared name; ``qos_overrides.*``
+and the parameters rclpy declares itself (``use_sim_time``, ...) are legitimate.
 """
 
 from __future__ import annotations
 
+import array
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -24,6 +32,8 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+from rsc_common.errors import ConfigError, did_you_mean
 
 _TYPES: dict[type, int] = {
     bool: ParameterType.PARAMETER_BOOL,
@@ -81,8 +91,10 @@ class ParamSpec:
         text = self.description
         if self.choices:
             text += f" One of: {', '.join(self.choices)}."
-        # Types are enforced by the validation callback, which names the parameter in
-        # its reason (rclpy's own type check does not), hence dynamic_typing.
+        # dynamic_typing=True only so that a wrong type reaches the validation callback,
+        # whose reason names the parameter (with False, rclpy's own check runs first and
+        # its reason names none). The type is strict all the same: an integer for a double
+        # is converted first (declare_parameters' coercion), any other type is refused.
         desc = ParameterDescriptor(
             name=self.name, type=self.ros_type, description=text, read_only=self.read_only, dynamic_typing=True
         )
@@ -124,27 +136,97 @@ class ParamSpec:
         return None
 
 
-class ParameterRefused(ValueError):
-    """A parameter override given at start-up was refused."""
+    def coerce(self, value: Any) -> Any:
+        """``value`` in this parameter's type where that is lossless (int -> float for
+        double and double-array parameters); anything else unchanged (``check`` judges it)."""
+        if self.ros_type == ParameterType.PARAMETER_DOUBLE and _is_int(value):
+            return float(value)
+        if self.ros_type == ParameterType.PARAMETER_DOUBLE_ARRAY and isinstance(value, (list, tuple, array.array)):
+            items = list(value)
+            if items and all(_is_int(v) for v in items):
+                return [float(v) for v in items]
+        return value
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+#: Parameters a node may be given without declaring them in its specs: QoS overrides
+#: (declared by rclpy when the publisher or subscription is created, see
+#: ``QoSOverridingOptions``).
+LEGITIMATE_PREFIXES = ("qos_overrides.",)
+
+
+class ParameterRefused(ConfigError):
+    """A parameter override given at start-up was refused (unknown name or bad value)."""
+
+
+def _overrides(node: Node) -> dict[str, Parameter] | None:
+    """The start-up overrides rclpy gave ``node`` (``-p``, params files, the constructor's
+    ``parameter_overrides``); rclpy keeps them in ``Node._parameter_overrides`` (no public
+    accessor in Jazzy). None if this rclpy has no such attribute."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    return overrides if isinstance(overrides, dict) else None
+
+
+def unknown_overrides(node: Node) -> list[str]:
+    """Names of start-up overrides that name no parameter ``node`` has declared."""
+    overrides = _overrides(node) or {}
+    return sorted(
+        n for n in overrides if not node.has_parameter(n) and not n.startswith(LEGITIMATE_PREFIXES)
+    )
+
+
+def refuse_unknown_overrides(node: Node, known: Iterable[str] = ()) -> None:
+    """Raise :class:`ParameterRefused` if a start-up override names no declared parameter.
+
+    Call it once every parameter is declared (:func:`declare_parameters` does, unless
+    told not to). ``known``: names to suggest from (default: every declared parameter).
+    """
+    bad = unknown_overrides(node)
+    if not bad:
+        return
+    names = list(known) or list(node._parameters)  # declared names, for the suggestion
+    parts = [f"unknown parameter {n!r}{did_you_mean(n, names)}" for n in bad]
+    raise ParameterRefused(f"{node.get_fully_qualified_name()}: {'; '.join(parts)}")
 
 
 def declare_parameters(
     node: Node,
     specs: Sequence[ParamSpec],
     on_change: Callable[[dict[str, Any]], str | None] | None = None,
+    refuse_unknown: bool = True,
 ) -> dict[str, Any]:
     """Declare ``specs`` on ``node`` with validation; return the values in force.
 
     ``on_change`` is called with the accepted new values of a runtime change; it may
     return a reason to refuse them (e.g. a cross-parameter check).
 
+    ``refuse_unknown``: after declaring, refuse start-up overrides that name no declared
+    parameter (see :func:`refuse_unknown_overrides`). A node that declares more
+    parameters afterwards passes False and calls that function itself at the end.
+
     Raises
     ------
     ParameterRefused
-        When a start-up override (``-p`` or a params file) is invalid.
+        When a start-up override (``-p``, a params file) is invalid or unknown.
     """
     by_name = {s.name: s for s in specs}
     declaring = True
+
+    def coerce(params: list[Parameter]) -> list[Parameter]:
+        # Pre-set callback (runtime changes, e.g. the set_parameters service): an integer
+        # for a double parameter becomes a double, so the stored type never changes.
+        out = []
+        for p in params:
+            spec = by_name.get(p.name)
+            if spec is not None and p.type_ != Parameter.Type.NOT_SET:
+                value = spec.coerce(p.value)
+                if value is not p.value:
+                    p = Parameter(p.name, Parameter.Type.from_parameter_value(value), value)
+            out.append(p)
+        return out
 
     def validate(params: list[Parameter]) -> SetParametersResult:
         changes: dict[str, Any] = {}
@@ -166,15 +248,33 @@ def declare_parameters(
                 return SetParametersResult(successful=False, reason=why)
         return SetParametersResult(successful=True)
 
+    node.add_pre_set_parameters_callback(coerce)
     node.add_on_set_parameters_callback(validate)
+    overrides = _overrides(node)
     values: dict[str, Any] = {}
     for spec in specs:
         try:
-            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            if overrides is not None and spec.name in overrides:
+                # rclpy's declaration path runs no pre-set callback: coerce the override
+                # here and declare with it (the validation callback still runs on it).
+                given = overrides[spec.name]
+                if given.type_ == Parameter.Type.NOT_SET:
+                    raise ParameterRefused(f"parameter '{spec.name}' cannot be unset")
+                value = spec.coerce(given.value)
+                why = spec.check(value)
+                if why is not None:
+                    raise ParameterRefused(why)
+                param = node.declare_parameter(spec.name, value, spec.descriptor(), ignore_override=True)
+            else:
+                param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except ParameterRefused:
+            raise
         except (ParameterException, TypeError, ValueError) as exc:
             # The validation callback above runs during declaration too, so an invalid
-            # override surfaces here with its reason.
+            # value surfaces here with its reason.
             raise ParameterRefused(f"parameter '{spec.name}': {exc}") from exc
         values[spec.name] = param.value
     declaring = False
+    if refuse_unknown:
+        refuse_unknown_overrides(node, [s.name for s in specs])
     return values

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -176,8 +176,13 @@ class InternalForceController:
         One of MODES.
     intensity : IntensityParams, optional
     tau_min, tau_max : array-like, shape (m,)
-        [N m] limits used before any grasp model is known.
+        [N m] the hand's own torque limits (its description: URDF / parameters). Used
+        before any grasp model is known; a model's limits only tighten them.
     qp : ProfileQP, optional
+    joint_names : sequence of str, optional
+        The hand's joints, in the order of ``tau_min`` / ``tau_max``. With them a model's
+        joints are looked up by name (a joint the hand lacks refuses the model); without
+        them a model must have the hand's joint count and order.
     """
 
     def __init__(
@@ -187,10 +192,19 @@ class InternalForceController:
         tau_max: np.ndarray,
         intensity: IntensityParams | None = None,
         qp: ProfileQP | None = None,
+        joint_names: Sequence[str] | None = None,
     ) -> None:
         self.set_mode(mode)
         self.default_tau_min = np.asarray(tau_min, dtype=float)
         self.default_tau_max = np.asarray(tau_max, dtype=float)
+        if self.default_tau_min.shape != self.default_tau_max.shape or self.default_tau_min.ndim != 1:
+            raise ValueError(f"hand torque limits: shapes {self.default_tau_min.shape} / {self.default_tau_max.shape}")
+        if np.any(self.default_tau_min > 0.0) or np.any(self.default_tau_max < 0.0):
+            raise ValueError("hand torque limits must satisfy tau_min <= 0 <= tau_max")
+        self.hand_joints = tuple(joint_names) if joint_names is not None else None
+        if self.hand_joints is not None and len(self.hand_joints) != self.default_tau_min.size:
+            raise ValueError(f"{len(self.hand_joints)} hand joint names for {self.default_tau_min.size} limits")
+        self._hand_index = {n: i for i, n in enumerate(self.hand_joints or ())}
         self.regulator = IntensityRegulator(intensity)
         self.qp = qp or ProfileQP()
         self.model: GraspModelView | None = None
@@ -209,13 +223,42 @@ class InternalForceController:
             return self.model.tau_min, self.model.tau_max
         return self.default_tau_min, self.default_tau_max
 
+    def hand_limits(self, joint_names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """The hand's own limits [N m] for ``joint_names`` (ValueError naming a joint it lacks)."""
+        if self.hand_joints is None:
+            if len(joint_names) != self.default_tau_min.size:
+                raise ValueError(f"grasp model has {len(joint_names)} joints, the hand {self.default_tau_min.size}")
+            return self.default_tau_min, self.default_tau_max
+        try:
+            idx = [self._hand_index[n] for n in joint_names]
+        except KeyError as exc:
+            raise ValueError(f"grasp model joint {exc.args[0]!r} is not a joint of the hand "
+                             f"({len(self.hand_joints)} joints: {', '.join(self.hand_joints)})") from None
+        return self.default_tau_min[idx], self.default_tau_max[idx]
+
     def set_model(self, model: GraspModelView) -> ProfileResult:
-        """Take a new grasp model; solve the profile QP (warm-started within a contact set)."""
+        """Take a new grasp model; solve the profile QP (warm-started within a contact set).
+
+        The model's torque limits only tighten the hand's own (``hand_limits``): a model
+        that claims wider limits cannot make the controller command beyond the hand's.
+        A model without contacts or joints is taken as not controllable.
+        """
         model.validate()
+        if len(set(model.joint_names)) != model.m:
+            raise ValueError("grasp model joint_names has duplicates")
+        lo, hi = self.hand_limits(model.joint_names)
+        model = replace(model, tau_min=np.maximum(model.tau_min, lo), tau_max=np.minimum(model.tau_max, hi))
         self.model = model
         self._uniform = None
         self._uniform_f = None
-        if not model.controllable or model.V.shape[1] == 0:
+        if model.n == 0 or model.m == 0:
+            why = "grasp model has no contacts" if model.n == 0 else "grasp model has no joints"
+            self.profile = ProfileResult(
+                status=QPStatus.DEGENERATE, f0=np.zeros(3 * model.n), f0_raw=np.zeros(3 * model.n),
+                lam=np.zeros(0), message=why,
+            )
+            self.qp.reset()
+        elif not model.controllable or model.V.shape[1] == 0:
             why = model.reason or "grasp model is not controllable"
             self.profile = ProfileResult(
                 status=QPStatus.DEGENERATE, f0=np.zeros(3 * model.n), f0_raw=np.zeros(3 * model.n),
@@ -291,7 +334,8 @@ class InternalForceController:
         tau_base : array-like, shape (m,)
             [N m] upstream torque, in the model's joint order.
         stale : bool
-            Watchdog verdict: alpha decays to 0 and the command is tau_base (clamped).
+            Watchdog verdict: no growth; the reinforcement is held for ``stale_hold``,
+            then decays (the regulator), along the last model's direction.
         advance : bool
             False re-evaluates the command with the current alpha (a new tau_base
             between slip states) without advancing the regulation.
@@ -311,12 +355,10 @@ class InternalForceController:
             alpha = self.regulator.step(t, slip, confidence, slip_duration, amax, stale=stale)
         else:
             alpha = min(self.regulator.alpha, amax, self.regulator.params.alpha_limit)
-        if stale:
-            # Fall back to tau_base now; alpha keeps decaying inside the regulator so the
-            # reinforcement does not jump back in full when the inputs return.
-            applied = 0.0
-        else:
-            applied = alpha
+        # Stale inputs (a node down): the reinforcement is held, then decays slowly inside
+        # the regulator (IntensityParams.stale_hold / stale_decay_rate): releasing it at
+        # once would drop an object that was slipping a moment ago.
+        applied = alpha
         dtau = applied * d
         tau_cmd = np.clip(tb + dtau, lo, hi)
         prof = self.profile

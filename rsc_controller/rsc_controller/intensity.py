@@ -7,13 +7,16 @@ alpha [N] is the magnitude of the internal-force increment Delta f0 = alpha f0*
   [N/s], d [s] the slip duration (longer slips are answered faster);
 - after slip stops, alpha is held for ``hold_time`` [s], then decays linearly at
   ``decay_rate`` [N/s] down to 0;
-- a stale input (watchdog) makes it decay at once, with no hold;
+- a stale input (watchdog: the slip state or the grasp model stopped coming) is the
+  safe state of a broken graph: no growth, alpha is *held* for ``stale_hold`` [s] (the
+  object stays gripped while a node restarts), then decays linearly at
+  ``stale_decay_rate`` [N/s]; fresh inputs resume the regulation from the alpha reached;
 - alpha never exceeds ``alpha_limit`` nor the torque-margin cap ``alpha_max`` given at
   each step (see :func:`alpha_cap`).
 
 The paper's prototype (``single_step=True``): each slip onset (rising edge of the flag)
 adds one step of ``step_size`` [N], which is then held (no decay, no growth); only the
-watchdog brings it back to 0.
+watchdog's decay (after its hold) brings it back to 0.
 """
 
 from __future__ import annotations
@@ -68,9 +71,12 @@ class IntensityParams:
     single_step: bool = False  # the paper's one step per slip onset
     step_size: float = 10.0  # [N] size of that step
     max_dt: float = 0.05  # [s] longest integration step (gaps are not integrated)
+    stale_hold: float = 2.0  # [s] alpha held while an input is stale (a node restarting)
+    stale_decay_rate: float = 5.0  # [N/s] linear decay after the stale hold
 
     def validate(self) -> None:
-        for name in ("rate", "duration_gain", "hold_time", "decay_rate", "alpha_limit", "step_size", "max_dt"):
+        for name in ("rate", "duration_gain", "hold_time", "decay_rate", "alpha_limit", "step_size", "max_dt",
+                     "stale_hold", "stale_decay_rate"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"intensity parameter {name} must be a finite number >= 0, got {v!r}")
@@ -86,12 +92,14 @@ class IntensityRegulator:
         self._t: float | None = None
         self._last_slip_t: float | None = None
         self._was_slipping = False
+        self._stale_since: float | None = None
 
     def reset(self) -> None:
         self.alpha = 0.0
         self._t = None
         self._last_slip_t = None
         self._was_slipping = False
+        self._stale_since = None
 
     def step(
         self,
@@ -117,7 +125,8 @@ class IntensityRegulator:
         alpha_max : float
             [N] torque-margin cap for this cycle (>= 0, may be inf).
         stale : bool
-            An input is stale: decay without hold, no growth.
+            An input is stale: no growth; alpha held for ``stale_hold`` from the first
+            stale cycle, then decays at ``stale_decay_rate``.
         """
         p = self.params
         if not math.isfinite(t):
@@ -129,18 +138,31 @@ class IntensityRegulator:
         slip = bool(slip) and not stale
         a = self.alpha
         if stale:
-            a -= p.decay_rate * dt
+            if self._stale_since is None:
+                self._stale_since = t
+            # Gaps are not integrated (max_dt): the hold counts from the first stale
+            # cycle, the decay only the time after it.
+            held_until = self._stale_since + p.stale_hold
+            if t > held_until:
+                a -= p.stale_decay_rate * min(dt, t - held_until)
             self._was_slipping = False
-        elif p.single_step:
-            if slip and not self._was_slipping:
-                a += p.step_size
-            if slip:
+        else:
+            if self._stale_since is not None:
+                # Inputs are back: the regulation resumes from the alpha reached, with the
+                # normal hold (then decay) counted from now.
+                self._stale_since = None
+                if a > 0.0:
+                    self._last_slip_t = t
+            if p.single_step:
+                if slip and not self._was_slipping:
+                    a += p.step_size
+                if slip:
+                    self._last_slip_t = t
+            elif slip:
+                a += p.rate * conf * (1.0 + p.duration_gain * dur) * dt
                 self._last_slip_t = t
-        elif slip:
-            a += p.rate * conf * (1.0 + p.duration_gain * dur) * dt
-            self._last_slip_t = t
-        elif self._last_slip_t is None or t - self._last_slip_t > p.hold_time:
-            a -= p.decay_rate * dt
+            elif self._last_slip_t is None or t - self._last_slip_t > p.hold_time:
+                a -= p.decay_rate * dt
         self._was_slipping = slip
         cap = min(p.alpha_limit, alpha_max if alpha_max >= 0.0 else 0.0)
         # The stored level does not grow past the cap (no wind-up), but a cap that drops

@@ -21,8 +21,9 @@ reliable, one of each per cycle, with the same stamp.
   still gets one).
 - A timer (``watchdog_period``, node clock: /clock under use_sim_time) checks input
   ages (time since reception): slip state or grasp model older than
-  ``watchdog_timeout`` -> alpha decays to 0, the command falls back to tau_base at once
-  (published on the transition), the status says why. Each slip state restarts its
+  ``watchdog_timeout`` -> the safe state: no growth, the reinforcement is held for
+  ``stale_hold`` then decays at ``stale_decay_rate`` (a node restarting does not drop
+  the object); a command is published on the transition, the status says why. Each slip state restarts its
   period (the slip cycle checks the same ages), so it only fires once slip states
   pause; the tau_base timer runs only while the slip state is stale.
 - No command is published before the first tau_base (the controller only adds to it).
@@ -75,10 +76,15 @@ PARAMS = (
     ParamSpec("alpha_rate", 200.0, "Growth rate of the force intensity while slipping, at confidence 1 [N/s].", low=0.0, high=10000.0),
     ParamSpec("duration_gain", 0.0, "Extra relative growth per second of ongoing slip [1/s].", low=0.0, high=1000.0),
     ParamSpec("hold_time", 0.2, "Time alpha is held after slip stops [s].", low=0.0, high=60.0),
-    ParamSpec("decay_rate", 30.0, "Linear decay of alpha after the hold, and under the watchdog [N/s].", low=0.0, high=10000.0),
+    ParamSpec("decay_rate", 30.0, "Linear decay of alpha after the hold [N/s].", low=0.0, high=10000.0),
     ParamSpec("alpha_limit", 40.0, "Absolute cap on the force intensity [N].", low=0.0, high=1000.0),
     ParamSpec("single_step", False, "The paper's prototype: one step of step_size per slip onset, held [bool]."),
     ParamSpec("step_size", 10.0, "Intensity step per slip onset when single_step is true [N].", low=0.0, high=1000.0),
+    ParamSpec("stale_hold", 2.0,
+              "Safe state of a broken graph: while the slip state or the grasp model is stale (watchdog), the "
+              "reinforcement is held this long (a node restarting), then decays at stale_decay_rate [s].",
+              low=0.0, high=60.0),
+    ParamSpec("stale_decay_rate", 5.0, "Linear decay of alpha after the stale hold [N/s].", low=0.0, high=10000.0),
     ParamSpec("max_dt", 0.05, "Longest integration step of alpha (gaps are not integrated) [s].", low=0.0, high=1.0),
     ParamSpec(
         "model_wait", 0.02,
@@ -92,6 +98,7 @@ PARAMS = (
 _INTENSITY = {
     "alpha_rate": "rate", "duration_gain": "duration_gain", "hold_time": "hold_time", "decay_rate": "decay_rate",
     "alpha_limit": "alpha_limit", "single_step": "single_step", "step_size": "step_size", "max_dt": "max_dt",
+    "stale_hold": "stale_hold", "stale_decay_rate": "stale_decay_rate",
 }
 
 
@@ -147,7 +154,9 @@ class InternalForceControllerNode(Node):
         except ValueError as exc:
             raise ParameterRefused(str(exc)) from exc
         tau_min, tau_max = default_hand().torque_limits()
-        self.ctrl = InternalForceController(str(self.params["mode"]), tau_min, tau_max, intensity)
+        # The hand's own limits (its URDF): a grasp model's limits can only tighten them.
+        self.ctrl = InternalForceController(str(self.params["mode"]), tau_min, tau_max, intensity,
+                                            joint_names=JOINT_NAMES)
         self.cycle = ControllerCycle(self.ctrl, self._now, float(self.params["watchdog_timeout"]))
         self.joint_names: tuple[str, ...] = JOINT_NAMES
         self.counts: Counter[str] = Counter()
@@ -158,7 +167,8 @@ class InternalForceControllerNode(Node):
         self._cmd = TorqueCommand(joint_names=list(self.joint_names))
         self._status = ControllerStatus(joint_names=list(self.joint_names))
         self.cmd_pub = self.create_publisher(TorqueCommand, "hand/torque_command", RELIABLE, qos_overriding_options=overridable())
-        self.status_pub = self.create_publisher(ControllerStatus, "controller/status", RELIABLE, qos_overriding_options=overridable())
+        self.status_pub = self.create_publisher(ControllerStatus, "controller/status", RELIABLE,
+                                                qos_overriding_options=overridable())
         # Slip states and grasp models are paired by stamp (rsc_common.pairing): the model of
         # a slip state stamped t is the newest one stamped at or before t - MODEL_LAG, final
         # once a model stamped after that has arrived; so which model a decision used does
@@ -324,7 +334,8 @@ class InternalForceControllerNode(Node):
         out = cyc.out
         if cyc.tripped:
             self.counts["watchdog_trips"] += 1
-            self.get_logger().warning(f"watchdog: {cyc.tripped}; command falls back to tau_base")
+            self.get_logger().warning(f"watchdog: {cyc.tripped}; reinforcement held {self.params['stale_hold']:g} s, "
+                                     f"then decays at {self.params['stale_decay_rate']:g} N/s")
         stamp = _stamp(cyc.stamp_ns)
         tau_base = self.cycle.tau_base
         if cyc.has_base and tau_base is not None:

@@ -149,6 +149,8 @@ def validate_problem(V: np.ndarray, J: np.ndarray, tau_min: np.ndarray, tau_max:
     if J.ndim != 2 or J.shape[0] != V.shape[0]:
         raise ValueError(f"J: expected shape ({V.shape[0]}, m) like V's rows, got {J.shape}")
     m = J.shape[1]
+    if m == 0:
+        raise ValueError("J: expected at least one joint column, got shape (3n, 0)")
     if tau_min.shape != (m,) or tau_max.shape != (m,):
         raise ValueError(f"tau_min {tau_min.shape} / tau_max {tau_max.shape}: expected shape ({m},)")
     # One reduction for the common case; the details only when something is wrong.

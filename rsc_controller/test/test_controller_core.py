@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -94,11 +95,27 @@ def test_intensity_capped_by_margin_and_limit() -> None:
     assert run(reg, 0.05, 0.1, 0.001, True, cap=math.inf) == pytest.approx(5.0)
 
 
-def test_intensity_stale_decays_without_hold() -> None:
-    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=10.0, decay_rate=100.0, alpha_limit=1e3))
+def test_intensity_stale_holds_then_decays_slowly_and_resumes() -> None:
+    """The safe state of a broken graph: a stale input holds alpha (no growth, even with the
+    flag up) for stale_hold, then decays at stale_decay_rate; fresh inputs resume from the
+    alpha reached, with the normal hold counted from then."""
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.2, decay_rate=100.0, alpha_limit=1e3,
+                                             stale_hold=0.5, stale_decay_rate=10.0))
     reg.step(0.0, True, 1.0, 0.0, math.inf)
-    run(reg, 0.0, 0.1, 0.001, True)
-    assert run(reg, 0.1, 0.2, 0.001, True, stale=True) == pytest.approx(0.0, abs=1e-9)
+    assert run(reg, 0.0, 0.1, 0.001, True) == pytest.approx(10.0)
+    assert run(reg, 0.1, 0.6, 0.001, True, stale=True) == pytest.approx(10.0)  # held, no growth
+    # The hold counts from the first stale cycle (0.101 s), then 10 N/s.
+    held = 10.0 - 10.0 * (0.8 - 0.601)
+    assert run(reg, 0.6, 0.8, 0.001, False, stale=True) == pytest.approx(held)
+    # Back at 0.801 s: the normal hold (0.2 s) from the return, then the normal decay (100 N/s).
+    assert run(reg, 0.8, 1.0, 0.001, False) == pytest.approx(held)
+    assert run(reg, 1.0, 1.05, 0.001, False) == pytest.approx(held - 100.0 * (1.05 - 1.001))
+    assert run(reg, 1.05, 2.0, 0.001, False, stale=True) == pytest.approx(0.0)  # never below 0
+    # A long stale period decays to 0 in the end; it never grows.
+    a = run(reg, 2.0, 2.1, 0.001, True)
+    assert a == pytest.approx(10.0)
+    assert run(reg, 2.1, 3.0, 0.005, True, stale=True) == pytest.approx(a - 10.0 * (3.0 - 2.105 - 0.5))
+    assert run(reg, 3.0, 10.0, 0.005, True, stale=True) == 0.0
 
 
 def test_single_step_option() -> None:
@@ -149,10 +166,53 @@ def test_internal_force_command() -> None:
     np.testing.assert_allclose(out.delta_tau, out.alpha * (m.J.T @ prof.f0))
     np.testing.assert_allclose(out.tau_cmd, tb + out.delta_tau)
     assert out.qp_status == QPStatus.SOLVED and not out.watchdog_active
-    # Stale: command back to tau_base at once.
+    # Stale (a node down): the reinforcement is held (safe state), not grown, not dropped.
     out = c.step(0.02, True, 1.0, 0.02, tb, stale=True, watchdog_reason="slip state is old")
-    assert out.watchdog_active and out.alpha == 0.0
+    assert out.watchdog_active and out.alpha == pytest.approx(1.0)
+    np.testing.assert_allclose(out.tau_cmd, tb + 1.0 * (m.J.T @ prof.f0))
+    # After stale_hold it decays at stale_decay_rate down to tau_base.
+    hold, rate = c.regulator.params.stale_hold, c.regulator.params.stale_decay_rate
+    t = 0.02
+    while t < 0.02 + hold + 1.0 / rate + 0.1:
+        t += 0.005
+        out = c.step(t, True, 1.0, 0.02, tb, stale=True)
+    assert out.alpha == 0.0
     np.testing.assert_allclose(out.tau_cmd, tb)
+
+
+def test_hand_limits_are_the_hands_a_model_only_tightens_them() -> None:
+    """A grasp model that claims limits x1000 cannot make the command exceed the hand's
+    own limits; one with tighter limits tightens them; a joint the hand lacks, or a model
+    with no contacts or no joints, is refused or not controllable, never a crash."""
+    c = InternalForceController("internal_force", KIN.tau_min, KIN.tau_max, IntensityParams(rate=1e5, alpha_limit=1e3),
+                                joint_names=JOINT_NAMES)
+    m = view(fx.asymmetric_three_finger_grasp(KIN))
+    wide = replace(m, tau_min=m.tau_min * 1000.0, tau_max=m.tau_max * 1000.0)
+    c.set_model(wide)
+    tb = np.zeros(14)
+    c.step(0.0, True, 1.0, 0.0, tb)
+    out = c.step(0.05, True, 1.0, 0.05, tb)
+    assert out.alpha > 0.0
+    assert np.all(out.tau_cmd <= KIN.tau_max + 1e-12) and np.all(out.tau_cmd >= KIN.tau_min - 1e-12)
+    assert np.any(np.isclose(np.abs(out.tau_cmd), np.maximum(KIN.tau_max, -KIN.tau_min)))  # at a hand limit
+    tight = replace(m, tau_min=m.tau_min * 0.1, tau_max=m.tau_max * 0.1)
+    c.set_model(tight)
+    out = c.step(0.1, True, 1.0, 0.1, tb)
+    assert np.all(out.tau_cmd <= 0.1 * KIN.tau_max + 1e-12) and np.all(out.tau_cmd >= 0.1 * KIN.tau_min - 1e-12)
+    with pytest.raises(ValueError, match="'f9_j9' is not a joint of the hand"):
+        c.set_model(replace(m, joint_names=("f9_j9", *m.joint_names[1:])))
+    with pytest.raises(ValueError, match="duplicates"):
+        c.set_model(replace(m, joint_names=(m.joint_names[1], *m.joint_names[1:])))
+    empty = GraspModelView(joint_names=m.joint_names, links=[], G=np.zeros((6, 0)), J=np.zeros((0, 14)),
+                           V=np.zeros((0, 1)), tau_min=m.tau_min, tau_max=m.tau_max, graspable=True, controllable=True)
+    assert c.set_model(empty).status == QPStatus.DEGENERATE
+    out = c.step(0.2, True, 1.0, 0.2, tb)
+    np.testing.assert_allclose(out.tau_cmd, tb)
+    no_joints = GraspModelView(joint_names=(), links=["f1_distal"], G=np.zeros((6, 3)), J=np.zeros((3, 0)),
+                               V=np.ones((3, 1)), tau_min=np.zeros(0), tau_max=np.zeros(0), graspable=True,
+                               controllable=True)
+    assert c.set_model(no_joints).status == QPStatus.DEGENERATE
+    assert c.step(0.3, True, 1.0, 0.3, np.zeros(0)).tau_cmd.shape == (0,)
 
 
 def test_off_mode_passes_tau_base_through() -> None:

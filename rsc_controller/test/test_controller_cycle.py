@@ -113,7 +113,7 @@ def test_a_repeated_tau_base_is_followed_while_the_node_clock_stands_still() -> 
         assert c is not None and c.stamp_ns == 7_000_000 and clock.t == t
 
 
-def test_watchdog_trips_once_and_falls_back_to_tau_base_at_once() -> None:
+def test_watchdog_trips_once_and_holds_the_reinforcement_then_decays() -> None:
     cyc, clock = make()
     view = model_view()
     cyc.on_base(TAU_BASE_VALUE, 1_000_000)
@@ -130,10 +130,19 @@ def test_watchdog_trips_once_and_falls_back_to_tau_base_at_once() -> None:
     cyc.set_model(view)
     c = cyc.on_timer()
     assert c is not None and c.cause == WATCHDOG and c.stamp_ns == 50_000_000
-    assert "slip state" in c.tripped and c.out.watchdog_active and c.out.alpha == 0.0
-    np.testing.assert_array_equal(c.out.tau_cmd, np.clip(TAU_BASE_VALUE, KIN.tau_min, KIN.tau_max))
+    # The safe state: the reinforcement built is held (a node restarting), not dropped.
+    assert "slip state" in c.tripped and c.out.watchdog_active and c.out.alpha == pytest.approx(alpha)
+    np.testing.assert_allclose(c.out.tau_cmd, np.clip(TAU_BASE_VALUE + alpha * c.out.direction, KIN.tau_min,
+                                                      KIN.tau_max))
+    assert np.any(c.out.direction)
     assert cyc.follow() is None  # that base was just carried
-    # Later checks decay alpha without publishing; the transition is reported once.
+    # Later checks hold it for stale_hold, then decay it, without publishing; the
+    # transition is reported once.
+    clock.t += 0.01
+    assert cyc.on_timer() is None
+    assert cyc.ctrl.regulator.alpha == pytest.approx(alpha)
+    clock.t += cyc.ctrl.regulator.params.stale_hold
+    assert cyc.on_timer() is None
     clock.t += 0.01
     assert cyc.on_timer() is None
     assert cyc.ctrl.regulator.alpha < alpha
@@ -171,7 +180,11 @@ def test_stale_model_with_fresh_slip_states_keeps_the_slip_stamps() -> None:
     assert c.stamp_ns == 3_000_002 and c.out.watchdog_active and "grasp model is" in c.out.watchdog_reason
     # The transition is reported once, by the cycle that saw it.
     assert [bool(g.tripped) for g in got] == [False, False, True]
-    np.testing.assert_array_equal(c.out.tau_cmd, np.clip(TAU_BASE_VALUE, KIN.tau_min, KIN.tau_max))
+    # The reinforcement built is held (no growth while the model is stale).
+    alpha = got[1].out.alpha
+    assert alpha > 0.0 and c.out.alpha == pytest.approx(alpha)
+    np.testing.assert_allclose(c.out.tau_cmd, np.clip(TAU_BASE_VALUE + alpha * c.out.direction, KIN.tau_min,
+                                                      KIN.tau_max))
     cyc.on_base(TAU_BASE_VALUE, 6_000_000)
     assert cyc.follow() is None  # the slip state is fresh: no fallback command
     assert cyc.on_timer() is None

@@ -52,7 +52,8 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
     gm = start_node("rsc_grasp_model", "grasp_model", ["-p", "publish_rate:=50.0"])
     ctrl = start_node(
         "rsc_controller", "internal_force_controller",
-        ["-p", f"watchdog_timeout:={timeout}", "-p", "alpha_rate:=20.0", "-p", "alpha_limit:=5.0"],
+        ["-p", f"watchdog_timeout:={timeout}", "-p", "alpha_rate:=20.0", "-p", "alpha_limit:=5.0",
+         "-p", "stale_hold:=0.3", "-p", "stale_decay_rate:=1000.0"],
     )
     ctx = Context()
     rclpy.init(context=ctx)
@@ -150,14 +151,18 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
         assert all(np.all(np.asarray(c.effort) <= ref.tau_max) and np.all(np.asarray(c.effort) >= ref.tau_min)
                    for c in cmds)
 
-        # 2. Slip states stop (contacts and tau_base keep coming): the watchdog trips,
-        #    the command falls back to tau_base and the status says why.
+        # 2. Slip states stop (contacts and tau_base keep coming): the watchdog trips and
+        #    says why; the reinforcement is held (stale_hold), then decays to tau_base.
         n_before = len(status)
 
         def tripped() -> bool:
             return any(s.watchdog_active and "slip state" in s.watchdog_reason for s in status[n_before:])
 
         assert wait_for(tripped, 30.0, spin=lambda: feed(None)), "watchdog did not trip"
+        trip = next(s for s in status[n_before:] if s.watchdog_active)
+        assert trip.alpha > 0.5, "the reinforcement was dropped at the trip instead of held"
+        assert wait_for(lambda: status[-1].watchdog_active and status[-1].alpha == 0.0, 30.0,
+                        spin=lambda: feed(None)), "the held reinforcement never decayed"
         cmds.clear()
         wait_for(lambda: len(cmds) >= 3, 10.0, spin=lambda: feed(None))
         assert cmds and all(np.allclose(c.effort, tau_base, atol=1e-12) for c in cmds[-3:])

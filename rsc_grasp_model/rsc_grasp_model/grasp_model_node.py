@@ -17,6 +17,17 @@ at 1 kHz, models at the contact rate: the joint-state subscription has no callba
 (:class:`Polled`); each model computation first takes the joint states that arrived
 (checked one by one, malformed ones skipped with a warning, as a callback would) and
 keeps the newest valid positions.
+
+Input validation (rsc_common.validation), at the top of each callback: a contact set whose
+stamp is invalid (nanosec >= 10^9, zero, negative, beyond the far-future bound) or not
+after the previous set's (one more than ``restart_after`` earlier restarts the stream)
+is dropped: no model is published for it. A contact whose position is farther than
+``MAX_CONTACT_DISTANCE`` from the palm (or not finite), or whose normal is not finite,
+makes the set ungraspable (published, graspable = false, the reason naming the contact).
+A joint state with an invalid stamp, a duplicated or missing joint, a position outside
+the hand's limits (rsc_description) widened by ``JOINT_LIMIT_MARGIN``, or a non-finite
+velocity or effort is skipped. Each with a throttled warning per field that names the
+field and the value.
 """
 
 from __future__ import annotations
@@ -29,18 +40,31 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from rsc_common.conversions import NamedOrder
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
 from rsc_common.subscriptions import Polled, take_all
+from rsc_common.validation import (
+    DEFAULT_RESTART_AFTER,
+    JOINT_LIMIT_MARGIN,
+    JointStateCheck,
+    StampOrder,
+    check_stamp,
+    invalid,
+    joint_position_limits,
+)
 from rsc_common.warnings import ThrottledWarner
+from rsc_description.hand import default_hand
 from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
 
 PALM_FRAME = "palm"
+
+#: [m] A contact farther than this from the palm origin is not on the hand (the fingers
+#: reach ~0.2 m); such a set is refused (graspable = false) instead of overflowing G.
+MAX_CONTACT_DISTANCE = 1.0
 
 PARAMS = (
     ParamSpec("publish_rate", 50.0, "Rate of model republication [Hz] (also on every contact-set change).", low=0.1, high=1000.0),
@@ -56,6 +80,12 @@ PARAMS = (
         "contact_timeout", 0.25,
         "Stop republishing when the newest contact set is older than this (the controller's watchdog then trips) [s].",
         low=0.001, high=3600.0,
+    ),
+    ParamSpec(
+        "restart_after", DEFAULT_RESTART_AFTER,
+        "A contact set stamped more than this before the newest one restarts the stream; less before, it is a "
+        "duplicate or reordered set and dropped [s].",
+        low=0.0, high=3600.0,
     ),
     ParamSpec("urdf", "", "Gripper URDF path; empty = rsc_description's URDF [path].", read_only=True),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
@@ -112,7 +142,14 @@ class GraspModelNode(Node):
         self._apply_tolerances(self.params)
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
-        self._joints = NamedOrder(self.kin.joint_names, "joint state", "positions")
+        limits = default_hand().joint_limits()
+        known = [n for n in self.kin.joint_names if n in limits]
+        self._joint_check = JointStateCheck(
+            self.kin.joint_names,
+            joint_position_limits(limits, self.kin.joint_names) if len(known) == len(self.kin.joint_names) else None,
+            JOINT_LIMIT_MARGIN,
+        )
+        self._set_stamps = StampOrder("header.stamp", self.params["restart_after"])
         self.q: np.ndarray | None = None
         self.latest: ContactSet | None = None
         self.latest_time = 0.0
@@ -140,6 +177,7 @@ class GraspModelNode(Node):
         merged = {**self.params, **changes}
         self.params = merged
         self._apply_tolerances(merged)
+        self._set_stamps.restart_after = float(merged["restart_after"])
         if "publish_rate" in changes:
             self.timer.cancel()
             self.destroy_timer(self.timer)
@@ -148,10 +186,15 @@ class GraspModelNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
-        q, why = self._joints.reorder(msg.name, msg.position)
-        if q is None:
-            self._warn("bad_joint_state", f"{why}; skipped")
+        why = check_stamp(msg.header.stamp)
+        checked = None
+        if why is None:
+            checked, why = self._joint_check.check(msg.name, msg.position, msg.velocity, msg.effort)
+        if why is not None:
+            self._warn(f"invalid_joint_{why.field}", f"joint state skipped: {why}")
             return
+        assert checked is not None
+        q = checked["position"]
         st = msg.header.stamp
         if self._q_by_stamp.put(st.sec + st.nanosec * 1e-9, q) or not len(self._q_by_stamp):
             self.q = q
@@ -169,6 +212,13 @@ class GraspModelNode(Node):
 
     def on_contacts(self, msg: ContactSet) -> None:
         self.counts["contact_sets"] += 1
+        why = self._set_stamps.check(msg.header.stamp)
+        if why is not None:
+            self._warn(f"invalid_{why.field}", f"contact set dropped, no model published: {why}")
+            return
+        self._set_stamps.accept(msg.header.stamp)
+        if self._set_stamps.restarted is not None:
+            self._warn("stamp_restart", f"contact set {self._set_stamps.restarted}")
         self.latest = msg
         self.latest_time = self._now()
         pads = tuple(c.pad_name for c in msg.contacts)
@@ -206,6 +256,13 @@ class GraspModelNode(Node):
             nrm[i] = (c.normal.x, c.normal.y, c.normal.z)
         pads = [c.pad_name for c in msg.contacts]
         links = [c.link or c.pad_name for c in msg.contacts]
+        for i in range(n):
+            # A non-finite position is the modeler's to refuse; a huge one would overflow G.
+            if np.isfinite(pos[i]).all() and not np.linalg.norm(pos[i]) <= MAX_CONTACT_DISTANCE:
+                why = invalid(f"contacts[{i}].position", f"a point within {MAX_CONTACT_DISTANCE} m of the palm",
+                              pos[i].tolist())
+                self._warn("invalid_contact_position", f"contact set refused: {why}")
+                return self.modeler.refuse(f"contact {i} is off the hand: {why}")
         self.take_joints(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         # Two separated blobs on one pad are two contacts of the same link (the contact
         # estimator reports them so); coincident ones are refused by min_separation.

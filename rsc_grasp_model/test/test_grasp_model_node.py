@@ -55,16 +55,24 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
     grasp = fx.four_finger_grasp(kin)
 
     def exchange(msg: ContactSet, q: np.ndarray | None = grasp.q, want=lambda m: True) -> GraspModel:
-        key = stamp_to_ns(msg.header.stamp)
+        """Publish ``msg`` until its model comes back; each retry 1 us later (the node
+        drops a contact set stamped like the previous one: a duplicate)."""
+        t0 = stamp_to_ns(msg.header.stamp)
+        attempt = [0]
+
+        def mine() -> list[GraspModel]:
+            return [m for k, m in got.items() if t0 <= k < t0 + 10**6 and want(m)]
 
         def step() -> None:
             if q is not None:
                 pub_j.publish(joint_state(1.0, q))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0 + 1000 * attempt[0], 10**9)
+            attempt[0] += 1
             pub_c.publish(msg)
             ex.spin_once(timeout_sec=0.05)
 
-        assert wait_for(lambda: key in got and want(got[key]), 30.0, spin=step), f"no model for stamp {key}"
-        return got[key]
+        assert wait_for(lambda: bool(mine()), 30.0, spin=step), f"no model for stamp {t0}"
+        return mine()[0]
 
     try:
         # 1. A good set: the published model is the core's answer, stamped with the set.
@@ -127,14 +135,18 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
 
         set5 = contact_set(5.0, grasp.positions, grasp.normals, grasp.pads)
         key5 = stamp_to_ns(set5.header.stamp)
+        n5 = [0]
 
         def step5() -> None:
             pub_j.publish(broken)
             pub_j.publish(joint_state(4.5, q2))
+            set5.header.stamp.sec, set5.header.stamp.nanosec = divmod(key5 + 1000 * n5[0], 10**9)  # no duplicate
+            n5[0] += 1
             pub_c.publish(set5)
             ex.spin_once(timeout_sec=0.05)
 
-        assert wait_for(lambda: key5 in got and uses_q2(got[key5]), 30.0, spin=step5), "model did not follow q2"
+        assert wait_for(lambda: any(k >= key5 and uses_q2(m) for k, m in got.items()), 30.0, spin=step5), \
+            "model did not follow q2"
         assert not np.allclose(ref2.J, ref.J)
         assert proc.poll() is None
     finally:
@@ -143,4 +155,4 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
         code = stop_process(proc)
     log = proc.stdout.read().decode() if proc.stdout else ""
     assert code == 0, log
-    assert "joint state with 14 names but 3 positions" in log
+    assert "joint state skipped: len(position) = 3: expected 14 (one per name)" in log

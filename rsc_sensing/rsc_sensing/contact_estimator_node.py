@@ -16,6 +16,14 @@ frame first takes those that arrived into the buffer (checked and reordered one 
 malformed ones skipped with a warning, as a callback would), then picks the nearest.
 
 The estimation itself is :class:`rsc_sensing.contact_estimation.ContactEstimator`.
+
+Input validation (rsc_common.validation), at the top of each callback: a PzR frame whose
+stamp is invalid (nanosec >= 10^9, zero, negative, beyond the far-future bound) or not
+after the previous frame's (one more than ``restart_after`` earlier restarts the stream)
+is dropped, no contact set is published for it; a joint state with an invalid or
+non-increasing stamp, a duplicated or missing joint, a position outside the hand's limits
+(rsc_description) widened by ``JOINT_LIMIT_MARGIN``, or a non-finite velocity or effort is
+skipped. Each with a throttled warning per field that names the field and the value.
 """
 
 from __future__ import annotations
@@ -31,13 +39,20 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from rsc_common.conversions import NamedOrder, stamp_to_sec
+from rsc_common.conversions import stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
 from rsc_common.subscriptions import Polled, take_all
+from rsc_common.validation import (
+    DEFAULT_RESTART_AFTER,
+    JOINT_LIMIT_MARGIN,
+    JointStateCheck,
+    StampOrder,
+    joint_position_limits,
+)
 from rsc_common.warnings import ThrottledWarner
-from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import Contact, ContactSet, PzrFrame
 from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator, ContactEstimatorConfig
 
@@ -54,6 +69,12 @@ PARAMS = (
         "response_time", 0.0, "Taxel first-order response time to compensate (0: off) [s].", low=0.0, high=1.0
     ),
     ParamSpec("joint_buffer_size", 50, "Joint states kept for time matching [messages].", low=1, high=10000, read_only=True),
+    ParamSpec(
+        "restart_after", DEFAULT_RESTART_AFTER,
+        "A PzR frame or joint state stamped more than this before the newest one of its stream restarts the "
+        "stream; less before, it is a duplicate or reordered message and dropped [s].",
+        low=0.0, high=3600.0,
+    ),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
 )
 
@@ -81,7 +102,11 @@ class ContactEstimatorNode(Node):
         self.pad = self.estimator.hand.pad
         size = int(self.params["joint_buffer_size"])
         self.joints: deque[tuple[float, Time, np.ndarray]] = deque(maxlen=size)
-        self._joints = NamedOrder(JOINT_NAMES, "joint state", "positions")
+        self._joint_check = JointStateCheck(
+            JOINT_NAMES, joint_position_limits(default_hand().joint_limits(), JOINT_NAMES), JOINT_LIMIT_MARGIN
+        )
+        self._frame_stamps = StampOrder("header.stamp", self.params["restart_after"])
+        self._joint_stamps = StampOrder("header.stamp", self.params["restart_after"])
         #: Counts of frames, publications and each kind of problem (for tests and diagnostics).
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
@@ -106,15 +131,23 @@ class ContactEstimatorNode(Node):
             return str(exc)
         self.params = merged
         self.estimator.set_config(config)
+        self._frame_stamps.restart_after = self._joint_stamps.restart_after = float(merged["restart_after"])
         return None
 
     # -- joint states ---------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
-        q, why = self._joints.reorder(msg.name, msg.position)
-        if q is None:
-            self._warn("bad_joint_state", f"{why}; skipped")
+        checked, why = self._joint_check.check(msg.name, msg.position, msg.velocity, msg.effort)
+        if why is None:
+            why = self._joint_stamps.check(msg.header.stamp)
+        if why is not None:
+            self._warn(f"invalid_joint_{why.field}", f"joint state skipped: {why}")
             return
-        self.joints.append((stamp_to_sec(msg.header.stamp), msg.header.stamp, q))
+        assert checked is not None
+        self._joint_stamps.accept(msg.header.stamp)
+        if self._joint_stamps.restarted is not None:
+            self._warn("joint_stamp_restart", f"joint state {self._joint_stamps.restarted}")
+            self.joints.clear()
+        self.joints.append((stamp_to_sec(msg.header.stamp), msg.header.stamp, checked["position"]))
 
     def take_joints(self) -> None:
         """Buffer the joint states that arrived since the last PzR frame."""
@@ -135,6 +168,13 @@ class ContactEstimatorNode(Node):
     # -- PzR frames -----------------------------------------------------------------------
     def on_frame(self, msg: PzrFrame) -> None:
         self.counts["frames"] += 1
+        why = self._frame_stamps.check(msg.header.stamp)
+        if why is not None:
+            self._warn(f"invalid_{why.field}", f"PzR frame dropped: {why}")
+            return
+        self._frame_stamps.accept(msg.header.stamp)
+        if self._frame_stamps.restarted is not None:
+            self._warn("stamp_restart", f"PzR {self._frame_stamps.restarted}")
         t = stamp_to_sec(msg.header.stamp)
         pad = self.pad
         pads: dict[str, np.ndarray] = {}

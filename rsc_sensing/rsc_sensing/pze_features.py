@@ -34,8 +34,13 @@ Continuity (per chunk, on ``first_sample_index``):
   within ~2e-3 decade as soon as the window has left the gap;
 - long gap (more than ``max_bridge_samples``): window and filter restart at the new index,
   the next frame is flagged ``CONTINUITY_GAP`` with the reason;
-- duplicate or reordered chunk (index < expected): the chunk is dropped, the next frame
-  is flagged ``CONTINUITY_REORDERED``;
+- duplicate or reordered chunk (index < expected by at most ``max_reorder_samples``,
+  default 1 s of samples): the chunk is dropped, the next frame is flagged
+  ``CONTINUITY_REORDERED``;
+- index restart (index < expected by more than ``max_reorder_samples``: a driver that
+  restarted its count, or the return after one chunk that jumped far ahead): window and
+  filter restart at the new index, the next frame is flagged ``CONTINUITY_RESET`` with
+  the reason (so a single bad index never stalls the stream);
 - NaN/inf samples: replaced by zeros, the channel is invalid in every frame whose window
   contains one, the frame is flagged ``CONTINUITY_INVALID``;
 - wrong channel count or sample rate: the chunk is rejected and the extractor reset, the
@@ -62,6 +67,13 @@ CONTINUITY_BRIDGED = 5
 #: [samples] default longest gap that is bridged (20 ms at 10 kHz); longer gaps restart.
 DEFAULT_MAX_BRIDGE_SAMPLES = 200
 
+#: [s] default reorder horizon: a chunk starting more than this (in samples of the
+#: configured rate) before the expected index restarts the stream instead of being dropped.
+DEFAULT_REORDER_HORIZON_S = 1.0
+
+#: Largest acquisition index a chunk may reach (the index arithmetic is int64).
+MAX_SAMPLE_INDEX = 2**63 - 1
+
 # Precedence of the codes when several apply to one frame (the strongest is reported).
 _RANK = {
     CONTINUITY_OK: 0,
@@ -71,6 +83,9 @@ _RANK = {
     CONTINUITY_GAP: 4,
     CONTINUITY_RESET: 5,
 }
+
+#: Every continuity code a frame can carry.
+CONTINUITY_CODES: tuple[int, ...] = tuple(sorted(_RANK))
 
 #: [V^2] floor added to band energies before log10 (a silent channel gives -14).
 ENERGY_FLOOR = 1e-14
@@ -244,6 +259,7 @@ class _Counters:
     missing_samples: int = 0  # samples missing in all gaps, bridged or not
     bridged_samples: int = 0  # samples missing in the bridged gaps
     dropped_chunks: int = 0
+    index_restarts: int = 0  # chunks far behind the expected index (stream restarted on them)
     invalid_samples: int = 0
     rejected_chunks: int = 0
     extra: dict = field(default_factory=dict)
@@ -261,6 +277,10 @@ class PzeFeatureExtractor:
         ``CONTINUITY_BRIDGED``); a longer one restarts the run (``CONTINUITY_GAP``). 0
         restarts at every gap. Not part of :class:`FeatureConfig`: it changes no feature
         of a continuous stream, so a model file does not depend on it.
+    max_reorder_samples : int, optional
+        [samples] a chunk at most this far behind the expected index is a duplicate or
+        reordered one (dropped, ``CONTINUITY_REORDERED``); farther behind, the stream
+        restarts at its index (``CONTINUITY_RESET``). Default: 1 s of samples.
 
     Examples
     --------
@@ -271,11 +291,17 @@ class PzeFeatureExtractor:
     """
 
     def __init__(
-        self, config: FeatureConfig | None = None, max_bridge_samples: int = DEFAULT_MAX_BRIDGE_SAMPLES
+        self, config: FeatureConfig | None = None, max_bridge_samples: int = DEFAULT_MAX_BRIDGE_SAMPLES,
+        max_reorder_samples: int | None = None,
     ) -> None:
         self.config = config or FeatureConfig()
         c = self.config
         self.max_bridge_samples = max_bridge_samples
+        #: [samples] a chunk this far or less behind the expected index is a duplicate or
+        #: reordered (dropped); farther behind, the stream restarts at its index.
+        self.max_reorder_samples = (
+            round(DEFAULT_REORDER_HORIZON_S * c.sample_rate) if max_reorder_samples is None else int(max_reorder_samples)
+        )
         self._sos = signal.butter(
             c.filter_order, [c.filter_low_hz, c.filter_high_hz], btype="bandpass", fs=c.sample_rate, output="sos"
         )
@@ -362,15 +388,19 @@ class PzeFeatureExtractor:
         Raises
         ------
         ValueError
-            If ``samples`` is not 2-D or ``first_sample_index`` is negative (malformed
-            call, not a stream fault).
+            If ``samples`` is not 2-D, or ``first_sample_index`` is negative or the chunk
+            would end past :data:`MAX_SAMPLE_INDEX` (malformed call, not a stream fault:
+            the node refuses such a chunk before).
         """
         x = np.asarray(samples, dtype=float)
         if x.ndim != 2:
             raise ValueError(f"samples must have shape (n, C), got shape {x.shape}")
         first = int(first_sample_index)
-        if first < 0:
-            raise ValueError(f"first_sample_index must be >= 0, got {first_sample_index!r}")
+        if first < 0 or first + x.shape[0] > MAX_SAMPLE_INDEX:
+            raise ValueError(
+                f"first_sample_index must be in [0, 2^63 - 1 - n] for a chunk of n = {x.shape[0]} samples, "
+                f"got {first_sample_index!r}"
+            )
         c = self.config
         self.counters.chunks += 1
         n = x.shape[0]
@@ -384,7 +414,19 @@ class PzeFeatureExtractor:
             return []
         bridge = 0
         if self._expected is not None:
-            if first < self._expected:
+            if first < self._expected - self.max_reorder_samples:
+                # Far behind: not a late chunk but a new count (driver restart, or the
+                # stream coming back after one chunk that jumped ahead). Resync on it.
+                self.counters.index_restarts += 1
+                msg = (
+                    f"first_sample_index {first} is {self._expected - first} samples before the expected "
+                    f"{self._expected} (more than max_reorder_samples={self.max_reorder_samples}): index restart, "
+                    "window restarted at the new index"
+                )
+                self._event(CONTINUITY_RESET, first, msg)
+                self._clear_run()
+                self._flag(CONTINUITY_RESET, msg)
+            elif first < self._expected:
                 self.counters.dropped_chunks += 1
                 msg = (
                     f"duplicated or reordered chunk dropped: first_sample_index {first} < expected {self._expected}"

@@ -64,21 +64,28 @@ def test_node_publishes_expected_contact_set_and_reports_bad_inputs():
     pub_j = node.create_publisher(JointState, "joint_states", SENSOR)
 
     def exchange(frame: PzrFrame, joint_msgs: list[JointState], js_stamp: float | None = None) -> ContactSet:
-        """Publish until a ContactSet for this frame arrives (that used ``js_stamp``, if given)."""
+        """Publish until a ContactSet for this frame arrives (that used ``js_stamp``, if given).
+
+        Each retry is stamped 1 us later: the node drops a frame stamped like the previous
+        one (a duplicate), and re-sent joint states likewise (the first one counts)."""
         key = stamp_to_ns(frame.header.stamp)
         js_ns = None if js_stamp is None else stamp_to_ns(sec_to_stamp(js_stamp))
+        attempt = [0]
 
-        def done() -> bool:
-            return key in got and (js_ns is None or stamp_to_ns(got[key].joint_state_stamp) == js_ns)
+        def mine() -> list[ContactSet]:
+            return [m for k, m in got.items() if key <= k < key + 10**6
+                    and (js_ns is None or stamp_to_ns(m.joint_state_stamp) == js_ns)]
 
         def step() -> None:
             for j in joint_msgs:
                 pub_j.publish(j)
+            frame.header.stamp.sec, frame.header.stamp.nanosec = divmod(key + 1000 * attempt[0], 10**9)
+            attempt[0] += 1
             pub_f.publish(frame)
             ex.spin_once(timeout_sec=0.05)
 
-        assert wait_for(done, 30.0, spin=step), f"no ContactSet for stamp {key} (joint state {js_ns})"
-        return got[key]
+        assert wait_for(lambda: bool(mine()), 30.0, spin=step), f"no ContactSet for stamp {key} (joint state {js_ns})"
+        return mine()[0]
 
     try:
         # 1. A good frame, joint states 10 ms apart around it: once all have arrived, the
@@ -141,7 +148,7 @@ def test_node_publishes_expected_contact_set_and_reports_bad_inputs():
         rclpy.try_shutdown(context=ctx)
     log = proc.stdout.read().decode() if proc.stdout else ""
     assert code == 0, log
-    assert "dropped" in log and "joint state with 14 names but 3 positions" in log
+    assert "dropped" in log and "joint state skipped: len(position) = 3: expected 14 (one per name)" in log
 
 
 def test_node_refuses_off_threshold_above_on_threshold():

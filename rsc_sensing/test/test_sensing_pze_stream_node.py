@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rsc_common.conversions import sec_to_stamp
+from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.testing import probe_node, start_node, stop_process, wait_for
 from rsc_description.hand import PAD_NAMES
 from rsc_msgs.msg import PzeChunk, PzeFeatures
@@ -85,16 +85,28 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
             msgs.append(chunk(i, x[i : i + 100]))
         msgs.append(chunk(2000, x[2000:2100, :11]))  # wrong channel count
         for i in range(2100, 4000, 100):
+            if i == 3500:
+                # Reported crashes, now dropped: a negative stamp, an index past int64.
+                neg = chunk(i, x[i : i + 100])
+                neg.header.stamp.sec = -100
+                huge = chunk(0, x[i : i + 100])
+                huge.first_sample_index = 2**63
+                huge.header.stamp = sec_to_stamp(0.3405)
+                # One chunk 10^7 ahead (a long gap), then the count goes on: resync (reset).
+                jump = chunk(0, x[i : i + 100])
+                jump.first_sample_index = 10**7
+                jump.header.stamp = sec_to_stamp(0.345)
+                msgs += [neg, huge, jump]
             if not 3000 <= i < 3300:  # gap of 300 samples: too long, the window restarts
                 msgs.append(chunk(i, x[i : i + 100]))
         # The same chunk sequence through the core (malformed one skipped, as the node does).
         core = PzeFeatureExtractor(FeatureConfig())
         expected = []
         for m in msgs:
-            if len(m.data) != m.num_samples * m.num_channels:
-                continue
-            expected += core.push_interleaved(m.first_sample_index, np.asarray(m.data), m.num_channels,
-                                              m.first_sample_index / RATE, RATE)
+            if len(m.data) != m.num_samples * m.num_channels or m.header.stamp.sec < 0 or m.first_sample_index >= 2**63:
+                continue  # dropped by the node's input validation
+            t0 = m.first_sample_index / RATE if m.first_sample_index < 10**7 else stamp_to_sec(m.header.stamp)
+            expected += core.push_interleaved(m.first_sample_index, np.asarray(m.data), m.num_channels, t0, RATE)
         for m in msgs:
             pub.publish(m)
             spin()
@@ -111,6 +123,7 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
         for code in (CONTINUITY_RESET, CONTINUITY_GAP, CONTINUITY_BRIDGED, CONTINUITY_REORDERED, CONTINUITY_INVALID):
             assert code in codes
         assert got[-1].continuity == 0 and all(got[-1].channel_valid)
+        assert any("index restart" in g.status_message for g in got)  # the 10^7 jump resynced
         assert got[0].window_samples == 64 and got[0].num_bands == 4 and list(got[0].channel_names) == list(PAD_NAMES)
     finally:
         code = stop_process(proc)
@@ -118,7 +131,8 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
     assert code == 0, text
     for fragment in ("bridged gap of 200 samples before index 1200", "bridged gaps so far: 1, 200 samples",
                      "gap of 300 samples before index 3300", "max_bridge_gap 0.02 s",
-                     "duplicated or reordered", "malformed PzE chunk", "11 channels", "non-finite"):
+                     "duplicated or reordered", "malformed PzE chunk", "11 channels", "non-finite",
+                     "header.stamp.sec = -100", "first_sample_index = 9223372036854775808"):
         assert fragment in text, f"{fragment!r} not logged:\n{text}"
 
 

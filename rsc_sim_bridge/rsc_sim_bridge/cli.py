@@ -10,11 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rsc_common.errors import exits_on_config_error
 from rsc_sim_bridge import messages as M
 from rsc_sim_bridge.scenarios import list_scenarios
 from rsc_sim_bridge.sim import Simulation
 
 
+@exits_on_config_error("rsc sim")
 def sim(argv: list[str]) -> int:
     """Run a simulator scenario headless (lockstep, no ROS), optionally recording an MCAP bag."""
     ap = argparse.ArgumentParser(prog="rsc sim", description=sim.__doc__)
@@ -42,10 +44,12 @@ def sim(argv: list[str]) -> int:
         if not n.isdigit() or int(n) < 1:
             ap.error(f"--every expects TOPIC=N with N >= 1, got {item!r}")
         every[topic] = int(n)
+    # A bad scenario (ConfigError, a ValueError), a value the physics refuses, a missing
+    # URDF: one line and exit code 2 (exits_on_config_error).
     try:
         simu = Simulation(args.scenario, args.seed, gui=args.gui)
     except ValueError as exc:
-        print(f"rsc sim: {exc}", file=sys.stderr)
+        print(f"rsc sim: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     recorder = None
     if args.record is not None:
@@ -95,6 +99,7 @@ def sim(argv: list[str]) -> int:
     return 0
 
 
+@exits_on_config_error("rsc bench sim")
 def bench(argv: list[str]) -> int:
     """Benchmark the simulator: simulated seconds per wall second, tactile synthesis on, headless."""
     ap = argparse.ArgumentParser(prog="rsc bench sim", description=bench.__doc__)

@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
-from rsc_sim_bridge.physics import SLIP_SPEED_THRESHOLD, HandPhysics, ObjectSpec, PadContact, PhysicsState
-from rsc_sim_bridge.pze import PzeParams, PzeSynth
-from rsc_sim_bridge.pzr import PzrParams, PzrSynth
+from rsc_sim_bridge.physics import SLIP_SPEED_THRESHOLD, HandPhysics, PadContact, PhysicsState
+from rsc_sim_bridge.pze import PzeSynth
+from rsc_sim_bridge.pzr import PzrSynth
 from rsc_sim_bridge.scenarios import Scenario, load_scenario
-from rsc_sim_bridge.upstream import FingerGrasp, GripReflex, ReflexParams, ScriptedUpstream
+from rsc_sim_bridge.upstream import FingerGrasp, GripReflex, ScriptedUpstream
 
 N_JOINTS = len(JOINT_NAMES)
 N_PADS = len(PAD_NAMES)
@@ -154,27 +154,24 @@ class Simulation:
         overrides: dict[str, Any] | None = None,
     ) -> None:
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, seed, overrides)
+        cfg = sc.config  # validated and typed (rsc_sim_bridge.scenario_config); defaults applied
         self.scenario = sc
         self.seed = int(sc.seed)
-        self.dt = float(time_step if time_step is not None else sc.get("time_step", 0.001))
-        self.duration = sc.duration
+        self.dt = float(time_step if time_step is not None else cfg.time_step)
+        self.duration = cfg.duration
         self.hand = default_hand()
         self.tau_min, self.tau_max = self.hand.torque_limits()
-        od = dict(sc.get("object", {}))
-        for k in ("position", "size"):
-            if k in od:
-                od[k] = tuple(float(x) for x in od[k])
-        self.object_spec = ObjectSpec(**od)
-        q0 = self._joint_vector(sc.get("hand.q0", {}), "hand.q0")
+        self.object_spec = cfg.object
+        q0 = self._joint_vector(cfg.hand.q0, "hand.q0")
         self.physics = HandPhysics(
             self.object_spec,
             q0,
             self.dt,
-            tuple(sc.get("gravity", (0.0, 0.0, 0.0))),
+            cfg.gravity,
             gui,
-            int(sc.get("solver_iterations", 50)),
+            cfg.solver_iterations,
             self.hand,
-            self._pad_vector(sc.get("hand.pad_friction", {}), "hand.pad_friction"),
+            self._pad_vector(cfg.hand.pad_friction, "hand.pad_friction"),
         )
         # Upstream grasp controller.
         kp = np.array(
@@ -183,23 +180,17 @@ class Simulation:
         kd = np.array(
             [0.004 if n.endswith(("_rot", "_j1")) else (0.002 if n.endswith("_j2") else 0.001) for n in JOINT_NAMES]
         )
-        kp = self._joint_vector(sc.get("hand.kp", {}), "hand.kp", kp)
-        kd = self._joint_vector(sc.get("hand.kd", {}), "hand.kd", kd)
-        fingers = []
-        for g in sc.get("grasp.fingers", []) or []:
-            approach = {str(k): float(v) for k, v in (g.get("approach") or {}).items()}
-            for k in approach:
-                if k not in JOINT_NAMES:
-                    raise ValueError(f"grasp.fingers approach: unknown joint {k!r}")
-            fingers.append(FingerGrasp(int(g["finger"]), str(g["pad"]), float(g["target_force"]), approach))
+        kp = self._joint_vector(cfg.hand.kp, "hand.kp", kp)
+        kd = self._joint_vector(cfg.hand.kd, "hand.kd", kd)
+        g = cfg.grasp
+        fingers = [FingerGrasp(f.finger, f.pad, f.target_force, dict(f.approach)) for f in g.fingers]
         posture = None
-        if sc.get("grasp.posture"):
-            posture = [(float(t), self._joint_vector(d, "grasp.posture", q0)) for t, d in sc.get("grasp.posture")]
+        if g.posture:
+            posture = [(t, self._joint_vector(d, "grasp.posture", q0)) for t, d in g.posture]
             posture.insert(0, (0.0, q0.copy()))
             times = [t for t, _ in posture]
             if any(b < a for a, b in itertools.pairwise(times)):
                 raise ValueError(f"grasp.posture: keyframe times must be non-decreasing, got {times}")
-        sched = sc.get("grasp.force_schedule") or None
         self.upstream = ScriptedUpstream(
             q0,
             fingers,
@@ -207,45 +198,41 @@ class Simulation:
             kd,
             self.tau_min,
             self.tau_max,
-            ramp_time=float(sc.get("grasp.ramp_time", 0.15)),
-            touch_force=float(sc.get("grasp.touch_force", 0.05)),
-            force_schedule=[(float(a), float(b)) for a, b in sched] if sched else None,
+            ramp_time=g.ramp_time,
+            touch_force=g.touch_force,
+            force_schedule=list(g.force_schedule) or None,
             q_targets=posture,
-            approach_speed=float(sc.get("grasp.approach_speed", 0.15)),
-            open_windows=[(float(a), float(b)) for a, b in (sc.get("grasp.open") or [])],
+            approach_speed=g.approach_speed,
+            open_windows=list(g.open),
         )
         # Emulated reactive grip (detector training data with closed-loop torque changes).
         self.reflex: GripReflex | None = None
-        if sc.get("grasp.reflex"):
+        if g.reflex is not None:
             self.reflex = GripReflex(
-                ReflexParams.from_dict(dict(sc.get("grasp.reflex"))), self.dt,
+                g.reflex, self.dt,
                 np.random.default_rng(np.random.SeedSequence([self.seed, 0x4EF])),
             )
         # Fixture and bench.
-        self.fixture_force = float(sc.get("fixture.hold_force", 300.0))
-        self.release_start = float(sc.get("fixture.release_start", 0.3))
-        self.release_end = float(sc.get("fixture.release_end", 0.4))
+        self.fixture_force = cfg.fixture.hold_force
+        self.release_start = cfg.fixture.release_start
+        self.release_end = cfg.fixture.release_end
         # Fixture phases (hold from, release start, release end): the first from t = 0,
         # more for a regrasp on the bench (``fixture.rehold``).
-        self.fixture_phases = [(0.0, self.release_start, self.release_end)] + [
-            (float(a), float(b), float(c)) for a, b, c in (sc.get("fixture.rehold") or [])
-        ]
-        axis = np.asarray(sc.get("bench.axis", [0.0, 1.0, 0.0]), dtype=float)
-        if axis.shape != (3,) or np.linalg.norm(axis) < 1e-9:
-            raise ValueError(f"bench.axis must be a non-zero 3-vector, got {axis.tolist()}")
+        self.fixture_phases = [(0.0, self.release_start, self.release_end), *cfg.fixture.rehold]
+        axis = np.asarray(cfg.bench.axis, dtype=float)
         self.axis = axis / np.linalg.norm(axis)
-        self._prof_t, self._prof_f = _profile(sc.get("bench.profile", []), "bench.profile")
-        self.bench_damping = float(sc.get("bench.damping", 150.0))
-        self.bench_stroke = float(sc.get("bench.stroke", 0.05))
-        self.bench_end_stiffness = float(sc.get("bench.end_stiffness", 5000.0))
+        self._prof_t, self._prof_f = _profile([list(p) for p in cfg.bench.profile], "bench.profile")
+        self.bench_damping = cfg.bench.damping
+        self.bench_stroke = cfg.bench.stroke
+        self.bench_end_stiffness = cfg.bench.end_stiffness
         # Actuation and measurement noise.
         self.rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0xAC7]))
-        self.torque_ripple = float(sc.get("hand.torque_ripple", 0.002))  # [N m] rms
-        self.effort_noise = float(sc.get("hand.effort_noise", 0.004))  # [N m] rms
+        self.torque_ripple = cfg.hand.torque_ripple  # [N m] rms
+        self.effort_noise = cfg.hand.effort_noise  # [N m] rms
         # Tactile synthesis.
         self.tactile = bool(tactile)
-        self.pze_params = PzeParams.from_dict(sc.get("pze", {}))
-        self.pzr_params = PzrParams.from_dict(sc.get("pzr", {}))
+        self.pze_params = cfg.pze
+        self.pzr_params = cfg.pzr
         self.pze = PzeSynth(self.pze_params, self.dt, self.seed, self.tau_max)
         self.pzr = PzrSynth(self.pzr_params, self.hand.pad, self.object_spec.curvature_radius, self.seed)
         self.pzr_every = max(1, round(1.0 / (self.pzr_params.rate * self.dt)))

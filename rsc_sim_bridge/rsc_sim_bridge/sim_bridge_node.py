@@ -46,7 +46,7 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzrFrame, TorqueCommand
 from rsc_sim_bridge import messages as M
 from rsc_sim_bridge.sim import Simulation, StepOutput
-from rsc_sim_bridge.timing import LiveGate, LockstepGate, RealtimePacer
+from rsc_sim_bridge.timing import CommandHold, LiveGate, LockstepGate, RealtimePacer
 
 PARAMS = (
     ParamSpec("scenario", "tri_asym_10N", "Scenario name or YAML path.", read_only=True),
@@ -124,6 +124,22 @@ PARAMS = (
         "A torque command is applied for this much sim time after arrival [s].",
         low=0.0,
         high=10.0,
+    ),
+    ParamSpec(
+        "command_hold", 2.0,
+        "The hand driver's safe state when commands stop (controller dead): after command_freshness, the last "
+        "command's increment over tau_base is held this much sim time, then ramped to zero over "
+        "command_release [s].",
+        low=0.0, high=60.0,
+    ),
+    ParamSpec("command_release", 2.0, "Ramp of the held increment to zero after command_hold [s].",
+              low=0.0, high=60.0),
+    ParamSpec(
+        "lost_real_time_factor", 1.0,
+        "Lockstep: after a sync timeout (no command answering a slip decision) the simulation runs open loop "
+        "at this real-time factor, as a hand would (time does not stop for a broken graph), applying every "
+        "command as it comes, until commands answer the current period again; 0 = as fast as it can [1].",
+        low=0.0, high=100.0, read_only=True,
     ),
     ParamSpec(
         "command_mode",
@@ -270,8 +286,10 @@ class SimBridgeNode(Node):
         self.duration = p["duration"] or self.sim.duration
         self.n_steps = round(self.duration / self.sim.dt)
         self.sync_steps = round(p["sync_period"] / self.sim.dt) if p["sync_period"] > 0 else 0
-        self.cmd: tuple[np.ndarray, np.ndarray | None] | None = None  # (effort, delta_effort or None)
-        self.cmd_arrival = -math.inf  # sim time of arrival
+        # The newest command (effort, delta_effort or None) and the hand driver's safe state.
+        self.hold = CommandHold(p["command_freshness"], p["command_hold"], p["command_release"])
+        self.applied_stamp = -math.inf  # [s] stamp of the newest command applied
+        self.stale_commands = 0  # commands stamped before it (replays): not applied
         self.rejected = 0
         self.not_answers = 0  # lockstep: commands not answering a slip decision (ignored)
         self.start_timeouts = 0
@@ -281,8 +299,15 @@ class SimBridgeNode(Node):
             self.sync_steps, self.sim.dt, p["sync_slack"], p["sync_timeout"], wall,
             start_step=round(p["sync_start"] / self.sim.dt),
             first_timeout=p["start_timeout"],
+            # The window's far edge: a command answers sensor data this bridge has
+            # published, so it cannot be stamped after its sim time (one step of margin).
+            future_slack=self.sim.dt,
         )
         self.pacer = RealtimePacer(self.sim.dt, p["real_time_factor"], p["max_steps_per_tick"], p["max_lag"], wall)
+        # Lockstep after a sync timeout: open loop paced at lost_real_time_factor.
+        self.lost_pacer = (RealtimePacer(self.sim.dt, p["lost_real_time_factor"], p["max_steps_per_tick"],
+                                         p["max_lag"], wall) if p["lost_real_time_factor"] > 0 else None)
+        self.lost_s = 0.0  # [s] sim time run open loop after sync timeouts
         self.live = LiveGate(p["live_timeout"], wall)
         self.start_when_live = self.realtime and p["start_when_live"]
         self.bench_held_steps = 0
@@ -328,19 +353,34 @@ class SimBridgeNode(Node):
             # Deterministic lockstep: commands take effect only at period boundaries, and
             # only those that answer a slip decision (a controller following tau_base while
             # its slip input is stale would otherwise let the simulation run ahead of it).
+            # Open loop after a sync timeout: a hand applies what comes (the controller's
+            # safe-state commands while its slip input is dead), and the gate still
+            # watches for commands that answer the current period again.
+            if self.gate.lost:
+                self._take_command(tau, delta, stamp)
             if msg.stamp_source not in (TorqueCommand.STAMP_SLIP_STATE, TorqueCommand.STAMP_UNSPECIFIED):
                 self.not_answers += 1
                 return
-            if not self.gate.offer(stamp, (tau, delta), self.sim.t):
+            if not self.gate.offer(stamp, (tau, delta, stamp), self.sim.t):
                 self._warn("future", f"torque command stamped {stamp:.6f} s, after sim time {self.sim.t:.6f} s + "
                            f"{self.gate.future_slack:g} s: ignored by the lockstep gate "
                            f"({self.gate.ignored_future} so far)")
                 return
         else:
-            self.cmd = (tau, delta)
-            self.cmd_arrival = self.sim.t
-        if self.timer.is_canceled() and not self.done:
-            self.timer.reset()
+            self._take_command(tau, delta, stamp)
+        if self.timer.is_canceled() and not self.done and not self.gate.lost:
+            self.timer.reset()  # a lockstep wait may be over (open loop runs on its own pace)
+
+    def _take_command(self, tau: np.ndarray, delta: np.ndarray | None, stamp: float) -> None:
+        # Commands answer sensor data in stamp order; one stamped before the newest applied
+        # is a replay (a restarted controller working through its input history): applying
+        # it would put the hand back in the past (e.g. drop a reinforcement built since).
+        if stamp < self.applied_stamp:
+            self.stale_commands += 1
+            return
+        self.applied_stamp = stamp
+        add = delta is not None and self.params["command_mode"] == "add"
+        self.hold.command(tau, delta if add else None, self.sim.t)
 
     def on_status(self, msg: ControllerStatus) -> None:
         self.live.on_status(bool(msg.watchdog_active), msg.watchdog_reason)
@@ -407,14 +447,18 @@ class SimBridgeNode(Node):
         self.bench_held_steps += 1
 
     def _apply_and_step(self) -> None:
-        p = self.params
-        fresh = self.cmd is not None and self.sim.t - self.cmd_arrival <= p["command_freshness"]
-        if not fresh:
-            out = self.sim.step()
-        elif self.cmd[1] is not None and p["command_mode"] == "add":
-            out = self.sim.step(delta=self.cmd[1])
+        was_holding = self.hold.holding
+        kind, scale = self.hold.decide(self.sim.t)
+        if kind == "command":
+            out = self.sim.step(self.hold.effort) if self.hold.delta is None else self.sim.step(delta=self.hold.delta)
+        elif kind == "hold":
+            out = self.sim.step(delta=scale * self.hold.delta)
         else:
-            out = self.sim.step(self.cmd[0])
+            out = self.sim.step()
+        if self.hold.holding and not was_holding:
+            self._warn("hold", f"no torque command for {self.params['command_freshness'] * 1e3:.0f} ms at t = "
+                       f"{self.sim.t:.3f} s: holding the last increment {self.params['command_hold']:g} s, then "
+                       f"releasing it over {self.params['command_release']:g} s")
         self.publish(out)
 
     def tick(self) -> None:
@@ -427,7 +471,15 @@ class SimBridgeNode(Node):
                 return
             self._started = True
             self.pacer.start(self.sim.k)
-        n = self.pacer.due(self.sim.k) if self.realtime else self.params["max_steps_per_tick"]
+        if self.realtime:
+            n = self.pacer.due(self.sim.k)
+        elif self.gate.lost and self.lost_pacer is not None:
+            n = self.lost_pacer.due(self.sim.k)
+            if n == 0:
+                self._park(self.params["realtime_tick"])
+                return
+        else:
+            n = self.params["max_steps_per_tick"]
         slips = self.pacer.slips
         for _ in range(n):
             # A bench protocol held for the graph ends as much later.
@@ -440,12 +492,21 @@ class SimBridgeNode(Node):
                     self._park()
                     break
                 if state == "timeout":
+                    rate = self.params["lost_real_time_factor"]
                     self._warn("sync", f"no torque command stamped >= {(self.sim.k - self.sync_steps) * self.sim.dt:.3f} s "
-                               f"within {self.params['sync_timeout']} s (wall); continuing open loop")
+                               f"within {self.params['sync_timeout']} s (wall); continuing open loop "
+                               + (f"at real time x{rate:g}" if rate > 0 else "as fast as it can"))
+                    if self.lost_pacer is not None:
+                        self.lost_pacer.start(self.sim.k + 1)  # this step now; the pacer decides the next
                 elif state == "resumed":
                     self.get_logger().info(f"torque commands caught up at t = {self.sim.t:.3f} s: lockstep sync resumed")
                 if cmd is not None:
-                    self.cmd, self.cmd_arrival = cmd, self.sim.t
+                    self._take_command(*cmd)
+                if self.gate.lost:
+                    self.lost_s += self.sim.dt
+                    if state == "timeout":
+                        self._apply_and_step()
+                        break
             else:
                 self._hold_until_live()
             self._apply_and_step()
@@ -455,13 +516,13 @@ class SimBridgeNode(Node):
                        f"(achieved x{self.pacer.achieved_factor(self.sim.k):.2f})")
         self.busy += time.monotonic() - w0
 
-    def _park(self) -> None:
+    def _park(self, period: float | None = None) -> None:
         # Park the timer: the command callback (or the next wall check) resumes it.
         if not self.realtime:
             self.timer.cancel()
-            self._resume_later()
+            self._resume_later(period)
 
-    def _resume_later(self) -> None:
+    def _resume_later(self, period: float | None = None) -> None:
         # A one-shot wall timer re-checks the sync timeout while parked.
         def wake() -> None:
             self._wake.cancel()
@@ -475,7 +536,7 @@ class SimBridgeNode(Node):
         if getattr(self, "_wake", None) is not None:
             self._wake.cancel()
             self.destroy_timer(self._wake)
-        self._wake = self.create_timer(min(0.01, self.params["sync_timeout"]), wake, clock=self._wall)
+        self._wake = self.create_timer(period or min(0.01, self.params["sync_timeout"]), wake, clock=self._wall)
 
     def publish(self, out: StepOutput) -> None:
         T, p, k = self.T, self.params, out.step
@@ -524,7 +585,8 @@ class SimBridgeNode(Node):
         self.get_logger().info(
             f"scenario done at t = {self.sim.t:.3f} s ({self.rejected} rejected commands, {self.gate.timeouts + self.start_timeouts} sync timeouts, "
             f"{self.gate.ignored_future} future-stamped commands ignored, {self.not_answers} not answering a slip "
-            f"decision{extra})"
+            f"decision, {self.stale_commands} stamped before an applied one, {self.lost_s:.3f} s open loop after "
+            f"sync timeouts{extra})"
         )
         if self.params["exit_on_end"]:
             self.context.try_shutdown()

@@ -14,6 +14,10 @@
   simulation that falls behind by more than ``max_lag`` of sim time does not burst to
   catch up (a sensor never delivers a backlog at once): the schedule slips, the slip is
   counted, and the achieved factor is reported.
+- :class:`CommandHold`: what a hand driver applies when the commands stop (the
+  controller died, or its link): the last increment over tau_base is held for ``hold``
+  of sim time after the last command, then ramped linearly to zero over ``release``,
+  then tau_base alone. A command within ``freshness`` is applied as it is.
 - :class:`LiveGate`: "start the traction motor once the hand is up": the graph is live
   while a controller status without watchdog and a torque command arrived within
   ``timeout`` of wall time.
@@ -59,10 +63,13 @@ class LockstepGate(Generic[C]):
     first_timeout: float = 0.0  # [s] bound of the waits before the first command (0: timeout)
     pending: list[tuple[float, C]] = field(default_factory=list)
     newest_stamp: float = -math.inf
-    lost: bool = False  # a wait timed out: open loop until a command for the current period arrives
+    lost: bool = False  # a wait timed out: open loop until the graph answers again
     timeouts: int = 0
+    resumes: int = 0
     ignored_future: int = 0
     _waiting_since: float | None = None
+    _lost_stamp: float = -math.inf  # newest stamp when the wait timed out
+    _resuming: bool = False
 
     def offer(self, stamp: float, command: C, sim_t: float) -> bool:
         """A command arrived; False if ignored (stamped in the future)."""
@@ -78,20 +85,32 @@ class LockstepGate(Generic[C]):
         return self.sync_steps > 0 and k > 0 and k >= self.start_step and k % self.sync_steps == 0
 
     def check(self, k: int) -> tuple[str, C | None]:
-        """May step ``k`` run? ("go" | "wait" | "timeout" | "resumed", command to apply or None)."""
+        """May step ``k`` run? ("go" | "wait" | "timeout" | "resumed", command to apply or None).
+
+        After a timeout the loop runs open (``lost``: "go" without waiting) until a command
+        newer than every one before the timeout arrives: the graph answers again (a node
+        restarted). From then on the boundaries wait again, so the loop catches up with
+        the graph instead of running ahead of it; "resumed" is returned when a wait is
+        first answered.
+        """
         if not self.boundary(k):
             return "go", None
         start = (k - self.sync_steps) * self.dt
         cutoff = start - self.slack - 1e-9
+        if self.lost and self.newest_stamp > self._lost_stamp:
+            self.lost, self._resuming = False, True
         if self.newest_stamp >= cutoff:
-            state = "resumed" if self.lost else "go"
-            self.lost = False
+            state = "resumed" if (self.lost or self._resuming) else "go"
+            if state == "resumed":
+                self.resumes += 1
+            self.lost = self._resuming = False
             self._waiting_since = None
             return state, self._take(cutoff)
         if self.lost:
             return "go", None
         if self.wait_expired():
-            self.lost = True
+            self.lost, self._resuming = True, False
+            self._lost_stamp = self.newest_stamp
             return "timeout", None
         return "wait", None
 
@@ -184,6 +203,62 @@ class RealtimePacer:
             return math.nan
         wall = self.clock() - (self.wall0 - self.slipped_s / self.factor)
         return (k - self.k0) * self.dt / wall if wall > 0 else math.nan
+
+
+@dataclass
+class CommandHold:
+    """The hand driver's safe state when torque commands stop (see the module docstring).
+
+    Parameters
+    ----------
+    freshness : float
+        [s] sim time after its arrival during which a command is applied as it is.
+    hold : float
+        [s] sim time after that during which its increment over tau_base is held.
+    release : float
+        [s] sim time of the linear ramp of the held increment to zero after the hold.
+    """
+
+    freshness: float
+    hold: float
+    release: float
+    arrival: float = -math.inf
+    effort: object = None
+    delta: object = None  # increment over tau_base carried by the command (or None)
+    holding: bool = False  # the last decision was a hold or a release (for the log)
+
+    def __post_init__(self) -> None:
+        for name in ("freshness", "hold", "release"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"CommandHold.{name} must be finite and >= 0, got {v!r}")
+
+    def command(self, effort: object, delta: object, t: float) -> None:
+        """A command (effort, increment or None) arrived at sim time ``t`` [s]."""
+        self.effort, self.delta, self.arrival = effort, delta, t
+
+    def decide(self, t: float) -> tuple[str, float]:
+        """What to apply at sim time ``t``: ("command", 1) the last command as it is (while
+        fresh); ("hold", scale) tau_base plus the last increment times ``scale`` in (0, 1];
+        ("base", 0) tau_base alone, when there is nothing (left) to apply.
+
+        A command without an increment (a ``replace``-mode controller) is held as it is
+        for ``hold``, with no ramp (there is no increment to ramp)."""
+        age = t - self.arrival
+        if self.effort is None or age < 0.0:
+            return self._set("base", 0.0)
+        if age <= self.freshness:
+            return self._set("command", 1.0, holding=False)
+        age -= self.freshness
+        if age <= self.hold:
+            return self._set("command" if self.delta is None else "hold", 1.0)
+        if self.delta is not None and self.release > 0.0 and age < self.hold + self.release:
+            return self._set("hold", 1.0 - (age - self.hold) / self.release)
+        return self._set("base", 0.0)
+
+    def _set(self, kind: str, scale: float, holding: bool = True) -> tuple[str, float]:
+        self.holding = holding and kind != "base"
+        return kind, scale
 
 
 @dataclass

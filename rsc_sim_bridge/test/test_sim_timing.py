@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from rsc_sim_bridge.timing import LiveGate, LockstepGate, RealtimePacer
+from rsc_sim_bridge.timing import CommandHold, LiveGate, LockstepGate, RealtimePacer
 
 
 class Clock:
@@ -48,7 +48,27 @@ def test_a_wait_times_out_once_then_runs_open_loop_until_commands_catch_up():
     assert g.check(2)[0] == "timeout" and g.timeouts == 1 and g.lost
     assert g.check(4) == ("go", None)  # open loop, no further waits
     g.offer(0.0041, "c", sim_t=0.006)
-    assert g.check(6) == ("resumed", "c") and not g.lost
+    assert g.check(6) == ("resumed", "c") and not g.lost and g.resumes == 1
+
+
+def test_after_a_timeout_a_live_answer_makes_the_gate_wait_again_until_it_catches_up():
+    """A node restarted: its first answers are late (a backlog), but they show the graph is
+    alive. The gate waits again (the loop must not run ahead of a live graph) and reports
+    "resumed" at the first wait answered."""
+    clk = Clock()
+    g = gate(clk, timeout=0.2)
+    g.offer(0.0001, "old", sim_t=0.002)
+    assert g.check(2) == ("go", "old")
+    assert g.check(4)[0] == "wait"
+    clk.t = 0.25
+    assert g.check(4)[0] == "timeout" and g.lost
+    assert g.check(6) == ("go", None) and g.check(8) == ("go", None)  # open loop: the graph is dead
+    g.offer(0.0012, "late answer", sim_t=0.010)  # newer than before the timeout, older than the period
+    assert g.check(10)[0] == "wait" and not g.lost  # alive again: wait for it
+    g.offer(0.0081, "answer", sim_t=0.010)
+    state, cmd = g.check(10)
+    assert state == "resumed" and cmd == "answer" and g.resumes == 1
+    assert g.check(12)[0] == "wait"  # lockstep again
 
 
 def test_realtime_pacer_runs_what_is_due_and_slips_instead_of_bursting():
@@ -95,3 +115,36 @@ def test_boundaries_before_the_start_step_do_not_wait():
     g = LockstepGate(sync_steps=2, dt=0.001, slack=0.0016, timeout=1.0, clock=clk, start_step=8)
     assert [g.check(k)[0] for k in (2, 4, 6)] == ["go", "go", "go"]
     assert g.check(8)[0] == "wait"
+
+
+def test_command_hold_applies_fresh_commands_then_holds_then_releases_the_increment():
+    """The hand driver's safe state when the controller dies: the last increment over
+    tau_base is held, then ramped to zero; a new command ends it at once."""
+    h = CommandHold(freshness=0.02, hold=1.0, release=0.5)
+    assert h.decide(0.0) == ("base", 0.0) and not h.holding  # nothing received yet
+    h.command("effort", "delta", 1.0)
+    assert h.decide(1.0) == ("command", 1.0) and h.decide(1.019) == ("command", 1.0) and not h.holding
+    assert h.decide(1.03) == ("hold", 1.0) and h.holding
+    assert h.decide(2.02) == ("hold", 1.0)
+    kind, scale = h.decide(2.27)
+    assert kind == "hold" and math.isclose(scale, 0.5, rel_tol=1e-9)
+    assert h.decide(2.52) == ("base", 0.0) and not h.holding
+    h.command("effort2", "delta2", 2.6)
+    assert h.decide(2.6) == ("command", 1.0) and h.delta == "delta2"
+
+
+def test_command_hold_of_a_replace_mode_command_holds_it_as_is_without_ramp():
+    h = CommandHold(freshness=0.02, hold=0.5, release=2.0)
+    h.command("effort", None, 0.0)
+    assert h.decide(0.3) == ("command", 1.0) and h.holding
+    assert h.decide(0.53) == ("base", 0.0)
+
+
+def test_command_hold_refuses_bad_durations():
+    for bad in (-1.0, math.inf, math.nan):
+        try:
+            CommandHold(0.02, bad, 1.0)
+        except ValueError as exc:
+            assert "hold" in str(exc)
+        else:
+            raise AssertionError(f"hold={bad} accepted")

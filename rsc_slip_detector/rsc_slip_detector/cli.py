@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rsc_common.errors import exits_on_config_error, report
+
 
 def _root() -> Path:
     return Path(os.environ.get("RSC_ROOT", Path.cwd()))
@@ -29,6 +31,7 @@ def _headline(d: dict) -> dict:
     return {k: d[k] for k in keys if k in d} or d
 
 
+@exits_on_config_error("rsc train-detector")
 def train_detector(argv: list[str]) -> int:
     """Generate simulator trials, train the GRU slip detector, tune, evaluate, write model + report."""
     ap = argparse.ArgumentParser(prog="rsc train-detector", description=train_detector.__doc__)
@@ -60,6 +63,7 @@ def train_detector(argv: list[str]) -> int:
     return 0
 
 
+@exits_on_config_error("rsc eval detector")
 def eval_detector(argv: list[str]) -> int:
     """Evaluate a slip detector (gru or baseline) on held-out simulated trials; JSON report."""
     ap = argparse.ArgumentParser(prog="rsc eval detector", description=eval_detector.__doc__)
@@ -75,7 +79,10 @@ def eval_detector(argv: list[str]) -> int:
     from rsc_slip_detector.evaluation import evaluate, make_detector
     from rsc_slip_detector.training_run import build_sets
 
-    det = make_detector(args.detector, args.model, args.baseline)
+    try:
+        det = make_detector(args.detector, args.model, args.baseline)
+    except ValueError as exc:  # a missing or malformed model / baseline file (ModelError)
+        return report("rsc eval detector", exc)
     sets = build_sets(args.source, "test", args.trials, args.seed, det.feature_config, args.workers, True)
     rep, _ = evaluate(det, sets, progress=True)
     rep["source"] = args.source
@@ -84,6 +91,7 @@ def eval_detector(argv: list[str]) -> int:
     return 0
 
 
+@exits_on_config_error("rsc bench detector")
 def bench_detector(argv: list[str]) -> int:
     """Per-hop compute of features + detector for 12 channels at 10 kHz: median, p99, CPU share."""
     ap = argparse.ArgumentParser(prog="rsc bench detector", description=bench_detector.__doc__)
@@ -100,7 +108,10 @@ def bench_detector(argv: list[str]) -> int:
     from rsc_slip_detector.trials import synthetic_trial
 
     torch.set_num_threads(1)
-    det = make_detector(args.detector, args.model)
+    try:
+        det = make_detector(args.detector, args.model)
+    except ValueError as exc:  # a missing or malformed model file (ModelError)
+        return report("rsc bench detector", exc)
     cfg = det.feature_config
     hop = cfg.hop_samples
     n = (args.hops + cfg.window_samples // hop + 2) * hop
@@ -147,6 +158,7 @@ def bench_detector(argv: list[str]) -> int:
     return 0
 
 
+@exits_on_config_error("rsc replay")
 def replay(argv: list[str]) -> int:
     """Replay a bag through the real pze_stream and slip_detector nodes (or --offline cores) and score it."""
     from rsc_slip_detector.replay import main as replay_main
@@ -166,6 +178,7 @@ TRADEOFF_CONFIGS: tuple[tuple[int, int, tuple[float, ...]], ...] = (
 )
 
 
+@exits_on_config_error("rsc eval tradeoff")
 def eval_tradeoff(argv: list[str]) -> int:
     """Measure onset/offset delay and false alarms versus FFT window and hop (baseline + small GRUs)."""
     ap = argparse.ArgumentParser(prog="rsc eval tradeoff", description=eval_tradeoff.__doc__)

@@ -217,7 +217,8 @@ class StreamingDetector(ABC):
         Raises
         ------
         ValueError
-            On a frame or effort of the wrong shape.
+            On a frame or effort of the wrong shape, or non-finite log energies (the
+            model state is never fed a non-finite value; nothing changes then).
         """
         t0 = time.perf_counter()
         cfg = self.feature_config
@@ -226,6 +227,9 @@ class StreamingDetector(ABC):
             raise ValueError(
                 f"frame log_energy has shape {le.shape}, expected ({cfg.num_channels}, {cfg.num_bands})"
             )
+        if not np.isfinite(le).all():
+            bad = sorted({self.channel_names[i] for i in np.nonzero(~np.isfinite(le))[0]})
+            raise ValueError(f"frame log_energy is not finite on channels {bad}")
         valid = np.asarray(frame.channel_valid, dtype=bool)
         if valid.shape != (cfg.num_channels,):
             raise ValueError(f"frame channel_valid has shape {valid.shape}, expected ({cfg.num_channels},)")
@@ -252,10 +256,13 @@ class StreamingDetector(ABC):
 
         d_eff = np.zeros(len(self.joint_names), np.float32)
         if eff is not None and self._prev_effort is not None:
-            d_eff = eff - self._prev_effort
-        self._prev_effort = eff
+            with np.errstate(over="ignore"):
+                d_eff = eff - self._prev_effort
+            if not np.isfinite(d_eff).all():  # float32 overflow of two huge efforts
+                eff, d_eff = None, np.zeros(len(self.joint_names), np.float32)
 
         p = np.asarray(self._probabilities(le, valid, eff, d_eff), dtype=np.float32)
+        self._prev_effort = eff
         p = np.where(valid, p, np.float32(0.0))
         p_grasp = float(p[valid].max()) if valid.any() else 0.0
 

@@ -218,9 +218,14 @@ class GruSlipDetector(StreamingDetector):
         if self._h is None:
             self._h = [torch.zeros(1, c.hidden_size) for c in self._cells]
         inp = (self._x - self.net.in_mean) / self.net.in_std
+        if not torch.isfinite(inp).all():
+            # The hidden state would carry a NaN forever: refuse the step, keep the state.
+            raise ValueError("GRU input is not finite after normalization; step refused, hidden state kept")
+        h = []
         for k, cell in enumerate(self._cells):
-            self._h[k] = cell(inp, self._h[k])
-            inp = self._h[k]
+            inp = cell(inp, self._h[k])
+            h.append(inp)
+        self._h = h
         return torch.sigmoid(self.net.head(inp)[0]).numpy().copy()
 
 

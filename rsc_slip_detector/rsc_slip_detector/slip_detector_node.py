@@ -9,10 +9,24 @@ frame is the newest joint state stamped at or before it, and a frame waits (at m
 decision never depends on which stream DDS delivered first. A frame decided without that
 proof says so in its status. A missing, corrupt or mismatched model file stops the node at
 start (exit code 2, reason on stderr).
+
+Input validation (rsc_common.validation), at the top of each callback. A feature frame is
+dropped, with a throttled warning per field that names the field and the value, when its
+array lengths disagree with num_channels / num_bands, its stamp is invalid (nanosec >=
+10^9, zero, negative, beyond the far-future bound) or not after the previous frame's
+(a stamp more than ``restart_after`` earlier restarts the stream: the detector resets),
+its continuity code is unknown, a log energy is non-finite or outside
+[LOG_ENERGY_MIN, LOG_ENERGY_MAX], or a channel name is unknown or duplicated (channels
+are mapped by name to the detector's pads, whatever their order in the message). A joint
+state is skipped when its stamp is invalid, a configured joint is missing or duplicated,
+or an effort is non-finite or beyond ``EFFORT_BOUND_FACTOR`` times the joint's torque
+limit. The model state is never fed a non-finite value.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +41,29 @@ from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR_STREAM, overridable
 from rsc_common.subscriptions import take_pending
+from rsc_common.validation import (
+    DEFAULT_RESTART_AFTER,
+    JointStateCheck,
+    NameMap,
+    Reason,
+    StampOrder,
+    check_choice,
+    check_names,
+    check_range,
+    check_size,
+    check_stamp,
+)
 from rsc_common.warnings import ThrottledWarner
-from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import PzeFeatures, SlipState
-from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig, FeatureFrame
+from rsc_sensing.pze_features import (
+    CONTINUITY_CODES,
+    CONTINUITY_GAP,
+    CONTINUITY_RESET,
+    ENERGY_FLOOR,
+    FeatureConfig,
+    FeatureFrame,
+)
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
 from rsc_slip_detector.detector import (
     STATUS_DEGRADED,
@@ -72,8 +105,23 @@ PARAMS = (
         "Tuned baseline file (JSON); empty = the one shipped in the package share folder, else built-in defaults.",
         read_only=True,
     ),
+    ParamSpec(
+        "restart_after",
+        DEFAULT_RESTART_AFTER,
+        "A feature frame stamped more than this before the newest one restarts the stream (detector reset); "
+        "less before, it is a duplicate or reordered frame and dropped [s].",
+        low=0.0,
+        high=3600.0,
+    ),
     ParamSpec("log_interval", 2.0, "Minimum time between two identical warnings [s].", low=0.0, high=3600.0),
 )
+
+#: [log10(V^2)] accepted log band energies: pze_stream's floor is log10(ENERGY_FLOOR) = -14
+#: and float32 samples cannot give more than ~80.
+LOG_ENERGY_MIN = float(np.log10(ENERGY_FLOOR)) - 1.0
+LOG_ENERGY_MAX = 100.0
+#: A measured joint torque beyond this multiple of the joint's torque limit is refused.
+EFFORT_BOUND_FACTOR = 10.0
 
 _DECISION_PARAMS = ("on_threshold", "off_threshold", "min_on_frames", "min_off_frames", "warmup_frames")
 
@@ -124,6 +172,8 @@ def layout_matches(cfg: FeatureConfig, fields: dict) -> bool:
 
 
 def decision_to_msg(d: SlipDecision, stamp: Time, frame_id: str, channel_names: list[str]) -> SlipState:
+    """The SlipState of a decision (ValueError if its onset cannot be a message stamp:
+    never for an onset of a validated frame)."""
     out = SlipState()
     out.header.stamp = stamp
     out.header.frame_id = frame_id
@@ -141,15 +191,23 @@ def decision_to_msg(d: SlipDecision, stamp: Time, frame_id: str, channel_names: 
 
 
 class SlipDetectorNode(Node):
-    def __init__(self) -> None:
-        super().__init__("slip_detector")
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("slip_detector", **kwargs)
         self.params = declare_parameters(self, PARAMS, on_change=self._on_change)
         self.detector: StreamingDetector | None = None
         self.model_path = ""
+        try:
+            own_decision = self._decision(self.params)
+        except ValueError as exc:
+            # The hysteresis parameters themselves, not the model file, are at fault.
+            raise ParameterRefused(
+                f"parameters 'on_threshold' ({self.params['on_threshold']}) and 'off_threshold' "
+                f"({self.params['off_threshold']}): {exc}"
+            ) from exc
         if self.params["detector"] == "gru":
             path = self.params["model_path"] or str(default_model_path())
             try:
-                decision = None if self.params["use_model_thresholds"] else self._decision(self.params)
+                decision = None if self.params["use_model_thresholds"] else own_decision
                 self.detector = GruSlipDetector.load(
                     path, decision=decision, expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES
                 )
@@ -163,16 +221,15 @@ class SlipDetectorNode(Node):
         else:
             path = self.params["baseline_path"] or str(default_baseline_path())
             try:
-                self._decision(self.params)
                 if self.params["baseline_path"] or Path(path).is_file():
                     self.baseline_params, tuned = load_baseline(path)
                     self.baseline_path = path
                 else:
-                    self.baseline_params, tuned = BaselineParams(), self._decision(self.params)
+                    self.baseline_params, tuned = BaselineParams(), own_decision
                     self.baseline_path = ""
             except ValueError as exc:
                 raise ModelRefused(f"parameter 'baseline_path' ({path!r}): {exc}") from exc
-            self.baseline_decision = tuned if self.params["use_model_thresholds"] else self._decision(self.params)
+            self.baseline_decision = tuned if self.params["use_model_thresholds"] else own_decision
             self.get_logger().info(
                 f"baseline {self.baseline_path or '(built-in defaults)'}: {self.baseline_params}, {self.baseline_decision}"
             )
@@ -182,8 +239,16 @@ class SlipDetectorNode(Node):
             self.efforts, self.params["effort_wait"], lambda: steady.now().nanoseconds * 1e-9
         )
         self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0, "late_efforts": 0}
+        #: Each warning kind (one per refused field, "invalid_<field>"), for tests and status.
+        self.counts: Counter[str] = Counter()
+        self._frame_stamps = StampOrder("header.stamp", self.params["restart_after"])
+        self._channels: NameMap | None = None
+        limits = default_hand().joint_limits()
+        self._joint_check = JointStateCheck(
+            JOINT_NAMES, effort_bound=[EFFORT_BOUND_FACTOR * limits[n][2] for n in JOINT_NAMES], need=("effort",)
+        )
         self._warn = ThrottledWarner(
-            self, lambda: self.params["log_interval"], with_count=False,
+            self, lambda: self.params["log_interval"], self.counts, with_count=False,
             now=lambda: self.get_clock().now().nanoseconds * 1e-9,
         )
         self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
@@ -215,10 +280,21 @@ class SlipDetectorNode(Node):
         self.params = merged
         self.efforts.max_age = float(merged["effort_max_age"])
         self.pairer.budget = float(merged["effort_wait"])
+        self._frame_stamps.restart_after = float(merged["restart_after"])
         return None
 
     def on_joints(self, msg: JointState) -> None:
-        ok, ready = self.pairer.add_joint_state(msg.name, msg.effort, stamp_to_sec(msg.header.stamp))
+        why = check_stamp(msg.header.stamp)
+        checked = None
+        if why is None:
+            checked, why = self._joint_check.check(msg.name, effort=msg.effort)
+        if why is not None:
+            self.counters["skipped_joint_states"] += 1
+            self._warn(f"invalid_joint_{why.field}",
+                       f"joint state skipped ({self.counters['skipped_joint_states']} so far): {why}")
+            return
+        assert checked is not None
+        ok, ready = self.pairer.add_joint_state(JOINT_NAMES, checked["effort"], stamp_to_sec(msg.header.stamp))
         if not ok:
             self.counters["skipped_joint_states"] += 1
             self._warn(
@@ -236,19 +312,45 @@ class SlipDetectorNode(Node):
             for p in self.pairer.release():
                 self._decide(p)
 
+    def validate_features(self, msg: PzeFeatures) -> Reason | None:
+        """Why a frame must be dropped (None: use it). Checks only; the stamp is accepted later."""
+        c, b = int(msg.num_channels), int(msg.num_bands)
+        why = (
+            check_size(msg.log_energy, "log_energy", c * b, f"num_channels x num_bands = {c} x {b}")
+            or check_size(msg.channel_valid, "channel_valid", c, "num_channels")
+            or check_size(msg.channel_names, "channel_names", c, "num_channels")
+            or check_size(msg.band_low_hz, "band_low_hz", b, "num_bands")
+            or check_size(msg.band_high_hz, "band_high_hz", b, "num_bands")
+            or self._frame_stamps.check(msg.header.stamp)
+            or check_choice(msg.continuity, "continuity", CONTINUITY_CODES)
+            or check_range(msg.log_energy, "log_energy", LOG_ENERGY_MIN, LOG_ENERGY_MAX, unit="log10(V^2)")
+        )
+        if why is None and self._channels is None:
+            why = check_names(msg.channel_names, "channel_names")
+        return why
+
+    def _channel_order(self, msg: PzeFeatures) -> tuple[np.ndarray | None, Reason | None]:
+        """Index of the detector's pads in the frame's channels (by name)."""
+        assert self.detector is not None
+        if self._channels is None or self._channels.configured != tuple(self.detector.channel_names):
+            self._channels = NameMap(self.detector.channel_names, "channel_names")
+        return self._channels.index(msg.channel_names)
+
     def on_features(self, msg: PzeFeatures) -> None:
-        try:
-            frame, fields = frame_from_msg(msg)
-        except ValueError as exc:
+        why = self.validate_features(msg)
+        if why is not None:
             self.counters["skipped_frames"] += 1
-            self._warn("malformed", f"feature frame skipped ({self.counters['skipped_frames']} so far): {exc}")
+            self._warn(f"invalid_{why.field}", f"feature frame skipped ({self.counters['skipped_frames']} so far): {why}")
             return
+        frame, fields = frame_from_msg(msg)  # lengths checked above: cannot raise
         if self.detector is None or (
             self.params["detector"] == "baseline" and not layout_matches(self.detector.feature_config, fields)
         ):
             try:
                 cfg = FeatureConfig(**fields)
-                names = list(msg.channel_names) if len(msg.channel_names) == cfg.num_channels else list(PAD_NAMES)
+                # The configured pads when the layout has one channel per pad; else the
+                # names of the first frame (checked: no duplicates).
+                names = list(PAD_NAMES) if cfg.num_channels == len(PAD_NAMES) else list(msg.channel_names)
                 self.detector = BaselineSlipDetector(
                     cfg, self.baseline_params, self.baseline_decision, channel_names=names
                 )
@@ -265,6 +367,21 @@ class SlipDetectorNode(Node):
                 f"the model's {self.detector.feature_config.to_dict()} (fix pze_stream's parameters or the model)",
             )
             return
+        order, why = self._channel_order(msg)
+        if why is not None:
+            self.counters["skipped_frames"] += 1
+            self._warn(f"invalid_{why.field}", f"feature frame skipped ({self.counters['skipped_frames']} so far): {why}")
+            return
+        assert order is not None
+        if not np.array_equal(order, np.arange(order.size)):
+            frame = dataclasses.replace(frame, log_energy=frame.log_energy[order], channel_valid=frame.channel_valid[order])
+        self._frame_stamps.accept(msg.header.stamp)
+        if self._frame_stamps.restarted is not None and frame.continuity not in (CONTINUITY_GAP, CONTINUITY_RESET):
+            # A new stream that pze_stream did not flag (its stamps went back): reset too.
+            note = str(self._frame_stamps.restarted)
+            self._warn("stamp_restart", f"feature {note}; detector reset")
+            frame = dataclasses.replace(frame, continuity=CONTINUITY_RESET,
+                                        status_message="; ".join(m for m in (note, frame.status_message) if m))
         # Joint states already delivered first: a lagging node must not make a frame wait
         # for efforts that are queued behind it.
         take_pending(self._js_sub)
@@ -274,7 +391,13 @@ class SlipDetectorNode(Node):
     def _decide(self, paired: Paired) -> None:
         frame, msg = paired.frame
         assert self.detector is not None
-        decision = self.detector.step(frame, paired.effort, frame.stamp)
+        try:
+            decision = self.detector.step(frame, paired.effort, frame.stamp)
+            out = decision_to_msg(decision, msg.header.stamp, msg.header.frame_id, list(self.detector.channel_names))
+        except ValueError as exc:  # validated input never gets here; a callback must not raise
+            self.counters["skipped_frames"] += 1
+            self._warn("step", f"feature frame at {frame.stamp:.6f} s not decided: {exc}")
+            return
         self.counters["frames"] += 1
         if paired.late:
             self.counters["late_efforts"] += 1
@@ -293,7 +416,8 @@ class SlipDetectorNode(Node):
                 self._warn("reset", text)
             else:
                 self.get_logger().info(text)
-        self.pub.publish(decision_to_msg(decision, msg.header.stamp, msg.header.frame_id, list(self.detector.channel_names)))
+        out.status, out.status_message = int(decision.status), decision.status_message
+        self.pub.publish(out)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -85,11 +85,12 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
         # Prime until a decision shows the joint state arrived (a message published while
         # the reader is still matching the writer can be lost); the RESET-flagged first
         # frame of the real stream then resets the detector completely.
-        for _ in range(50):
+        for attempt in range(50):
             # The frame's effort and one after it (pairing final), less than effort_max_age
             # before the stream: the joint stream is live when the first real frame comes.
-            t_prime = round((frames[0].stamp - 0.02) * 1e9) / 1e9
-            for t in (t_prime, t_prime + 1e-3):
+            # Each attempt 1 ms later: the node drops a frame stamped like the previous one.
+            t_prime = round((frames[0].stamp - 0.06 + 1e-3 * attempt) * 1e9) / 1e9
+            for t in (t_prime, t_prime + 5e-4):
                 js.header.stamp = sec_to_stamp(t)
                 jpub.publish(js)
             n = len(got)
@@ -118,6 +119,14 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
                 jpub.publish(js)
             if k == 0:
                 fpub.publish(broken)
+                # Reported crash and poisoning, now refused: negative stamps, NaN energies.
+                nan = features_msg(frames[1], cfg)
+                nan.log_energy[5] = float("nan")
+                fpub.publish(nan)
+                for sec in (-100, -1):
+                    neg = features_msg(frames[1], cfg)
+                    neg.header.stamp.sec = sec
+                    fpub.publish(neg)
             ex.spin_once(timeout_sec=0.0)
         js.header.stamp = sec_to_stamp(frames[-1].stamp + 1e-3)
         jpub.publish(js)  # makes the last frame's pairing final
@@ -146,5 +155,6 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
         assert rise.onset_stamp.sec * 10**9 + rise.onset_stamp.nanosec <= rise.header.stamp.sec * 10**9 + rise.header.stamp.nanosec
         assert (rise.slip_duration == 0.0) == (rise.onset_stamp == rise.header.stamp)
     assert "effort late" not in text  # every pairing was final, none decided by the budget
-    for fragment in ("feature frame skipped", "joint state skipped", "state reset"):
+    # (The NaN frame's warning shares the throttle of its field with the short frame's.)
+    for fragment in ("feature frame skipped", "joint state skipped", "state reset", "header.stamp.sec = -100"):
         assert fragment in text, f"{fragment!r} not logged:\n{text}"

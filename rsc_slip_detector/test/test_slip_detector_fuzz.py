@@ -1,0 +1,241 @@
+"""slip_detector in-process: the reported bad inputs are refused with a reason, never a
+crash or a NaN in the model state; channels map by name; hypothesis-generated feature
+frames and joint states leave a node whose next valid frame gives a finite SlipState."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+
+from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
+from rsc_common.fuzz import InProcess, field_values, messages, mutations, non_finite_fields, reliable_overrides
+from rsc_common.params import ParameterRefused
+from rsc_common.validation import MAX_STAMP_SEC
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_msgs.msg import PzeFeatures, SlipState
+from rsc_sensing.pze_features import FeatureConfig, FeatureFrame
+from rsc_slip_detector.gru import GruSlipDetector, default_model_path
+from rsc_slip_detector.slip_detector_node import SlipDetectorNode
+
+CFG = FeatureConfig()
+C, B = CFG.num_channels, CFG.num_bands
+PARAMS = reliable_overrides(("/tactile/pze/features", "subscription"), ("/joint_states", "subscription"))
+RNG = np.random.default_rng(3)
+
+
+def features(stamp_ns: int, log_energy: np.ndarray | None = None, names=PAD_NAMES, index: int = 0) -> PzeFeatures:
+    m = PzeFeatures()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, NSEC_PER_SEC)
+    m.header.frame_id = "palm"
+    m.last_sample_index = index
+    m.window_samples, m.hop_samples, m.sample_rate = CFG.window_samples, CFG.hop_samples, CFG.sample_rate
+    m.num_channels, m.num_bands = C, B
+    m.channel_names = list(names)
+    m.band_low_hz = CFG.band_low_hz.tolist()
+    m.band_high_hz = CFG.band_high_hz.tolist()
+    le = RNG.uniform(-9.0, -5.0, (C, B)) if log_energy is None else log_energy
+    m.log_energy = np.asarray(le, np.float32).ravel().astype(float).tolist()
+    m.channel_valid = [True] * C
+    return m
+
+
+def joints(stamp_ns: int, effort: np.ndarray | None = None) -> JointState:
+    js = JointState(name=list(JOINT_NAMES))
+    js.header.stamp.sec, js.header.stamp.nanosec = divmod(stamp_ns, NSEC_PER_SEC)
+    js.effort = (np.zeros(len(JOINT_NAMES)) if effort is None else effort).astype(float).tolist()
+    return js
+
+
+class Rig:
+    def __init__(self, h: InProcess) -> None:
+        self.h = h
+        self.node: SlipDetectorNode = h.node
+        self.fpub = h.publisher(PzeFeatures, "tactile/pze/features")
+        self.jpub = h.publisher(JointState, "joint_states")
+        self.got: list[SlipState] = h.collect(SlipState, "slip/state")
+        self.f_handled = h.count_calls("tactile/pze/features")
+        self.j_handled = h.count_calls("joint_states")
+        self.f_sent = self.j_sent = 0
+        assert h.wait(lambda: self.fpub.get_subscription_count() > 0 and self.jpub.get_subscription_count() > 0
+                      and self.node.pub.get_subscription_count() > 0)
+        self.t = 10 * NSEC_PER_SEC
+
+    def send_frame(self, msg: PzeFeatures) -> None:
+        self.f_sent += 1
+        self.fpub.publish(msg)
+        assert self.h.wait(lambda: self.f_handled[0] >= self.f_sent), "frame never reached the node"
+
+    def send_joints(self, msg: JointState) -> None:
+        self.j_sent += 1
+        self.jpub.publish(msg)
+        assert self.h.wait(lambda: self.j_handled[0] >= self.j_sent), "joint state never reached the node"
+
+    def next_stamp(self) -> int:
+        last = max(self.node._frame_stamps.last_ns or 0, int(self.node.efforts.newest * 1e9) if len(self.node.efforts) else 0)
+        self.t = max(self.t, last) + 2_000_000
+        if self.t > (MAX_STAMP_SEC - 10) * NSEC_PER_SEC:
+            self.t = 10 * NSEC_PER_SEC  # far before: both streams restart
+        return self.t
+
+    def decide(self, msg: PzeFeatures | None = None, timeout: float = 10.0) -> SlipState:
+        """A valid frame (or ``msg``) and the joint states around it; its SlipState."""
+        if msg is None:
+            msg = features(self.next_stamp())
+        t = stamp_to_ns(msg.header.stamp)
+        self.send_joints(joints(t))
+        n0 = len(self.got)
+        self.send_frame(msg)
+        self.send_joints(joints(t + 1_000_000))  # makes the pairing final
+        ok = self.h.wait(lambda: any(stamp_to_ns(s.header.stamp) == t for s in self.got[n0:]), timeout)
+        assert ok, (t, self.node.counts, self.node.counters)
+        return next(s for s in self.got[n0:] if stamp_to_ns(s.header.stamp) == t)
+
+
+def check_state(s: SlipState) -> None:
+    assert non_finite_fields(s) == [], non_finite_fields(s)
+    assert all(0.0 <= p <= 1.0 for p in s.probability) and len(s.probability) == len(s.channel_names)
+    assert s.header.stamp.sec >= 0 and s.onset_stamp.sec >= 0
+
+
+def hidden_finite(node: SlipDetectorNode) -> bool:
+    h = getattr(node.detector, "_h", None)
+    return h is None or all(bool(torch.isfinite(x).all()) for x in h)
+
+
+@pytest.fixture
+def rig():
+    with InProcess(SlipDetectorNode, PARAMS) as h:
+        yield Rig(h)
+
+
+def test_non_finite_log_energy_is_refused_and_the_next_frame_is_finite(rig):
+    for _ in range(5):
+        check_state(rig.decide())
+    for bad in (np.nan, np.inf, -np.inf, 1e30):
+        le = RNG.uniform(-9, -5, (C, B))
+        le[4, 2] = bad
+        n0 = len(rig.got)
+        rig.send_frame(features(rig.next_stamp(), le))
+        rig.h.settle()
+        assert len(rig.got) == n0  # refused: no SlipState for it
+        assert hidden_finite(rig.node)
+        s = rig.decide()
+        check_state(s)
+    assert rig.node.counts["invalid_log_energy"] == 4
+
+
+def test_negative_zero_backwards_and_duplicate_stamps_are_refused(rig):
+    loud = np.full((C, B), -2.0)  # a slip-like frame: the flag would rise on it
+    first = rig.decide()
+    t_ok = stamp_to_ns(first.header.stamp)
+    for sec, nsec in ((-100, 0), (-1, 999_999_999), (0, 0), (t_ok // NSEC_PER_SEC, t_ok % NSEC_PER_SEC),
+                      ((t_ok - 10**8) // NSEC_PER_SEC, (t_ok - 10**8) % NSEC_PER_SEC), (MAX_STAMP_SEC + 1, 0),
+                      (5, 2**32 - 1)):
+        m = features(0, loud)
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+        rig.send_frame(m)
+    c = rig.node.counts
+    assert c["invalid_header.stamp.sec"] == 3 and c["invalid_header.stamp"] == 3 and c["invalid_header.stamp.nanosec"] == 1
+    for _ in range(10):  # the flag can rise on valid frames, onset stamps stay valid
+        check_state(rig.decide(features(rig.next_stamp(), loud)))
+
+
+def test_channels_are_mapped_by_name_and_unknown_or_duplicated_names_refused(rig):
+    det = GruSlipDetector.load(default_model_path())
+    perm = RNG.permutation(C)
+    for k in range(8):
+        le = RNG.uniform(-9, -3, (C, B)).astype(np.float32)
+        t = rig.next_stamp()
+        s = rig.decide(features(t, le[perm], names=[PAD_NAMES[i] for i in perm]))
+        ref = det.step(FeatureFrame(k, t * 1e-9, le, np.ones(C, bool), 0, ""), np.zeros(len(JOINT_NAMES)), t * 1e-9)
+        assert list(s.channel_names) == list(PAD_NAMES)
+        np.testing.assert_array_equal(np.asarray(s.probability, np.float32), ref.probability)
+    for names in ([*PAD_NAMES[:-1], "f9_distal"], [*PAD_NAMES[:-1], PAD_NAMES[0]]):
+        rig.send_frame(features(rig.next_stamp(), names=names))
+    assert rig.node.counts["invalid_channel_names"] == 2
+    check_state(rig.decide())
+
+
+def test_bad_joint_states_are_skipped(rig):
+    for effort in ([np.nan] * 14, [1e300] * 14, [0.0] * 13):
+        js = joints(rig.next_stamp())
+        js.effort = effort
+        rig.send_joints(js)
+    dup = JointState(name=[*JOINT_NAMES, JOINT_NAMES[0]], effort=[0.0] * 15)
+    dup.header.stamp = joints(rig.next_stamp()).header.stamp
+    rig.send_joints(dup)
+    neg = joints(0)
+    neg.header.stamp.sec = -5
+    rig.send_joints(neg)
+    assert rig.node.counters["skipped_joint_states"] == 5
+    s = rig.decide()
+    check_state(s)
+    assert "no valid joint effort" not in s.status_message
+
+
+def test_thresholds_refused_by_their_names_not_the_model_path():
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        for kind in ("gru", "baseline"):
+            with pytest.raises(ParameterRefused) as err:
+                SlipDetectorNode(context=ctx, parameter_overrides=[
+                    Parameter("detector", value=kind), Parameter("on_threshold", value=0.3),
+                    Parameter("off_threshold", value=0.5), Parameter("use_model_thresholds", value=False)])
+            text = str(err.value)
+            assert "on_threshold" in text and "off_threshold" in text and "model_path" not in text
+            assert "baseline_path" not in text
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def _fuzzed_frames(rig: Rig) -> st.SearchStrategy[PzeFeatures]:
+    def base() -> PzeFeatures:
+        return features(rig.next_stamp())
+
+    n = C * B
+    return st.one_of(
+        messages(PzeFeatures, names=PAD_NAMES, max_size=8),
+        mutations(base, names=PAD_NAMES, max_size=64),
+        mutations(base, ["log_energy"], overrides={"log_energy": st.lists(field_values("float32"), min_size=n, max_size=n)}),
+        mutations(base, ["channel_names"], overrides={"channel_names": st.permutations(list(PAD_NAMES)) | st.lists(
+            st.sampled_from([*PAD_NAMES, "f9_distal", ""]), min_size=C, max_size=C)}),
+    )
+
+
+def _fuzzed_joints(rig: Rig) -> st.SearchStrategy[JointState]:
+    def base() -> JointState:
+        return joints(rig.next_stamp())
+
+    return st.one_of(messages(JointState, names=JOINT_NAMES, max_size=16),
+                     mutations(base, names=JOINT_NAMES, max_size=16),
+                     mutations(base, ["effort"], overrides={"effort": st.lists(field_values("float64"), min_size=14,
+                                                                                max_size=14)}))
+
+
+def test_slip_detector_survives_generated_frames_and_joint_states(rig):
+    rig.decide()
+
+    @settings(max_examples=200, deadline=None, derandomize=True, database=None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+    @given(data=st.data())
+    def run(data: st.DataObject) -> None:
+        n0 = len(rig.got)
+        if data.draw(st.booleans()):
+            rig.send_frame(data.draw(_fuzzed_frames(rig)))
+        else:
+            rig.send_joints(data.draw(_fuzzed_joints(rig)))
+        check_state(rig.decide())
+        for s in rig.got[n0:]:
+            check_state(s)
+        assert hidden_finite(rig.node)
+
+    run()
