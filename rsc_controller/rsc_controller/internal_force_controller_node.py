@@ -51,6 +51,7 @@ from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import LATCHED, RELIABLE, overridable
 from rsc_common.subscriptions import Polled, take_all, take_pending
+from rsc_common.validation import StampOrder, check_range, check_stamp, first_problem
 from rsc_common.warnings import ThrottledWarner
 from rsc_controller.controller import MODES, GraspModelView, InternalForceController
 from rsc_controller.cycle import SLIP_STATE, ControllerCycle, Cycle, SlipInput
@@ -161,6 +162,9 @@ class InternalForceControllerNode(Node):
         self.joint_names: tuple[str, ...] = JOINT_NAMES
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
+        # Slip states: valid, strictly increasing stamps (a detector restarted more than 1 s
+        # back restarts the stream).
+        self._slip_order = StampOrder("header.stamp")
         self.model_stamp = Time()
         self._base_order = NamedOrder(self.joint_names, "tau_base", "efforts")
         # One message of each kind, refilled every cycle (publish serializes at once).
@@ -219,6 +223,10 @@ class InternalForceControllerNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def on_model(self, msg: GraspModel) -> None:
+        why = check_stamp(msg.header.stamp)
+        if why is not None:
+            self._warn(f"bad_grasp_model_{why.field}", f"grasp model skipped: {why}")
+            return
         try:
             view = model_view(msg)
         except ValueError as exc:
@@ -257,10 +265,17 @@ class InternalForceControllerNode(Node):
         self.model_stamp = stamp
 
     def on_slip(self, msg: SlipState) -> None:
-        for what, v in (("confidence", msg.confidence), ("slip_duration", msg.slip_duration)):
-            if not math.isfinite(v):
-                self._warn("bad_slip_state", f"slip state with non-finite {what}; skipped")
-                return
+        why = first_problem(
+            self._slip_order.check(msg.header.stamp),
+            check_range([msg.confidence], "confidence", 0.0, 1.0),
+            check_range([msg.slip_duration], "slip_duration", 0.0, 1e6, unit="s"),
+        )
+        if why is not None:
+            self._warn(f"bad_slip_state_{why.field}", f"slip state skipped: {why}")
+            return
+        self._slip_order.accept(msg.header.stamp)
+        if self._slip_order.restarted is not None:
+            self.get_logger().warning(f"slip states: {self._slip_order.restarted}")
         self.counts["slip_states"] += 1
         st = msg.header.stamp
         slip = SlipInput(bool(msg.slip), float(msg.confidence), float(msg.slip_duration),
@@ -293,6 +308,10 @@ class InternalForceControllerNode(Node):
     def on_base(self, msg: TorqueCommand) -> None:
         """Store one tau_base (taken by :meth:`take_bases`; also a valid callback)."""
         # Without names, efforts of the model's length are in the model's joint order.
+        bad = check_stamp(msg.header.stamp, allow_zero=True)
+        if bad is not None:
+            self._warn(f"bad_torque_base_{bad.field}", f"tau_base skipped: {bad}")
+            return
         names = msg.joint_names or (self.joint_names if len(msg.effort) == len(self.joint_names) else ())
         tb, why = self._base_order.reorder(names, msg.effort)
         if tb is None:

@@ -41,6 +41,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.validation import check_stamp
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzrFrame, TorqueCommand
@@ -342,6 +343,11 @@ class SimBridgeNode(Node):
 
     # ------------------------------------------------------------------ input
     def on_command(self, msg: TorqueCommand) -> None:
+        bad = check_stamp(msg.header.stamp, allow_zero=True)
+        if bad is not None:
+            self.rejected += 1
+            self._warn("command", f"rejected torque command #{self.rejected} from {msg.source!r}: {bad}")
+            return
         tau, delta, why = check_command(msg)
         if tau is None:
             self.rejected += 1
