@@ -61,8 +61,10 @@ def test_killing_the_detector_holds_the_grip_and_the_respawned_detector_rejoins(
     the hand's limits), the runner respawns the detector and the loop comes back (a status
     with fresh inputs after the trip); the object stays held."""
     kill_at = 1.3  # [s] sim time, after the reaction to the traction step
+    # A sync wait shorter than the detector's restart (>1 s: torch): the bridge must stop
+    # waiting for the dead loop, so sim time goes on and the watchdog sees the death.
     r = run_trial_graph(SCENARIO, 0, "integrated", tmp_path, kill=("slip_detector", kill_at),
-                        overrides=["sim_bridge.duration=3.0"])
+                        overrides=["sim_bridge.duration=3.0", "sim_bridge.sync_timeout=0.3"])
     others = {n: c for n, c in r.exit_codes.items() if n != "slip_detector"}
     assert all(c == 0 for c in others.values()), others
     assert r.metrics["max_torque_violation_Nm"] == 0.0

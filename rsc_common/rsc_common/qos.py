@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -53,3 +55,13 @@ def overridable() -> QoSOverridingOptions:
     return QoSOverridingOptions(
         policy_kinds=(QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY, QoSPolicyKind.DURABILITY)
     )
+
+
+def fresh(profile: QoSProfile) -> QoSProfile:
+    """A copy of ``profile`` for one publisher or subscription.
+
+    rclpy applies ``qos_overrides`` parameters to the profile object it is given, *in
+    place*: passing a shared constant (``SENSOR``) to an overridable entity would change it
+    for every later user in the process (several nodes on one executor, in-process tests).
+    """
+    return copy.copy(profile)

@@ -49,7 +49,7 @@ from rsc_common.conversions import NamedOrder, matrix_from
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import LATCHED, RELIABLE, overridable
+from rsc_common.qos import LATCHED, RELIABLE, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all, take_pending
 from rsc_common.validation import StampOrder, check_range, check_stamp, first_problem
 from rsc_common.warnings import ThrottledWarner
@@ -170,8 +170,8 @@ class InternalForceControllerNode(Node):
         # One message of each kind, refilled every cycle (publish serializes at once).
         self._cmd = TorqueCommand(joint_names=list(self.joint_names))
         self._status = ControllerStatus(joint_names=list(self.joint_names))
-        self.cmd_pub = self.create_publisher(TorqueCommand, "hand/torque_command", RELIABLE, qos_overriding_options=overridable())
-        self.status_pub = self.create_publisher(ControllerStatus, "controller/status", RELIABLE,
+        self.cmd_pub = self.create_publisher(TorqueCommand, "hand/torque_command", fresh(RELIABLE), qos_overriding_options=overridable())
+        self.status_pub = self.create_publisher(ControllerStatus, "controller/status", fresh(RELIABLE),
                                                 qos_overriding_options=overridable())
         # Slip states and grasp models are paired by stamp (rsc_common.pairing): the model of
         # a slip state stamped t is the newest one stamped at or before t - MODEL_LAG, final
@@ -187,11 +187,11 @@ class InternalForceControllerNode(Node):
         self.bases: StampedBuffer[tuple[np.ndarray, int]] = StampedBuffer(
             max_age=float(self.params["watchdog_timeout"]), maxlen=256)
         self.model_sub = self.create_subscription(
-            GraspModel, "grasp/model", self.on_model, LATCHED, qos_overriding_options=overridable())
+            GraspModel, "grasp/model", self.on_model, fresh(LATCHED), qos_overriding_options=overridable())
         self.create_timer(max(float(self.params["model_wait"]), 1e-3), self._expire_pairs, clock=steady)
-        self.create_subscription(SlipState, "slip/state", self.on_slip, RELIABLE, qos_overriding_options=overridable())
+        self.create_subscription(SlipState, "slip/state", self.on_slip, fresh(RELIABLE), qos_overriding_options=overridable())
         self.base_sub = self.create_subscription(
-            TorqueCommand, "hand/torque_base", self.on_base, RELIABLE, qos_overriding_options=overridable(),
+            TorqueCommand, "hand/torque_base", self.on_base, fresh(RELIABLE), qos_overriding_options=overridable(),
             callback_group=Polled(),
         )
         # Every executor wake-up costs ~0.3 ms of Python here, so the timers only run when

@@ -43,7 +43,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParamSpec, declare_parameters
-from rsc_common.qos import LATCHED, RELIABLE, SENSOR, overridable
+from rsc_common.qos import LATCHED, RELIABLE, SENSOR, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
@@ -155,11 +155,11 @@ class GraspModelNode(Node):
         self.latest_time = 0.0
         self._pads: tuple[str, ...] | None = None
         self.version = 0
-        self.pub = self.create_publisher(GraspModel, "grasp/model", LATCHED, qos_overriding_options=overridable())
-        self.create_subscription(ContactSet, "contacts", self.on_contacts, RELIABLE, qos_overriding_options=overridable())
+        self.pub = self.create_publisher(GraspModel, "grasp/model", fresh(LATCHED), qos_overriding_options=overridable())
+        self.create_subscription(ContactSet, "contacts", self.on_contacts, fresh(RELIABLE), qos_overriding_options=overridable())
         # Only the newest joint state matters: taken when a model is computed.
         self.joint_sub = self.create_subscription(
-            JointState, "joint_states", self.on_joints, SENSOR, qos_overriding_options=overridable(),
+            JointState, "joint_states", self.on_joints, fresh(SENSOR), qos_overriding_options=overridable(),
             callback_group=Polled(),
         )
         self._published_stamp = None

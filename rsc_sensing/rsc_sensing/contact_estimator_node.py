@@ -42,7 +42,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
@@ -110,15 +110,15 @@ class ContactEstimatorNode(Node):
         #: Counts of frames, publications and each kind of problem (for tests and diagnostics).
         self.counts: Counter[str] = Counter()
         self._warn = ThrottledWarner(self, lambda: self.params["warn_period"], self.counts)
-        self.pub = self.create_publisher(ContactSet, "contacts", RELIABLE, qos_overriding_options=overridable())
+        self.pub = self.create_publisher(ContactSet, "contacts", fresh(RELIABLE), qos_overriding_options=overridable())
         self.create_subscription(
-            PzrFrame, "tactile/pzr/frames", self.on_frame, SENSOR, qos_overriding_options=overridable()
+            PzrFrame, "tactile/pzr/frames", self.on_frame, fresh(SENSOR), qos_overriding_options=overridable()
         )
         # Taken at each PzR frame: the middleware keeps as many as the buffer does.
         joint_qos = QoSProfile(history=SENSOR.history, depth=size, reliability=SENSOR.reliability,
                                durability=SENSOR.durability)
         self.joint_sub = self.create_subscription(
-            JointState, "joint_states", self.on_joints, joint_qos, qos_overriding_options=overridable(),
+            JointState, "joint_states", self.on_joints, fresh(joint_qos), qos_overriding_options=overridable(),
             callback_group=Polled(),
         )
 

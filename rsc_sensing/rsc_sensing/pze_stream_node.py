@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import SENSOR, SENSOR_STREAM, overridable
+from rsc_common.qos import SENSOR, SENSOR_STREAM, fresh, overridable
 from rsc_common.validation import Reason, StampOrder, check_int, check_names, check_size, check_stamp
 from rsc_common.warnings import ThrottledWarner
 from rsc_msgs.msg import PzeChunk, PzeFeatures
@@ -123,10 +123,10 @@ class PzeStreamNode(Node):
             now=lambda: self.get_clock().now().nanoseconds * 1e-9,
         )
         self.pub = self.create_publisher(
-            PzeFeatures, "tactile/pze/features", SENSOR, qos_overriding_options=overridable()
+            PzeFeatures, "tactile/pze/features", fresh(SENSOR), qos_overriding_options=overridable()
         )
         self.sub = self.create_subscription(
-            PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR_STREAM, qos_overriding_options=overridable()
+            PzeChunk, "tactile/pze/raw", self.on_chunk, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
         self.get_logger().info(
             f"window {config.window_samples} samples ({config.window_s * 1e3:.1f} ms), hop {config.hop_samples} "

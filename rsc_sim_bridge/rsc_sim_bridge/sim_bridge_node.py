@@ -40,7 +40,7 @@ from sensor_msgs.msg import JointState
 
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import RELIABLE, SENSOR, overridable
+from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
 from rsc_common.validation import check_stamp
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
@@ -276,13 +276,13 @@ class SimBridgeNode(Node):
         self._reused = _Reused(self.sim.pze_params.sample_rate, self.sim.pze_samples_per_step)
         qo = overridable()
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.joint_pub = self.create_publisher(JointState, "joint_states", SENSOR, qos_overriding_options=qo)
-        self.pze_pub = self.create_publisher(PzeChunk, "tactile/pze/raw", SENSOR, qos_overriding_options=qo)
-        self.pzr_pub = self.create_publisher(PzrFrame, "tactile/pzr/frames", SENSOR, qos_overriding_options=qo)
-        self.bench_pub = self.create_publisher(BenchState, "bench/state", RELIABLE, qos_overriding_options=qo)
-        self.base_pub = self.create_publisher(TorqueCommand, "hand/torque_base", RELIABLE, qos_overriding_options=qo)
+        self.joint_pub = self.create_publisher(JointState, "joint_states", fresh(SENSOR), qos_overriding_options=qo)
+        self.pze_pub = self.create_publisher(PzeChunk, "tactile/pze/raw", fresh(SENSOR), qos_overriding_options=qo)
+        self.pzr_pub = self.create_publisher(PzrFrame, "tactile/pzr/frames", fresh(SENSOR), qos_overriding_options=qo)
+        self.bench_pub = self.create_publisher(BenchState, "bench/state", fresh(RELIABLE), qos_overriding_options=qo)
+        self.base_pub = self.create_publisher(TorqueCommand, "hand/torque_base", fresh(RELIABLE), qos_overriding_options=qo)
         self.cmd_sub = self.create_subscription(
-            TorqueCommand, "hand/torque_command", self.on_command, RELIABLE, qos_overriding_options=qo
+            TorqueCommand, "hand/torque_command", self.on_command, fresh(RELIABLE), qos_overriding_options=qo
         )
         self.duration = p["duration"] or self.sim.duration
         self.n_steps = round(self.duration / self.sim.dt)

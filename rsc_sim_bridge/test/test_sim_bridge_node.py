@@ -110,7 +110,7 @@ def test_sim_bridge_lockstep_closed_loop_records_and_exits(probe, tmp_path):
     finally:
         stop_process(proc)
     log = (tmp_path / "sim_bridge.log").read_text()
-    assert "rejected torque command" in log and "0 sync timeouts" in log
+    assert "rejected torque command" in log and "0 sync timeouts" in log, log
     assert got["pze"] and got["bench"] and got["joint"] and got["pzr"]
     chunk = got["pze"][-1]
     assert chunk.num_samples == 10 and chunk.num_channels == 12 and list(chunk.channel_names) == list(PAD_NAMES)

@@ -39,7 +39,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_common.qos import RELIABLE, SENSOR_STREAM, overridable
+from rsc_common.qos import RELIABLE, SENSOR_STREAM, fresh, overridable
 from rsc_common.subscriptions import take_pending
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
@@ -251,12 +251,12 @@ class SlipDetectorNode(Node):
             self, lambda: self.params["log_interval"], self.counts, with_count=False,
             now=lambda: self.get_clock().now().nanoseconds * 1e-9,
         )
-        self.pub = self.create_publisher(SlipState, "slip/state", RELIABLE, qos_overriding_options=overridable())
+        self.pub = self.create_publisher(SlipState, "slip/state", fresh(RELIABLE), qos_overriding_options=overridable())
         self._js_sub = self.create_subscription(
-            JointState, "joint_states", self.on_joints, SENSOR_STREAM, qos_overriding_options=overridable()
+            JointState, "joint_states", self.on_joints, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
         self.create_subscription(
-            PzeFeatures, "tactile/pze/features", self.on_features, SENSOR_STREAM, qos_overriding_options=overridable()
+            PzeFeatures, "tactile/pze/features", self.on_features, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
         # Frames held for their effort are released by the joint state that makes their
         # pairing final, or by this timer once they waited effort_wait (steady wall time).
