@@ -316,6 +316,45 @@ class InProcess:
             self.ex.spin_once(timeout_sec=0.0)
 
 
+class PolledFeed:
+    """Feeds a node's *polled* subscription (no callback: the node takes its messages when it
+    needs them) and waits until the node has handled each message sent.
+
+    Parameters
+    ----------
+    h : InProcess
+    msg_type, topic :
+        The subscription's type and topic.
+    handler : str
+        Name of the node method that handles one message (wrapped to count calls).
+    take : callable
+        What the node does before it uses the stream (e.g. ``node.take_joints``).
+    """
+
+    def __init__(self, h: InProcess, msg_type: type, topic: str, handler: str, take: Callable[[], None]) -> None:
+        self.h, self.topic, self.take = h, topic, take
+        self.pub = h.publisher(msg_type, topic)
+        self.handled = 0
+        self.sent = 0
+        inner = getattr(h.node, handler)
+
+        def counted(msg: Any) -> None:
+            self.handled += 1
+            inner(msg)
+
+        setattr(h.node, handler, counted)
+
+    def send(self, msg: Any) -> None:
+        self.sent += 1
+        self.pub.publish(msg)
+
+        def taken() -> bool:
+            self.take()
+            return self.handled >= self.sent
+
+        assert self.h.wait(taken), f"a {self.topic} message never reached the node"
+
+
 def reliable_overrides(*topics: tuple[str, str], depth: int = 1000) -> dict[str, Any]:
     """``qos_overrides`` making each (topic, "publisher" | "subscription") reliable and deep."""
     out: dict[str, Any] = {}

@@ -12,7 +12,15 @@ from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
-from rsc_common.fuzz import InProcess, field_values, messages, mutations, non_finite_fields, reliable_overrides
+from rsc_common.fuzz import (
+    InProcess,
+    PolledFeed,
+    field_values,
+    messages,
+    mutations,
+    non_finite_fields,
+    reliable_overrides,
+)
 from rsc_common.subscriptions import take_all
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description import JOINT_NAMES, PAD_NAMES
@@ -47,20 +55,12 @@ class Rig:
         self.h = h
         self.node: GraspModelNode = h.node
         self.cpub = h.publisher(ContactSet, "contacts")
-        self.jpub = h.publisher(JointState, "joint_states")
+        self.joints = PolledFeed(h, JointState, "joint_states", "on_joints", self._take_joints)
         self.got: list[GraspModel] = h.collect(GraspModel, "grasp/model")
         self.c_handled = h.count_calls("contacts")
-        self.j_handled = [0]
-        inner = self.node.on_joints
-
-        def counted(msg: JointState) -> None:  # the joint subscription is polled (no callback)
-            self.j_handled[0] += 1
-            inner(msg)
-
-        self.node.on_joints = counted
-        self.c_sent = self.j_sent = 0
+        self.c_sent = 0
         self.t = NSEC_PER_SEC
-        assert h.wait(lambda: self.cpub.get_subscription_count() > 0 and self.jpub.get_subscription_count() > 0
+        assert h.wait(lambda: self.cpub.get_subscription_count() > 0 and self.joints.pub.get_subscription_count() > 0
                       and self.node.pub.get_subscription_count() > 0)
 
     def send_set(self, msg: ContactSet) -> None:
@@ -68,16 +68,12 @@ class Rig:
         self.cpub.publish(msg)
         assert self.h.wait(lambda: self.c_handled[0] >= self.c_sent), "contact set never reached the node"
 
+    def _take_joints(self) -> None:
+        for m in take_all(self.node.joint_sub):
+            self.node.on_joints(m)  # what the next model computation does
+
     def send_joints(self, msg: JointState) -> None:
-        self.j_sent += 1
-        self.jpub.publish(msg)
-
-        def taken() -> bool:
-            for m in take_all(self.node.joint_sub):
-                self.node.on_joints(m)  # what the next model computation does
-            return self.j_handled[0] >= self.j_sent
-
-        assert self.h.wait(taken), "joint state never reached the node"
+        self.joints.send(msg)
 
     def next_stamp(self) -> int:
         self.t = max(self.t, self.node._set_stamps.last_ns or 0) + 10_000_000

@@ -13,7 +13,15 @@ from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
-from rsc_common.fuzz import InProcess, field_values, messages, mutations, non_finite_fields, reliable_overrides
+from rsc_common.fuzz import (
+    InProcess,
+    PolledFeed,
+    field_values,
+    messages,
+    mutations,
+    non_finite_fields,
+    reliable_overrides,
+)
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import ContactSet, PzrFrame, TaxelPad
@@ -46,20 +54,12 @@ class Rig:
         self.h = h
         self.node: ContactEstimatorNode = h.node
         self.fpub = h.publisher(PzrFrame, "tactile/pzr/frames")
-        self.jpub = h.publisher(JointState, "joint_states")
+        self.joints = PolledFeed(h, JointState, "joint_states", "on_joints", self.node.take_joints)
         self.got: list[ContactSet] = h.collect(ContactSet, "contacts")
         self.f_handled = h.count_calls("tactile/pzr/frames")
-        self.j_handled = [0]
-        inner = self.node.on_joints
-
-        def counted(msg: JointState) -> None:  # the joint subscription is polled (no callback)
-            self.j_handled[0] += 1
-            inner(msg)
-
-        self.node.on_joints = counted
-        self.f_sent = self.j_sent = 0
+        self.f_sent = 0
         self.t = NSEC_PER_SEC
-        assert h.wait(lambda: self.fpub.get_subscription_count() > 0 and self.jpub.get_subscription_count() > 0
+        assert h.wait(lambda: self.fpub.get_subscription_count() > 0 and self.joints.pub.get_subscription_count() > 0
                       and self.node.pub.get_subscription_count() > 0)
 
     def send_frame(self, msg: PzrFrame) -> None:
@@ -68,14 +68,7 @@ class Rig:
         assert self.h.wait(lambda: self.f_handled[0] >= self.f_sent), "frame never reached the node"
 
     def send_joints(self, msg: JointState) -> None:
-        self.j_sent += 1
-        self.jpub.publish(msg)
-
-        def taken() -> bool:
-            self.node.take_joints()  # what the next PzR frame does
-            return self.j_handled[0] >= self.j_sent
-
-        assert self.h.wait(taken), "joint state never reached the node"
+        self.joints.send(msg)
 
     def next_stamp(self) -> int:
         last = max(self.node._frame_stamps.last_ns or 0, self.node._joint_stamps.last_ns or 0)
