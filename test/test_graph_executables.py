@@ -119,3 +119,38 @@ def test_malformed_runtime_parameter_is_refused_with_reason(probe, tmp_path):
     finally:
         code = stop_process(proc)
     assert code == 0, log.read_text()
+
+
+#: Stop signals as supervisors send them: (signal, delay after the previous one [s]).
+STOPS = {
+    "sigint_twice": (("INT", 0.0), ("INT", 0.02)),  # the terminal's SIGINT, then ros2 launch's
+    "sigterm": (("TERM", 0.0),),
+    "sigint_during_destroy": (("INT", 0.0), ("INT", 0.1), ("TERM", 0.1)),  # escalation while it cleans up
+}
+
+
+@pytest.mark.parametrize("stop", list(STOPS))
+@pytest.mark.parametrize(("pkg", "exe"), [n[:2] for n in NODES], ids=[n[1] for n in NODES])
+def test_node_stops_cleanly_under_every_supervisor(probe, pkg, exe, stop, tmp_path):
+    """SIGINT twice, SIGTERM, signals landing while the node is being destroyed: exit code
+    0 and no traceback, for every node."""
+    import signal
+
+    node, ex = probe
+    name = f"stop_{exe}"
+    log = tmp_path / f"{exe}.log"
+    proc = start_node(pkg, exe, ["-r", f"__node:={name}"], log_path=log)
+    try:
+        seen = wait_for(lambda: name in [n for n, _ in node.get_node_names_and_namespaces()], timeout=30.0,
+                        spin=lambda: ex.spin_once(timeout_sec=0.05))
+        assert seen, f"{exe} never appeared in the node list; log:\n{log.read_text()}"
+        for sig, delay in STOPS[stop]:
+            time.sleep(delay)  # the supervisor's own timing (what is under test), not a wait for a condition
+            if proc.poll() is None:
+                proc.send_signal(getattr(signal, f"SIG{sig}"))
+        code = proc.wait(timeout=20.0)
+    finally:
+        stop_process(proc)
+    text = log.read_text()
+    assert code == 0, f"{exe} exited with {code} after {stop}; log:\n{text}"
+    assert "Traceback" not in text, text

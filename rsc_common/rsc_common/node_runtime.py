@@ -65,7 +65,31 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         if rclpy.ok():
             raise
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        _clean_up(node)
     return 0
+
+
+def _clean_up(node: Node | None) -> None:
+    """Destroy the node and shut rclpy down, whatever signals arrive meanwhile.
+
+    A supervisor often sends more than one stop signal: the terminal's SIGINT and then
+    ``ros2 launch``'s own, or SIGINT then SIGTERM after a timeout. Once the stop is under
+    way they are ignored, so a second one cannot interrupt ``destroy_node`` (a traceback
+    and exit code 130 instead of a clean 0). One that landed before the handlers were
+    replaced interrupts this attempt; the cleanup is then finished once more.
+    """
+    for attempt in range(3):
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            if node is not None:
+                try:
+                    node.destroy_node()
+                except Exception:
+                    if attempt == 0:
+                        raise
+                    # Already (partly) destroyed by the interrupted attempt.
+            rclpy.try_shutdown()
+            return
+        except KeyboardInterrupt:
+            continue
