@@ -12,6 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/graphs", glob("graphs/*.yaml")),
+        (f"share/{package_name}/launch", glob("launch/*.launch.py") + glob("launch/*.launch.xml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
