@@ -59,9 +59,13 @@ def test_every_declared_node_is_installed():
 
 @pytest.mark.parametrize(("pkg", "exe", "param", "arg", "expected"), NODES, ids=[n[1] for n in NODES])
 def test_node_starts_reports_parameter_and_stops(probe, pkg, exe, param, arg, expected, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticArray
+
     node, ex = probe
     name = f"probe_{exe}"
     log = tmp_path / f"{exe}.log"
+    diags: list = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     proc = start_node(pkg, exe, ["-r", f"__node:={name}", "-p", f"{param}:={arg}"], log_path=log)
     try:
         seen = wait_for(
@@ -75,6 +79,15 @@ def test_node_starts_reports_parameter_and_stops(probe, pkg, exe, param, arg, ex
         assert len(res.values) == 1
         got = _param_value(res.values[0])
         assert got == pytest.approx(expected) if isinstance(expected, float) else got == expected
+        # Its health on /diagnostics (1 Hz): nothing comes in here, and it says so.
+        def mine():
+            return [st for d in diags for st in d.status if st.name == f"/{name}"]
+
+        assert wait_for(lambda: bool(mine()), timeout=20.0, spin=lambda: ex.spin_once(timeout_sec=0.05)), \
+            f"{exe} published no /diagnostics"
+        st = mine()[-1]
+        assert st.level == b"\x01" and " yet" in st.message and st.hardware_id == "rsc", (st.level, st.message)
+        assert any(kv.key.endswith("rate [Hz]") for kv in st.values)
     finally:
         code = stop_process(proc, timeout=10.0)
     assert code == 0, f"{exe} exited with {code}; log:\n{log.read_text()}"

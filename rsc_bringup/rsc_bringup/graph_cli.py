@@ -6,6 +6,7 @@ import argparse
 import re
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import yaml
@@ -70,6 +71,35 @@ def show(argv: list[str]) -> int:
 
 
 @exits_on_config_error("rsc graph run")
+class HealthBoard:
+    """The newest /diagnostics verdict of every node, printed one line per node."""
+
+    def __init__(self, period: float) -> None:
+        self.period = period
+        self.latest: dict[str, tuple[int, str]] = {}
+        self._next = time.monotonic() + period
+
+    def subscribe(self, probe) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        def on_diag(msg: DiagnosticArray) -> None:
+            for st in msg.status:
+                self.latest[st.name] = (st.level[0] if isinstance(st.level, bytes) else int(st.level), st.message)
+
+        probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
+
+    def print_all(self) -> None:
+        from rsc_common.health import summary_line
+
+        for name in sorted(self.latest):
+            print("[rsc health] " + summary_line(name, *self.latest[name]), flush=True)
+
+    def maybe_print(self) -> None:
+        if self.period > 0 and time.monotonic() >= self._next:
+            self._next = time.monotonic() + self.period
+            self.print_all()
+
+
 def run(argv: list[str]) -> int:
     """Run a graph: one process per node (default) or all nodes in one process (--composed)."""
     ap = argparse.ArgumentParser(prog="rsc graph run", description=run.__doc__)
@@ -80,6 +110,8 @@ def run(argv: list[str]) -> int:
     ap.add_argument("--timeout", type=float, default=None, help="stop after this many wall seconds")
     ap.add_argument("--connect-timeout", type=float, default=60.0, help="[s] to wait for the graph to connect")
     ap.add_argument("--log-dir", type=Path, default=None, help="node logs and params file (default: a temp dir)")
+    ap.add_argument("--health-period", type=float, default=5.0,
+                    help="[s] print each node's /diagnostics verdict this often (one line per node; 0: never)")
     ap.add_argument("--isolate", action="store_true",
                     help="run in a free ROS domain of its own (default: the environment's ROS_DOMAIN_ID)")
     a = ap.parse_args(argv)
@@ -99,12 +131,14 @@ def run(argv: list[str]) -> int:
 
     print(f"[rsc] starting {len(g.nodes)} nodes of {g.name!r}; logs in {log_dir}", flush=True)
     runner = GraphRunner(g, log_dir, isolate=a.isolate)
+    health = HealthBoard(a.health_period)
     try:
-        runner.start()
+        runner.start(before_launch=health.subscribe)
         took = runner.wait_connected(a.connect_timeout)
         print(f"[rsc] graph connected in {took:.1f} s", flush=True)
-        why = runner.run(timeout=a.timeout)
+        why = runner.run(timeout=a.timeout, on_spin=health.maybe_print)
         print(f"[rsc] stopping: {why}", flush=True)
+        health.print_all()
     except KeyboardInterrupt:
         print("[rsc] interrupted", flush=True)
     except GraphError as exc:

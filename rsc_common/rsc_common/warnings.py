@@ -39,12 +39,14 @@ class ThrottledWarner:
         self._logger = node.get_logger()
         self._period = period
         self.counts: Counter[str] = counts if counts is not None else Counter()
+        self.kinds: Counter[str] = Counter()  # warnings only (counts may be shared with other statistics)
         self._with_count = with_count
         self._last: dict[str, float] = {}
         self._now = now
 
     def __call__(self, kind: str, text: str) -> None:
         self.counts[kind] += 1
+        self.kinds[kind] += 1
         now = self._now()
         if now - self._last.get(kind, -math.inf) >= float(self._period()):
             self._last[kind] = now

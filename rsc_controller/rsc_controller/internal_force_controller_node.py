@@ -45,7 +45,8 @@ from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from rsc_common.conversions import NamedOrder, matrix_from
+from rsc_common.conversions import NamedOrder, matrix_from, stamp_to_sec
+from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
@@ -201,6 +202,9 @@ class InternalForceControllerNode(Node):
         self.watchdog_timer = self.create_timer(float(self.params["watchdog_period"]), self.on_timer)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.follow_timer = self.create_timer(float(self.params["base_period"]), self.on_follow, clock=steady)
+        # Grasp models come per contact set (and republished): not a sensor's pace.
+        self.diag = attach_diagnostics(self, ["grasp/model", "slip/state", "hand/torque_base"], self._warn,
+                                       self._findings, unpaced=["grasp/model"])
 
     # -- helpers --------------------------------------------------------------------------
     def _on_params(self, changes: dict[str, Any]) -> str | None:
@@ -218,11 +222,24 @@ class InternalForceControllerNode(Node):
         self.pairer.budget = float(merged["model_wait"])
         return None
 
+    def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
+        from rsc_common.health import ERROR, WARN
+
+        found = []
+        if self.cycle.stale and self.cycle.model_time is not None:
+            age = self._now() - (self.cycle.slip_time if self.cycle.slip_time is not None else -math.inf)
+            found.append((ERROR if age > 1.0 else WARN, f"watchdog: {self.cycle.stale_reason}"))
+        out = self.ctrl.regulator
+        return found, {"mode": self.ctrl.mode, "alpha [N]": f"{out.alpha:.3f}", "watchdog": str(self.cycle.stale),
+                       "watchdog trips": self.counts["watchdog_trips"], "late models": self.counts["late_models"],
+                       "commands": self.counts["commands"]}
+
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     # -- inputs ---------------------------------------------------------------------------
     def on_model(self, msg: GraspModel) -> None:
+        self.diag.health.received("grasp/model", stamp_to_sec(msg.header.stamp))
         why = check_stamp(msg.header.stamp)
         if why is not None:
             self._warn(f"bad_grasp_model_{why.field}", f"grasp model skipped: {why}")
@@ -265,6 +282,7 @@ class InternalForceControllerNode(Node):
         self.model_stamp = stamp
 
     def on_slip(self, msg: SlipState) -> None:
+        self.diag.health.received("slip/state", stamp_to_sec(msg.header.stamp))
         why = first_problem(
             self._slip_order.check(msg.header.stamp),
             check_range([msg.confidence], "confidence", 0.0, 1.0),
@@ -307,6 +325,7 @@ class InternalForceControllerNode(Node):
 
     def on_base(self, msg: TorqueCommand) -> None:
         """Store one tau_base (taken by :meth:`take_bases`; also a valid callback)."""
+        self.diag.health.received("hand/torque_base", stamp_to_sec(msg.header.stamp))
         # Without names, efforts of the model's length are in the model's joint order.
         bad = check_stamp(msg.header.stamp, allow_zero=True)
         if bad is not None:

@@ -40,6 +40,8 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from rsc_common.conversions import stamp_to_sec
+from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParamSpec, declare_parameters
@@ -165,6 +167,7 @@ class GraspModelNode(Node):
         self._published_stamp = None
         self._q_by_stamp: StampedBuffer[np.ndarray] = StampedBuffer(max_age=0.05, maxlen=512)
         self.timer = self.create_timer(1.0 / float(self.params["publish_rate"]), self.on_timer)
+        self.diag = attach_diagnostics(self, ["contacts", "joint_states"], self._warn)
 
     # -- parameters -----------------------------------------------------------------------
     def _apply_tolerances(self, values: dict[str, Any]) -> None:
@@ -186,6 +189,7 @@ class GraspModelNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
+        self.diag.health.received("joint_states", stamp_to_sec(msg.header.stamp))
         why = check_stamp(msg.header.stamp)
         checked = None
         if why is None:
@@ -211,6 +215,7 @@ class GraspModelNode(Node):
                 self.q = q
 
     def on_contacts(self, msg: ContactSet) -> None:
+        self.diag.health.received("contacts", stamp_to_sec(msg.header.stamp))
         self.counts["contact_sets"] += 1
         why = self._set_stamps.check(msg.header.stamp)
         if why is not None:

@@ -40,6 +40,7 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import stamp_to_sec
+from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
@@ -121,6 +122,7 @@ class ContactEstimatorNode(Node):
             JointState, "joint_states", self.on_joints, fresh(joint_qos), qos_overriding_options=overridable(),
             callback_group=Polled(),
         )
+        self.diag = attach_diagnostics(self, ["tactile/pzr/frames", "joint_states"], self._warn)
 
     # -- parameters -----------------------------------------------------------------------
     def _on_params(self, changes: dict[str, Any]) -> str | None:
@@ -136,6 +138,7 @@ class ContactEstimatorNode(Node):
 
     # -- joint states ---------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
+        self.diag.health.received("joint_states", stamp_to_sec(msg.header.stamp))
         checked, why = self._joint_check.check(msg.name, msg.position, msg.velocity, msg.effort)
         if why is None:
             why = self._joint_stamps.check(msg.header.stamp)
@@ -167,6 +170,7 @@ class ContactEstimatorNode(Node):
 
     # -- PzR frames -----------------------------------------------------------------------
     def on_frame(self, msg: PzrFrame) -> None:
+        self.diag.health.received("tactile/pzr/frames", stamp_to_sec(msg.header.stamp))
         self.counts["frames"] += 1
         why = self._frame_stamps.check(msg.header.stamp)
         if why is not None:

@@ -26,6 +26,7 @@ from typing import Any
 from rclpy.node import Node
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
+from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import SENSOR, SENSOR_STREAM, fresh, overridable
@@ -134,6 +135,7 @@ class PzeStreamNode(Node):
             f"band-pass {config.filter_low_hz}-{config.filter_high_hz} Hz, gaps up to "
             f"{self.extractor.max_bridge_samples} samples ({self.params['max_bridge_gap'] * 1e3:.1f} ms) bridged"
         )
+        self.diag = attach_diagnostics(self, ["tactile/pze/raw"], self._warn)
 
     def _on_change(self, changes: dict[str, Any]) -> str | None:
         if not any(k in _FEATURE_PARAMS for k in changes):
@@ -177,6 +179,7 @@ class PzeStreamNode(Node):
         return why or check_names(msg.channel_names, "channel_names")
 
     def on_chunk(self, msg: PzeChunk) -> None:
+        self.diag.health.received("tactile/pze/raw", stamp_to_sec(msg.header.stamp))
         why = self.validate(msg)
         if why is not None:
             self.malformed += 1

@@ -38,6 +38,8 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from rsc_common.conversions import stamp_to_sec
+from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
@@ -336,6 +338,10 @@ class SimBridgeNode(Node):
         # node is started with use_sim_time:=true (a sim-time timer would wait on itself).
         self._wall = RosClock(clock_type=ClockType.STEADY_TIME)
         self.timer = self.create_timer(period, self.tick, clock=self._wall)
+        # Sim time (the bridge's own node clock is the wall); commands answer the graph's
+        # decisions: their rate is not a sensor's.
+        self.diag = attach_diagnostics(self, ["hand/torque_command"], self._warn, self._findings,
+                                       clock=lambda: self.sim.t, unpaced=["hand/torque_command"])
         self.get_logger().info(
             f"scenario {self.sim.scenario.name!r} seed {self.sim.seed}, {p['time_mode']}, {self.duration:g} s, "
             f"sync_period {p['sync_period']:g} s"
@@ -343,6 +349,7 @@ class SimBridgeNode(Node):
 
     # ------------------------------------------------------------------ input
     def on_command(self, msg: TorqueCommand) -> None:
+        self.diag.health.received("hand/torque_command", stamp_to_sec(msg.header.stamp))
         bad = check_stamp(msg.header.stamp, allow_zero=True)
         if bad is not None:
             self.rejected += 1
@@ -376,6 +383,26 @@ class SimBridgeNode(Node):
             self._take_command(tau, delta, stamp)
         if self.timer.is_canceled() and not self.done and not self.gate.lost:
             self.timer.reset()  # a lockstep wait may be over (open loop runs on its own pace)
+
+    def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
+        from rsc_common.health import ERROR, WARN
+
+        found: list[tuple[int, str]] = []
+        values: dict[str, Any] = {"sim time [s]": f"{self.sim.t:.3f}", "time mode": self.params["time_mode"],
+                                  "sync timeouts": self.gate.timeouts + self.start_timeouts,
+                                  "rejected commands": self.rejected, "open loop [s]": f"{self.lost_s:.3f}"}
+        if self.realtime and self.pacer.started:
+            achieved = self.pacer.achieved_factor(self.sim.k)
+            values["real-time factor"] = f"{achieved:.3f} (requested {self.params['real_time_factor']:g})"
+            if achieved < 0.9 * self.params["real_time_factor"]:
+                found.append((WARN, f"behind real time: x{achieved:.2f} of x{self.params['real_time_factor']:g}"))
+        if self.gate.lost:
+            found.append((ERROR, "lockstep sync lost: no command answers the loop (open loop)"))
+        if self.hold.holding:
+            found.append((WARN, "no fresh torque command: holding the last increment"))
+        if self.done:
+            found.append((0, "scenario done"))
+        return found, values
 
     def _take_command(self, tau: np.ndarray, delta: np.ndarray | None, stamp: float) -> None:
         # Commands answer sensor data in stamp order; one stamped before the newest applied

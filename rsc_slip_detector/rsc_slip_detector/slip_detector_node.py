@@ -37,6 +37,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
+from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR_STREAM, fresh, overridable
@@ -261,6 +262,7 @@ class SlipDetectorNode(Node):
         # Frames held for their effort are released by the joint state that makes their
         # pairing final, or by this timer once they waited effort_wait (steady wall time).
         self._expiry = self.create_timer(max(self.params["effort_wait"], 1e-3), self._expire, clock=steady)
+        self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states"], self._warn)
 
     @staticmethod
     def _decision(values: dict[str, Any]) -> DecisionConfig:
@@ -284,6 +286,7 @@ class SlipDetectorNode(Node):
         return None
 
     def on_joints(self, msg: JointState) -> None:
+        self.diag.health.received("joint_states", stamp_to_sec(msg.header.stamp))
         why = check_stamp(msg.header.stamp)
         checked = None
         if why is None:
@@ -337,6 +340,7 @@ class SlipDetectorNode(Node):
         return self._channels.index(msg.channel_names)
 
     def on_features(self, msg: PzeFeatures) -> None:
+        self.diag.health.received("tactile/pze/features", stamp_to_sec(msg.header.stamp))
         why = self.validate_features(msg)
         if why is not None:
             self.counters["skipped_frames"] += 1
