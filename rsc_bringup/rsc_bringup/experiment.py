@@ -134,13 +134,16 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
 def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, record: Path | None = None,
                     overrides: list[str] | None = None, timeout: float = 600.0,
                     kill: tuple[str, float] | None = None, time_mode: str = "lockstep",
-                    real_time_factor: float = 1.0) -> TrialResult:
+                    real_time_factor: float = 1.0, prefixes: dict[str, str] | None = None) -> TrialResult:
     """Run one closed-loop trial as separate processes; see the module docstring.
 
     ``kill = (node, sim_time)`` SIGKILLs that node once the simulation passes sim_time
-    (fault injection); its exit code is then not required to be 0.
+    (fault injection); its exit code is then not required to be 0. ``prefixes`` maps node
+    names to a command prefix (``ip netns exec hand``: that node on another host).
     """
     g = trial_graph(scenario, seed, config, record, overrides, time_mode, real_time_factor)
+    for name, prefix in (prefixes or {}).items():
+        g.node(name).prefix = prefix
     t0 = time.monotonic()
     runner = GraphRunner(g, work_dir, isolate=True)
     killed: tuple[str, ...] = ()

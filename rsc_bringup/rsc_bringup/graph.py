@@ -14,6 +14,7 @@ A graph file is YAML::
         required: true          # the graph ends when this node exits (default false)
         respawn: 3              # restart it when it dies, at most this many times (default 0)
         respawn_delay: 0.0      # [s] wall time before a restart (default 0)
+        prefix: ""              # prepended to the command line, as launch_ros' prefix (e.g. "ip netns exec hand")
     connections:                # topics that must have a publisher AND a subscriber
       - /tactile/pze/raw        # before the graph counts as connected
       - /slip/state
@@ -47,7 +48,7 @@ RCLPY_PARAMETERS = ("use_sim_time", "start_type_description_service")
 LEGITIMATE_PREFIXES = ("qos_overrides.",)
 
 _NODE_KEYS = ("package", "executable", "name", "namespace", "parameters", "remappings", "required",
-              "respawn", "respawn_delay")
+              "respawn", "respawn_delay", "prefix")
 
 
 class UnknownNode(ConfigError, KeyError):
@@ -67,6 +68,7 @@ class NodeSpec:
     required: bool = False
     respawn: int = 0  # restarts after the process dies, at most (launch_ros: respawn + a limit)
     respawn_delay: float = 0.0  # [s] wall time before each restart
+    prefix: str = ""  # shell words prepended to the command line (launch_ros: prefix)
 
     @property
     def fqn(self) -> str:
@@ -170,6 +172,7 @@ def parse_graph(data: dict[str, Any], source: str = "<graph>") -> GraphSpec:
                 required=bool(raw.get("required", False)),
                 respawn=int(raw.get("respawn", 0)),
                 respawn_delay=float(raw.get("respawn_delay", 0.0)),
+                prefix=str(raw.get("prefix", "")),
             )
         )
     for i, n in enumerate(nodes):

@@ -94,6 +94,8 @@ def generate(graph_name: str) -> Any:
             )
             if n.respawn > 0:
                 kw.update(respawn_delay=n.respawn_delay, respawn_max_retries=n.respawn)
+            if n.prefix:
+                kw["prefix"] = n.prefix
             if n.required:
                 kw["on_exit"] = Shutdown(reason=f"required node {n.name} exited")
             out.append(Node(**kw))

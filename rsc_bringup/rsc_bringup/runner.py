@@ -12,6 +12,7 @@ their exit codes.
 from __future__ import annotations
 
 import os
+import shlex
 import subprocess
 import time
 from collections.abc import Callable
@@ -118,7 +119,7 @@ class GraphRunner:
         for spec in self.graph.nodes:
             exe = executable_path(spec.package, spec.executable)
             log = self.log_dir / f"{spec.name}.log"
-            cmd = [str(exe), "--ros-args", *spec.ros_args(params)]
+            cmd = [*shlex.split(spec.prefix), str(exe), "--ros-args", *spec.ros_args(params)]
             with open(log, "wb") as out:
                 proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=self.env)
             self.procs.append(NodeProcess(spec.name, proc, log, spec.required, cmd, spec.respawn, spec.respawn_delay,
