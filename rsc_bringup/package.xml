@@ -14,6 +14,11 @@
   <exec_depend>rsc_grasp_model</exec_depend>
   <exec_depend>rsc_controller</exec_depend>
   <exec_depend>rsc_sim_bridge</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

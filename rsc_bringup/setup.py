@@ -13,6 +13,7 @@ setup(
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/graphs", glob("graphs/*.yaml")),
         (f"share/{package_name}/launch", glob("launch/*.launch.py") + glob("launch/*.launch.xml")),
+        (f"share/{package_name}/foxglove", glob("foxglove/*.json")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -24,6 +25,7 @@ setup(
         "console_scripts": [
             "latency_emulator = rsc_bringup.latency_emulator_node:main",
             "recorder = rsc_bringup.recorder_node:main",
+            "grasp_viz = rsc_bringup.grasp_viz_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
         "rsc.commands": [

@@ -24,6 +24,7 @@ NODES = [
     ("rsc_slip_detector", "slip_detector", "on_threshold", "0.7", 0.7),
     ("rsc_grasp_model", "grasp_model", "publish_rate", "20.0", 20.0),
     ("rsc_controller", "internal_force_controller", "mode", "uniform", "uniform"),
+    ("rsc_bringup", "grasp_viz", "friction", "0.6", 0.6),
 ]
 
 

@@ -30,6 +30,7 @@ DRIVER = textwrap.dedent("""
     print(json.dumps({"arrested": bool(m["arrested"]), "travel_mm": m["travel_mm"],
                       "reaction_latency_ms": m["reaction_latency_ms"], "exit_codes": r.exit_codes,
                       "sensor_to_command_wall_ms_p50": lat[len(lat) // 2] if lat else None,
+                      "sensor_to_command_wall_ms_p95": lat[int(len(lat) * 0.95)] if lat else None,
                       "max_torque_violation_Nm": m["max_torque_violation_Nm"]}))
 """)
 

@@ -110,6 +110,8 @@ def run(argv: list[str]) -> int:
     ap.add_argument("--timeout", type=float, default=None, help="stop after this many wall seconds")
     ap.add_argument("--connect-timeout", type=float, default=60.0, help="[s] to wait for the graph to connect")
     ap.add_argument("--log-dir", type=Path, default=None, help="node logs and params file (default: a temp dir)")
+    ap.add_argument("--viz", action="store_true",
+                    help="add the grasp_viz node: MarkerArray on viz/grasp for RViz / Foxglove")
     ap.add_argument("--health-period", type=float, default=5.0,
                     help="[s] print each node's /diagnostics verdict this often (one line per node; 0: never)")
     ap.add_argument("--isolate", action="store_true",
@@ -118,6 +120,10 @@ def run(argv: list[str]) -> int:
     # A bad graph file, --set item or parameter name: one line, exit code 2, nothing started.
     try:
         g = load_graph(a.graph).with_overrides(a.set)
+        if a.viz:
+            from rsc_bringup.graph import NodeSpec
+
+            g.nodes.append(NodeSpec("rsc_bringup", "grasp_viz", "grasp_viz"))
         check_parameters(g)
     except (FileNotFoundError, ValueError, KeyError) as exc:
         return report("rsc graph run", exc)

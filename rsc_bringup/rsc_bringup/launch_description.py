@@ -13,7 +13,7 @@ generated, checked by a test to equal the rendering of the current YAML).
 
 Launch arguments: ``scenario``, ``seed``, ``mode`` (the controller's), ``namespace``,
 ``use_sim_time``, ``record`` (a bag folder: adds the recorder node), ``time_mode``
-(``lockstep`` | ``realtime``).
+(``lockstep`` | ``realtime``), ``viz`` (adds the grasp_viz node).
 
 ``launch`` and ``launch_ros`` are imported only inside :func:`generate` (they are not
 installable as wheels here; on a full Jazzy install they are).
@@ -35,6 +35,7 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     "use_sim_time": ("", "true/false for every node but the simulator; empty: the graph's."),
     "record": ("", "Record the graph's topics into this bag folder; empty: no recording."),
     "time_mode": ("", "lockstep or realtime; empty: the graph's."),
+    "viz": ("false", "true: add the grasp_viz node (MarkerArray on viz/grasp for RViz / Foxglove)."),
 }
 
 
@@ -64,6 +65,8 @@ def resolve(graph_name: str, args: dict[str, str]) -> GraphSpec:
     if args.get("record"):
         g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder",
                                 parameters={"output": args["record"], "use_sim_time": False}))
+    if args.get("viz", "").strip().lower() == "true":
+        g.nodes.append(NodeSpec("rsc_bringup", "grasp_viz", "grasp_viz"))
     if args.get("namespace"):
         for n in g.nodes:
             n.namespace = args["namespace"]

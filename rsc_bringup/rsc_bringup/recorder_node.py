@@ -31,6 +31,8 @@ GRAPH_TOPICS: tuple[tuple[str, str, str], ...] = (
     ("/hand/torque_command", "rsc_msgs/msg/TorqueCommand", "reliable"),
     ("/controller/status", "rsc_msgs/msg/ControllerStatus", "reliable"),
     ("/bench/state", "rsc_msgs/msg/BenchState", "reliable"),
+    ("/viz/grasp", "visualization_msgs/msg/MarkerArray", "reliable"),  # when grasp_viz runs (Foxglove 3D)
+    ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", "reliable"),
 )
 
 PARAMS = (

@@ -81,7 +81,8 @@ def test_python_launch_builds_the_graph_runners_nodes(stand_ins, graph):
 def test_launch_arguments_are_the_graph_runners_overrides(stand_ins):
     nodes = {n.kwargs["name"]: n.kwargs for n in _launch_nodes(
         "closed_loop", scenario="distal2_2to6N", seed="4", mode="uniform", namespace="left", record="/tmp/bag",
-        use_sim_time="false", time_mode="realtime")}
+        use_sim_time="false", time_mode="realtime", viz="true")}
+    assert nodes["grasp_viz"]["namespace"] == "left"
     bridge = nodes["sim_bridge"]["parameters"][0]
     assert bridge["scenario"] == "distal2_2to6N" and bridge["seed"] == 4 and bridge["time_mode"] == "realtime"
     assert bridge["sync_period"] == 0.0
