@@ -8,28 +8,12 @@ README "What falls short").
 
 from __future__ import annotations
 
-import contextlib
-import os
-import subprocess
-import sys
-
 import numpy as np
 
 from rsc_bringup.experiment import run_trial_graph
+from rsc_common.testing import cpu_hog
 
 SCENARIO = "tri_asym_10N"
-
-
-@contextlib.contextmanager
-def cpu_hog(seconds: float = 240.0):
-    code = f"import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end: pass"
-    procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(os.cpu_count() or 2)]
-    try:
-        yield
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 def _logs(work) -> str:

@@ -11,6 +11,7 @@ import os
 import random
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -158,3 +159,19 @@ def probe_node(name: str = "rsc_test_probe") -> Iterator[tuple[Node, SingleThrea
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+@contextlib.contextmanager
+def cpu_hog(enabled: bool = True, seconds: float = 300.0) -> Iterator[None]:
+    """A busy loop on every core, bounded in time (``seconds``), while the block runs; or
+    nothing when not ``enabled``. For tests that must hold on a loaded machine."""
+    procs: list[subprocess.Popen] = []
+    if enabled:
+        code = f"import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end: pass"
+        procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(os.cpu_count() or 2)]
+    try:
+        yield
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()

@@ -3,16 +3,15 @@ replay through the real nodes gives exactly the offline cores' decisions."""
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from rsc_common.testing import cpu_hog
 from rsc_slip_detector.evaluation import make_detector
 from rsc_slip_detector.replay import SCORE_START, ReplaySession, offline_decisions, read_bag, score
 
@@ -40,21 +39,6 @@ def test_shipped_model_detects_each_slip_and_no_alarm_without_slip(bag):
         assert rep["onset_delay_ms"]["median"] is not None and rep["onset_delay_ms"]["median"] < 50.0, rep
     else:
         assert rep["events"] == 0 and rep["false_alarms"] == 0, rep["detections"]
-
-
-@contextlib.contextmanager
-def cpu_hog(enabled: bool, seconds: float = 300.0):
-    """A busy loop on every core (bounded in time), or nothing."""
-    procs = []
-    if enabled:
-        code = f"import time\nend = time.monotonic() + {seconds}\nwhile time.monotonic() < end: pass"
-        procs = [subprocess.Popen([sys.executable, "-c", code]) for _ in range(os.cpu_count() or 2)]
-    try:
-        yield
-    finally:
-        for p in procs:
-            p.kill()
-            p.wait()
 
 
 @pytest.mark.parametrize("hog", [False, True], ids=["idle", "cpu_hog"])
