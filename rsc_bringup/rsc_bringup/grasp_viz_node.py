@@ -18,10 +18,9 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from scipy.spatial.transform import Rotation
 from visualization_msgs.msg import Marker, MarkerArray
 
-from rsc_bringup.viz import grasp_markers, object_of_scenario
+from rsc_bringup.viz import grasp_markers, object_of_scenario, placed
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
@@ -82,13 +81,6 @@ class GraspVizNode(Node):
             self._scenario = msg.scenario
             self._object = object_of_scenario(msg.scenario)
 
-    def _obj(self) -> dict | None:
-        if self.bench is None or self._object is None:
-            return None
-        p, q = self.bench.object_pose.position, self.bench.object_pose.orientation
-        rot = Rotation.from_quat([q.x, q.y, q.z, q.w])
-        return {**self._object, "position": (p.x, p.y, p.z), "orientation": tuple(rot.as_quat())}
-
     def publish(self) -> None:
         if self.model is None:
             return
@@ -96,7 +88,8 @@ class GraspVizNode(Node):
         f0 = np.asarray(s.f0_star) if s is not None and s.num_contacts == m.num_contacts else None
         alpha = float(s.alpha) if s is not None and np.isfinite(s.alpha) else 0.0
         shapes = grasp_markers(np.asarray(m.contact_positions), np.asarray(m.contact_frames), f0, alpha,
-                               float(self.params["friction"]), self._obj())
+                               float(self.params["friction"]),
+                               placed(self._object, self.bench.object_pose) if self.bench is not None else None)
         out = MarkerArray()
         out.markers.append(Marker(action=Marker.DELETEALL))  # contacts come and go
         stamp = m.header.stamp

@@ -16,7 +16,7 @@ import shlex
 import subprocess
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +44,7 @@ class NodeProcess:
     respawns_left: int = 0
     respawn_delay: float = 0.0
     died_at: float | None = None  # [s] monotonic time its death was seen (respawn pending)
-    exits: list[int] | None = None  # exit codes of earlier incarnations
-    respawned_at: list[float] | None = None  # [s] monotonic start times of the restarts
+    exits: list[int] = field(default_factory=list)  # exit codes of earlier incarnations
 
     def tail(self, lines: int = 15) -> str:
         try:
@@ -122,8 +121,7 @@ class GraphRunner:
             cmd = [*shlex.split(spec.prefix), str(exe), "--ros-args", *spec.ros_args(params)]
             with open(log, "wb") as out:
                 proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=self.env)
-            self.procs.append(NodeProcess(spec.name, proc, log, spec.required, cmd, spec.respawn, spec.respawn_delay,
-                                          exits=[], respawned_at=[]))
+            self.procs.append(NodeProcess(spec.name, proc, log, spec.required, cmd, spec.respawn, spec.respawn_delay))
         return ready
 
     def respawn_dead(self) -> list[str]:
@@ -151,7 +149,6 @@ class GraphRunner:
                 p.proc = subprocess.Popen(p.cmd, stdout=out_f, stderr=subprocess.STDOUT, env=self.env)
             p.respawns_left -= 1
             p.died_at = None
-            p.respawned_at.append(now)
             self.killed.discard(p.name)
             self.exit_codes.pop(p.name, None)
             out.append(p.name)
@@ -234,19 +231,18 @@ class GraphRunner:
             if on_spin is not None:
                 on_spin()
 
-    def kill(self, name: str) -> float:
-        """SIGKILL one node (fault injection); return the monotonic time of the kill. A node
-        that may be respawned is restarted by the next :meth:`run` (or :meth:`respawn_dead`)."""
+    def kill(self, name: str) -> None:
+        """SIGKILL one node (fault injection). A node that may be respawned is restarted by
+        the next :meth:`run` (or :meth:`respawn_dead`)."""
         for p in self.procs:
             if p.name == name:
-                t = time.monotonic()
                 p.proc.kill()
                 p.proc.wait()
                 self.killed.add(name)
                 self.exit_codes[name] = p.proc.returncode
                 if p.respawns_left <= 0:
                     p.required = False
-                return t
+                return
         raise KeyError(name)
 
     def stop(self, timeout: float = 15.0) -> dict[str, int]:

@@ -117,6 +117,15 @@ def object_of_scenario(scenario: str) -> dict | None:
     return {"shape": "box", "size": tuple(size)}
 
 
+def placed(spec: dict | None, pose) -> dict | None:
+    """An object spec (:func:`object_of_scenario`) at a ``geometry_msgs/Pose`` (the bench's
+    object pose, palm frame): the ``obj`` argument of :func:`grasp_markers`."""
+    if spec is None:
+        return None
+    p, q = pose.position, pose.orientation
+    return {**spec, "position": (p.x, p.y, p.z), "orientation": (q.x, q.y, q.z, q.w)}
+
+
 def render(shapes: list[Shape], path: str, title: str = "") -> None:
     """Draw the shapes (matplotlib 3D, palm frame) into an image file."""
     import matplotlib
@@ -165,8 +174,7 @@ def render(shapes: list[Shape], path: str, title: str = "") -> None:
 def frame_from_bag(bag: str, at: float, friction: float = 0.4) -> tuple[list[Shape], str]:
     """The markers of a recorded closed-loop bag at sim time ``at`` [s] (the newest grasp
     model, controller status and bench state stamped at or before it)."""
-    from scipy.spatial.transform import Rotation
-
+    from rsc_common.conversions import stamp_to_sec
     from rsc_sim_bridge.recording import read_bag_rosbags
 
     msgs = read_bag_rosbags(bag)
@@ -174,7 +182,7 @@ def frame_from_bag(bag: str, at: float, friction: float = 0.4) -> tuple[list[Sha
     def newest(topic: str):
         best = None
         for _, m in msgs.get(topic, []):
-            t = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+            t = stamp_to_sec(m.header.stamp)
             if t <= at and (best is None or t >= best[0]):
                 best = (t, m)
         if best is None:
@@ -182,17 +190,11 @@ def frame_from_bag(bag: str, at: float, friction: float = 0.4) -> tuple[list[Sha
         return best[1]
 
     model, status = newest("/grasp/model"), newest("/controller/status")
-    obj = None
     try:
         bench = newest("/bench/state")
-        spec = object_of_scenario(bench.scenario)
-        if spec is not None:
-            q = bench.object_pose.orientation
-            rot = Rotation.from_quat([q.x, q.y, q.z, q.w])
-            p = bench.object_pose.position
-            obj = {**spec, "position": (p.x, p.y, p.z), "orientation": tuple(rot.as_quat())}
+        obj = placed(object_of_scenario(bench.scenario), bench.object_pose)
     except ValueError:
-        pass
+        obj = None
     f0 = np.asarray(status.f0_star) if status.num_contacts == model.num_contacts else None
     shapes = grasp_markers(np.asarray(model.contact_positions), np.asarray(model.contact_frames), f0,
                            float(status.alpha), friction, obj)

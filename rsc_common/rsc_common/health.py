@@ -38,7 +38,6 @@ LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR"}
 class _Stream:
     count: int = 0
     period_count: int = 0
-    first_stamp: float = math.nan
     last_stamp: float = math.nan
     last_arrival: float = math.nan
     min_interval: float = math.inf  # [s] shortest positive interval between consecutive stamps

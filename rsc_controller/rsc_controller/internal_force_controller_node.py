@@ -45,8 +45,9 @@ from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from rsc_common.conversions import NamedOrder, matrix_from, stamp_to_sec
+from rsc_common.conversions import NamedOrder, matrix_from, stamp_to_ns, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
+from rsc_common.health import ERROR, WARN
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
@@ -200,7 +201,6 @@ class InternalForceControllerNode(Node):
         # checks the ages itself), and the follow timer runs only while the slip state is
         # stale.
         self.watchdog_timer = self.create_timer(float(self.params["watchdog_period"]), self.on_timer)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.follow_timer = self.create_timer(float(self.params["base_period"]), self.on_follow, clock=steady)
         # Grasp models come per contact set (and republished): not a sensor's pace.
         self.diag = attach_diagnostics(self, ["grasp/model", "slip/state", "hand/torque_base"], self._warn,
@@ -223,8 +223,6 @@ class InternalForceControllerNode(Node):
         return None
 
     def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
-        from rsc_common.health import ERROR, WARN
-
         found = []
         if self.cycle.stale and self.cycle.model_time is not None:
             age = self._now() - (self.cycle.slip_time if self.cycle.slip_time is not None else -math.inf)
@@ -251,7 +249,7 @@ class InternalForceControllerNode(Node):
             return
         st = msg.header.stamp
         stamp = Time(sec=st.sec, nanosec=st.nanosec)
-        t = st.sec + st.nanosec * 1e-9
+        t = stamp_to_sec(st)
         if t == self.models.newest:
             self.counts["models_republished"] += 1  # the same model again (latched, republished)
             return
@@ -297,7 +295,7 @@ class InternalForceControllerNode(Node):
         self.counts["slip_states"] += 1
         st = msg.header.stamp
         slip = SlipInput(bool(msg.slip), float(msg.confidence), float(msg.slip_duration),
-                         st.sec * 1_000_000_000 + st.nanosec)
+                         stamp_to_ns(st))
         take_pending(self.model_sub)  # models already delivered, before pairing this decision
         for p in self.pairer.add_frame(slip, slip.stamp_ns * 1e-9):
             self._slip_cycle(p)
@@ -338,7 +336,7 @@ class InternalForceControllerNode(Node):
             return
         self.counts["torque_base"] += 1
         st = msg.header.stamp
-        ns = st.sec * 1_000_000_000 + st.nanosec
+        ns = stamp_to_ns(st)
         self.bases.put(ns * 1e-9, (tb, ns))  # a duplicate (a parked simulator repeating it) is refused
         self.cycle.on_base(tb, ns)
 

@@ -40,6 +40,7 @@ from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
+from rsc_common.health import ERROR, OK, WARN
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
@@ -361,7 +362,7 @@ class SimBridgeNode(Node):
             self._warn("command", f"rejected torque command #{self.rejected} from {msg.source!r}: {why}")
             return
         self.live.on_command()
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        stamp = stamp_to_sec(msg.header.stamp)
         if self.sync_steps and not self.realtime:
             # Deterministic lockstep: commands take effect only at period boundaries, and
             # only those that answer a slip decision (a controller following tau_base while
@@ -385,8 +386,6 @@ class SimBridgeNode(Node):
             self.timer.reset()  # a lockstep wait may be over (open loop runs on its own pace)
 
     def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
-        from rsc_common.health import ERROR, WARN
-
         found: list[tuple[int, str]] = []
         values: dict[str, Any] = {"sim time [s]": f"{self.sim.t:.3f}", "time mode": self.params["time_mode"],
                                   "sync timeouts": self.gate.timeouts + self.start_timeouts,
@@ -401,7 +400,7 @@ class SimBridgeNode(Node):
         if self.hold.holding:
             found.append((WARN, "no fresh torque command: holding the last increment"))
         if self.done:
-            found.append((0, "scenario done"))
+            found.append((OK, "scenario done"))
         return found, values
 
     def _take_command(self, tau: np.ndarray, delta: np.ndarray | None, stamp: float) -> None:
