@@ -10,10 +10,16 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 
-from rsc_common.testing import executable_path, list_executables, probe_node, start_node, stop_process, wait_for
+from rsc_common.testing import (
+    call_service,
+    executable_path,
+    list_executables,
+    probe_node,
+    start_node,
+    stop_process,
+    wait_for,
+)
 
 # (package, executable, a parameter to override, its value on the command line, the value
 # the node must then report)
@@ -43,14 +49,6 @@ def _param_value(v: ParameterValue):
     }.get(v.type)
 
 
-def _call(node: Node, ex: SingleThreadedExecutor, client, request, timeout: float = 10.0):
-    assert client.wait_for_service(timeout_sec=timeout), f"service {client.srv_name} not available"
-    future = client.call_async(request)
-    ex.spin_until_future_complete(future, timeout_sec=timeout)
-    assert future.done(), f"no answer from {client.srv_name}"
-    return future.result()
-
-
 def test_every_declared_node_is_installed():
     """The graph of DESIGN.md: each node has an executable at lib/<pkg>/<exe>."""
     for pkg, exe, *_ in NODES:
@@ -76,7 +74,7 @@ def test_node_starts_reports_parameter_and_stops(probe, pkg, exe, param, arg, ex
         )
         assert seen, f"{exe} never appeared in the node list; log:\n{log.read_text()}"
         client = node.create_client(GetParameters, f"/{name}/get_parameters")
-        res = _call(node, ex, client, GetParameters.Request(names=[param]))
+        res = call_service(ex, client, GetParameters.Request(names=[param]))
         assert len(res.values) == 1
         got = _param_value(res.values[0])
         assert got == pytest.approx(expected) if isinstance(expected, float) else got == expected
@@ -123,11 +121,11 @@ def test_malformed_runtime_parameter_is_refused_with_reason(probe, tmp_path):
             ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0)),
         ]
         for p in bad:
-            res = _call(node, ex, client, SetParameters.Request(parameters=[p]), timeout=20.0)
+            res = call_service(ex, client, SetParameters.Request(parameters=[p]), timeout=20.0)
             assert not res.results[0].successful, f"{p.name} accepted a bad value"
             assert p.name in res.results[0].reason, res.results[0].reason
         good = ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.1))
-        res = _call(node, ex, client, SetParameters.Request(parameters=[good]))
+        res = call_service(ex, client, SetParameters.Request(parameters=[good]))
         assert res.results[0].successful, res.results[0].reason
         time.sleep(0.0)
     finally:

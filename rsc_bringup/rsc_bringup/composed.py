@@ -14,10 +14,11 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from rsc_bringup.graph import GraphSpec, NodeSpec
+from rsc_common.node_runtime import start_rclpy
 from rsc_common.params import ParameterRefused
 
 
@@ -51,9 +52,9 @@ def run_composed(graph: GraphSpec, work_dir: Path) -> int:
     params = work_dir / "params.yaml"
     params.write_text(yaml.safe_dump(graph.params_yaml(), sort_keys=False))
     classes = [(spec, node_class(spec)) for spec in graph.nodes]
-    rclpy.init(args=global_args(graph, params))
     nodes: list[Node] = []
     try:
+        executor = start_rclpy(global_args(graph, params))
         for spec, cls in classes:
             try:
                 node = cls()
@@ -66,7 +67,6 @@ def run_composed(graph: GraphSpec, work_dir: Path) -> int:
                     f"{node.get_fully_qualified_name()!r}, the graph calls it {spec.fqn!r}"
                 )
             nodes.append(node)
-        executor = SingleThreadedExecutor()
         for n in nodes:
             executor.add_node(n)
         executor.spin()

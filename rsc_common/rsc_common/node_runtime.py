@@ -10,6 +10,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions, install_signal_handlers
 
 from rsc_common.errors import ConfigError, one_line, report
 
@@ -41,20 +42,19 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     # ignored (POSIX); its supervisor's SIGINT must still stop it.
     if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        rclpy.init(args=args if args is not None else sys.argv)
-    except _rclpy.RCLError as exc:
-        # A malformed --ros-args part (a -p rule, an unreadable params file): rcl logs
-        # "Failed to parse global arguments" itself; this line says which part.
-        text = one_line(exc).split(", at /")[0]
-        return report_config_error(ConfigError(f"bad command-line arguments: {text}"))
     node: Node | None = None
     try:
+        try:
+            executor = start_rclpy(args if args is not None else sys.argv)
+        except _rclpy.RCLError as exc:
+            # A malformed --ros-args part (a -p rule, an unreadable params file): rcl logs
+            # "Failed to parse global arguments" itself; this line says which part.
+            text = one_line(exc).split(", at /")[0]
+            return report_config_error(ConfigError(f"bad command-line arguments: {text}"))
         try:
             node = factory()
         except CONFIG_ERRORS as exc:
             return report_config_error(exc)
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -67,6 +67,36 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     finally:
         _clean_up(node)
     return 0
+
+
+#: The signals a supervisor stops a node with.
+STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def start_rclpy(args: list[str] | None = None) -> SingleThreadedExecutor:
+    """``rclpy.init`` and the executor, with the stop signals held back until both exist.
+
+    A stop signal that lands inside ``Executor.__init__`` leaves a half-built executor
+    (or its signal guard condition) whose ``__del__`` prints a traceback (``no attribute
+    '_sigint_gc'``). Masking the signal cannot help: rclpy's own threads would take it.
+    So rclpy is initialised without its signal handlers, a Python handler notes any stop
+    signal while the executor is built, rclpy's handlers are then installed as
+    ``rclpy.init`` would have, and a noted signal becomes the ``KeyboardInterrupt`` any
+    stop signal is for the caller: the stop arrives microseconds late, never lost, and
+    only once everything it interrupts is whole.
+    """
+    noted: list[int] = []
+    saved = {sig: signal.signal(sig, lambda signum, _frame: noted.append(signum)) for sig in STOP_SIGNALS}
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        executor = SingleThreadedExecutor()
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+    install_signal_handlers(SignalHandlerOptions.ALL)
+    if noted:
+        raise KeyboardInterrupt(f"stopped by signal {signal.Signals(noted[0]).name} during start-up")
+    return executor
 
 
 def _clean_up(node: Node | None) -> None:

@@ -80,6 +80,23 @@ def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[], N
     return condition()
 
 
+def call_service(ex: SingleThreadedExecutor, client: Any, request: Any, timeout: float = 20.0) -> Any:
+    """Call a service and wait for the answer; a request sent before the server's reply
+    writer has matched this client's reader is answered into the void (DDS discovery is
+    per endpoint), so an unanswered request is sent again, within ``timeout`` in all. The
+    requests used here are idempotent (parameter gets, refused or repeated sets)."""
+    assert client.wait_for_service(timeout_sec=timeout), f"service {client.srv_name} not available"
+    deadline = time.monotonic() + timeout
+    while True:
+        future = client.call_async(request)
+        ex.spin_until_future_complete(future, timeout_sec=min(2.0, max(0.0, deadline - time.monotonic())))
+        if future.done() or time.monotonic() >= deadline:
+            break
+        client.remove_pending_request(future)
+    assert future.done(), f"no answer from {client.srv_name} in {timeout} s"
+    return future.result()
+
+
 def fill_message(msg_type: type, seed: int, _depth: int = 0) -> Any:
     """A message of ``msg_type`` with every field set from a seeded generator.
 

@@ -22,7 +22,7 @@ from rclpy.parameter import Parameter
 
 from rsc_common.errors import ConfigError
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters, refuse_unknown_overrides
-from rsc_common.testing import executable_path, probe_node, start_node, stop_process, wait_for
+from rsc_common.testing import call_service, executable_path, probe_node, start_node, stop_process, wait_for
 
 SPECS = (
     ParamSpec("rate", 200.0, "A rate [N/s].", low=0.0, high=1000.0),
@@ -111,14 +111,6 @@ def _value(v: ParameterValue):
             ParameterType.PARAMETER_STRING: v.string_value}.get(v.type)
 
 
-def _call(node, ex, client, request, timeout: float = 20.0):
-    assert client.wait_for_service(timeout_sec=timeout), f"{client.srv_name} not available"
-    future = client.call_async(request)
-    ex.spin_until_future_complete(future, timeout_sec=timeout)
-    assert future.done(), f"no answer from {client.srv_name}"
-    return future.result()
-
-
 def test_a_double_stays_a_double_through_the_parameter_service(tmp_path):
     """The controller's alpha_rate: `-p alpha_rate:=150` and an INTEGER set over DDS."""
     log = tmp_path / "ctrl.log"
@@ -128,19 +120,19 @@ def test_a_double_stays_a_double_through_the_parameter_service(tmp_path):
         with probe_node("rsc_params_probe") as (node, ex):
             get = node.create_client(GetParameters, "/ctrl_types/get_parameters")
             put = node.create_client(SetParameters, "/ctrl_types/set_parameters")
-            [v] = _call(node, ex, get, GetParameters.Request(names=["alpha_rate"])).values
+            [v] = call_service(ex, get, GetParameters.Request(names=["alpha_rate"])).values
             assert (v.type, v.double_value) == (ParameterType.PARAMETER_DOUBLE, 150.0), log.read_text()
             as_int = ParameterMsg(name="alpha_rate",
                                   value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=300))
-            [res] = _call(node, ex, put, SetParameters.Request(parameters=[as_int])).results
+            [res] = call_service(ex, put, SetParameters.Request(parameters=[as_int])).results
             assert res.successful, res.reason
-            [v] = _call(node, ex, get, GetParameters.Request(names=["alpha_rate"])).values
+            [v] = call_service(ex, get, GetParameters.Request(names=["alpha_rate"])).values
             assert (v.type, v.double_value) == (ParameterType.PARAMETER_DOUBLE, 300.0)
             as_str = ParameterMsg(name="alpha_rate",
                                   value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="fast"))
-            [res] = _call(node, ex, put, SetParameters.Request(parameters=[as_str])).results
+            [res] = call_service(ex, put, SetParameters.Request(parameters=[as_str])).results
             assert not res.successful and "alpha_rate" in res.reason, res.reason
-            [v] = _call(node, ex, get, GetParameters.Request(names=["alpha_rate"])).values
+            [v] = call_service(ex, get, GetParameters.Request(names=["alpha_rate"])).values
             assert (v.type, _value(v)) == (ParameterType.PARAMETER_DOUBLE, 300.0)
     finally:
         code = stop_process(proc)
