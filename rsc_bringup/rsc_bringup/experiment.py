@@ -27,7 +27,7 @@ import numpy as np
 
 from rsc_bringup.collector import GraphCollector
 from rsc_bringup.graph import GraphSpec, NodeSpec, load_graph
-from rsc_bringup.metrics import TrialTrace, summarize, trial_metrics
+from rsc_bringup.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
 from rsc_bringup.runner import GraphRunner
 
 ONLINE_SCENARIOS = ("sym2_intermediate_20N", "distal2_2to6N", "tri_asym_10N")
@@ -167,7 +167,8 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
     runner.check_exit_codes(killed=killed)
     bridge = g.node("sim_bridge").parameters
     dt = float(bridge.get("time_step", 0.001))
-    tr = col.trace(time_step=dt)
+    tr = set_trial_context(col.trace(time_step=dt), col.c.status_t, col.c.status_alpha,
+                           g.node("internal_force_controller").parameters, scenario, seed)
     timing = {
         "clock": "wall (simulator realtime)" if bridge.get("time_mode") == "realtime" else "lockstep (sim waits for the graph)",
         "real_time_factor_requested": float(bridge.get("real_time_factor", 1.0)) if bridge.get("time_mode") == "realtime" else None,
@@ -237,12 +238,15 @@ def timing_summary(results: list[TrialResult]) -> dict[str, Any]:
 
 KEYS = ("travel_mm", "time_to_arrest_ms", "reaction_latency_ms", "displacement_during_reaction_mm",
         "reaction_to_stop_ms", "induced_rotation_deg", "induced_off_axis_mm", "induced_net_force_N", "peak_normal_force_N",
-        "onset_delay_ms", "offset_delay_ms", "false_alarms")
+        "onset_delay_ms", "offset_delay_ms", "false_alarms", "nominal_grip_N", "over_squeeze",
+        "peak_pad_normal_force_N")
 
 
 def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
     out: dict[str, Any] = {k: summarize([r.metrics[k] for r in results]) for k in KEYS}
     out["arrested"] = float(np.mean([bool(r.metrics["arrested"]) for r in results])) if results else float("nan")
+    out["alpha_at_limit_without_slip"] = (float(np.mean([bool(r.metrics["alpha_at_limit_without_slip"])
+                                                         for r in results])) if results else float("nan"))
     out["max_torque_violation_Nm"] = max((r.metrics["max_torque_violation_Nm"] for r in results), default=0.0)
     hops: dict[str, list[float]] = {}
     comp: dict[str, list[float]] = {}
@@ -255,7 +259,8 @@ def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
     out["compute_ms"] = {k: summarize(v) for k, v in comp.items()}
     out["wall_s_per_trial"] = summarize([r.wall_s for r in results])
     out["timing"] = timing_summary(results)
-    out["trials"] = [{"seed": r.seed, **{k: r.metrics[k] for k in (*KEYS, "arrested", "max_torque_violation_Nm")}}
+    out["trials"] = [{"seed": r.seed, **{k: r.metrics[k] for k in (*KEYS, "arrested", "alpha_at_limit_without_slip",
+                                                                    "failure_reason", "max_torque_violation_Nm")}}
                      for r in results]
     return out
 

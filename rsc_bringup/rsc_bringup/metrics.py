@@ -9,19 +9,48 @@
   the detection tolerance (50 ms, so an incipient-slip detection counts and an unrelated
   earlier false alarm does not), whose intensity grows and whose increment is non-zero;
   latency = its sensor stamp + the time it took to reach the hand, minus truth onset.
+- grip: ``peak_normal_force_N`` = peak of the total (sum over pads) true normal force
+  from the fixture's release (``release_t``, the scenario's ``fixture.release_start``) on;
+  ``nominal_grip_N`` = the same total under tau_base: the measured median over the
+  ``NOMINAL_WINDOW`` before the release if the controller added nothing then (alpha 0,
+  or no controller recorded), else the scenario's target (sum of
+  ``grasp.fingers[].target_force``); ``over_squeeze`` = peak / nominal;
+  ``peak_pad_normal_force_N`` = the largest single-pad normal force of the whole trial.
+- ``alpha_at_limit_without_slip``: some controller cycle has alpha >= 99 % of the
+  controller's ``alpha_limit`` while no scored truth slip is running: outside every
+  event's [onset - 50 ms, offset + 50 ms + ``alpha_hold`` + ``ALPHA_SETTLE``] (the
+  controller holds alpha ``hold_time`` after the flag falls, the prototype's
+  ``single_step`` mode for ever; ``ALPHA_SETTLE`` allows the detector's offset delay and
+  the decay below 99 %).
+- verdict: ``motion_stopped`` = no scored slip event, or its arrest (the criterion above);
+  ``arrested`` = ``motion_stopped`` and no failure of the grip: alpha at its limit without
+  slip, or ``over_squeeze`` > ``OVER_SQUEEZE_LIMIT`` (1.5) in a trial without a slip event
+  (an object squeezed that hard for nothing is a failure, not an arrest).
+  ``failure_reason``: "" if arrested, else the reasons joined by ", " of
+  ``not_stopped`` (the slip was not arrested), ``alpha_at_limit_without_slip``,
+  ``over_squeeze``.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from rsc_controller.intensity import IntensityParams
 from rsc_slip_detector.metrics import TOLERANCE, score_trial, truth_events
 
 SLIP_SPEED = 1e-3  # [m/s] DESIGN.md slip definition
 ARREST_HOLD = 0.1  # [s] slip must stay stopped this long to count as arrested
 SCORE_START = 0.2  # [s] the grasp has closed by then (as rsc_slip_detector.sim_trials)
+RELEASE_START = 0.3  # [s] default fixture.release_start of rsc_sim_bridge.scenario_config
+NOMINAL_WINDOW = 0.05  # [s] the nominal grip is measured over this window before the release
+ALPHA_LIMIT = IntensityParams().alpha_limit  # [N] default of the controller's alpha_limit
+ALPHA_HOLD = IntensityParams().hold_time  # [s] default of the controller's hold_time
+ALPHA_AT_LIMIT = 0.99  # alpha >= this fraction of alpha_limit is at the limit
+ALPHA_SETTLE = 0.25  # [s] after a slip's hold: the detector's offset delay and alpha's decay
+OVER_SQUEEZE_LIMIT = 1.5  # peak / nominal grip above this without a slip event: a failure
 
 
 @dataclass
@@ -59,6 +88,17 @@ class TrialTrace:
     net_force_perp : array, shape (T, 3), optional
         Net contact force on the object orthogonal to the traction axis [N] (the grasp's
         own wrench disturbance; the axial part balances the pull).
+    alpha_t, alpha : arrays, shape (A,), optional
+        Controller cycles (``controller/status``): sensor stamp [s] and alpha [N]; empty
+        when no controller was recorded.
+    alpha_limit : float
+        The controller's ``alpha_limit`` parameter [N].
+    alpha_hold : float
+        The controller's ``hold_time`` parameter [s] (inf in ``single_step`` mode).
+    release_t : float
+        The fixture's release start [s] (the grasp alone holds the object from then on).
+    target_grip : float or None
+        The scenario's total target normal force (sum of ``grasp.fingers[].target_force``) [N].
     """
 
     t: np.ndarray
@@ -76,6 +116,84 @@ class TrialTrace:
     max_torque_violation: float = 0.0
     t_start: float = SCORE_START
     net_force_perp: np.ndarray | None = None
+    alpha_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    alpha: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    alpha_limit: float = ALPHA_LIMIT
+    alpha_hold: float = ALPHA_HOLD
+    release_t: float = RELEASE_START
+    target_grip: float | None = None
+
+
+def set_trial_context(tr: TrialTrace, alpha_t=None, alpha=None, controller: dict | None = None,
+                      scenario: str | None = None, seed: int = 0) -> TrialTrace:
+    """Fill in ``tr`` what the grip figures need: the controller's cycles (stamps and
+    alpha), its ``alpha_limit`` / ``hold_time`` parameters (``controller``: the node's
+    parameters; defaults where absent) and the scenario's release time and target grip.
+    Returns ``tr``."""
+    if alpha_t is not None and alpha is not None:
+        tr.alpha_t = np.asarray(alpha_t, dtype=float)
+        tr.alpha = np.asarray(alpha, dtype=float)
+    ctrl = controller or {}
+    tr.alpha_limit = float(ctrl.get("alpha_limit", tr.alpha_limit))
+    tr.alpha_hold = float(ctrl.get("hold_time", tr.alpha_hold))
+    if ctrl.get("single_step"):
+        tr.alpha_hold = math.inf  # the prototype's steps are held, by design
+    if scenario is not None:
+        from rsc_sim_bridge.scenarios import load_scenario
+
+        cfg = load_scenario(scenario, seed).config
+        tr.release_t = float(cfg.fixture.release_start)
+        tr.target_grip = float(sum(f.target_force for f in cfg.grasp.fingers)) or None
+    return tr
+
+
+def grip_figures(tr: TrialTrace) -> dict[str, float | str]:
+    """peak_normal_force_N, nominal_grip_N (and its source), over_squeeze,
+    peak_pad_normal_force_N (see the module docstring)."""
+    nan = float("nan")
+    f = np.asarray(tr.normal_forces, dtype=float)
+    total = f.sum(axis=1) if f.ndim == 2 else f
+    t = np.asarray(tr.t, dtype=float)
+    after = t >= tr.release_t
+    peak = float(np.max(total[after])) if after.any() else nan
+    win = (t >= tr.release_t - NOMINAL_WINDOW) & (t <= tr.release_t)
+    measured = float(np.median(total[win])) if win.any() else nan
+    # A reinforcement at the release (alpha > 0) inflates the measured grip: then the
+    # scenario's target is the grip under tau_base.
+    reinforced = False
+    if tr.alpha.size:
+        at = np.asarray(tr.alpha_t) <= tr.release_t
+        recent = at & (np.asarray(tr.alpha_t) >= tr.release_t - NOMINAL_WINDOW)
+        if not recent.any() and at.any():
+            recent = np.asarray(tr.alpha_t) == np.max(np.asarray(tr.alpha_t)[at])
+        reinforced = bool(np.any(np.asarray(tr.alpha)[recent] > 1e-3 * max(tr.alpha_limit, 1.0)))
+    if math.isfinite(measured) and measured > 0.0 and not reinforced:
+        nominal, source = measured, "measured"
+    elif tr.target_grip:
+        nominal, source = float(tr.target_grip), "scenario"
+    else:
+        nominal, source = nan, ""
+    return {
+        "peak_normal_force_N": peak,
+        "nominal_grip_N": nominal,
+        "nominal_grip_source": source,
+        "over_squeeze": peak / nominal if math.isfinite(nominal) and nominal > 0.0 else nan,
+        "peak_pad_normal_force_N": float(np.max(f)) if f.size else nan,
+    }
+
+
+def alpha_at_limit_without_slip(tr: TrialTrace) -> bool:
+    """True if a controller cycle had alpha >= ALPHA_AT_LIMIT * alpha_limit outside every
+    scored slip event's window (see the module docstring)."""
+    if tr.alpha.size == 0 or tr.alpha_limit <= 0.0:
+        return False
+    a_t = np.asarray(tr.alpha_t, dtype=float)
+    a = np.asarray(tr.alpha, dtype=float)
+    at = (a > 0.0) & (a >= ALPHA_AT_LIMIT * tr.alpha_limit)
+    scored = tr.t >= tr.t_start
+    for on, off in truth_events(tr.t[scored], tr.slipping[scored]):
+        at &= ~((a_t >= on - TOLERANCE) & (a_t <= off + TOLERANCE + tr.alpha_hold + ALPHA_SETTLE))
+    return bool(at.any())
 
 
 def object_motion(pos: np.ndarray, quat: np.ndarray, net_force: np.ndarray,
@@ -126,9 +244,9 @@ def arrest_time(t: np.ndarray, speed: np.ndarray, after: float) -> float | None:
     return None
 
 
-def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
+def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | str | None]:
     """Every per-trial figure of the experiment reports (NaN where undefined)."""
-    out: dict[str, float | bool | None] = {}
+    out: dict[str, float | bool | str | None] = {}
     nan = float("nan")
     scored = tr.t >= tr.t_start
     onset = truth_onset(tr.t, tr.slipping, tr.t_start)
@@ -137,6 +255,10 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
     out["onset_delay_ms"] = score.onset_delays[0] * 1e3 if score.onset_delays else nan
     out["offset_delay_ms"] = score.offset_delays[0] * 1e3 if score.offset_delays else nan
     out["false_alarms"] = float(score.false_alarms)
+    # What a flag stuck on hides from the counts (rsc_slip_detector.metrics).
+    out["flag_on_no_slip_fraction"] = (score.flag_on_no_slip_fraction
+                                       if score.flag_on_no_slip_fraction is not None else nan)
+    out["stuck_from_start"] = bool(score.stuck_from_start)
     reaction_keys = ("reaction_latency_ms", "displacement_during_reaction_mm", "reaction_to_stop_ms",
                      "induced_off_axis_mm", "induced_rotation_deg", "induced_net_force_N")
     if onset is None:
@@ -167,7 +289,17 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | None]:
         else:
             for k in reaction_keys:
                 out[k] = nan
-    out["peak_normal_force_N"] = float(np.max(tr.normal_forces)) if tr.normal_forces.size else nan
+    out.update(grip_figures(tr))
+    out["alpha_at_limit_without_slip"] = alpha_at_limit_without_slip(tr)
+    # The verdict: a slip stopped (or none) by a grip that did not fail.
+    out["motion_stopped"] = bool(out["arrested"])
+    reasons = [] if out["motion_stopped"] else ["not_stopped"]
+    if out["alpha_at_limit_without_slip"]:
+        reasons.append("alpha_at_limit_without_slip")
+    if onset is None and out["over_squeeze"] > OVER_SQUEEZE_LIMIT:  # NaN compares False
+        reasons.append("over_squeeze")
+    out["arrested"] = not reasons
+    out["failure_reason"] = ", ".join(reasons)
     out["peak_rotation_deg"] = float(np.max(np.abs(tr.rotation_deg))) if tr.rotation_deg.size else nan
     out["max_torque_violation_Nm"] = float(tr.max_torque_violation)
     return out

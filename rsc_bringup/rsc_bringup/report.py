@@ -70,10 +70,12 @@ def plot_trial_comparison(runs: dict[str, tuple[TrialTrace, dict[str, np.ndarray
 
 
 def fmt(x: Any, digits: int = 2) -> str:
-    if isinstance(x, bool):
+    if isinstance(x, (bool, np.bool_)):
         return "yes" if x else "no"
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "n/a"
+    if isinstance(x, str) and not x:
+        return "-"
     if isinstance(x, float):
         return f"{x:.{digits}f}"
     return str(x)
@@ -94,16 +96,23 @@ def summary_of(values: list[float]) -> dict[str, float]:
 ROWS = (
     ("travel before arrest [mm]", "travel_mm", 2),
     ("arrested", "arrested", 0),
+    ("failure (not_stopped / alpha_at_limit_without_slip / over_squeeze)", "failure_reason", 0),
     ("time to arrest [ms]", "time_to_arrest_ms", 0),
     ("slip onset -> reacting command applied [ms]", "reaction_latency_ms", 1),
     ("displacement during reaction [mm]", "displacement_during_reaction_mm", 2),
     ("induced off-axis motion [mm]", "induced_off_axis_mm", 3),
     ("induced rotation [deg]", "induced_rotation_deg", 3),
     ("induced net contact force off the pull axis [N]", "induced_net_force_N", 2),
-    ("peak normal force [N]", "peak_normal_force_N", 1),
+    ("peak total normal force after the release [N]", "peak_normal_force_N", 1),
+    ("nominal grip (total normal force under tau_base) [N]", "nominal_grip_N", 1),
+    ("over-squeeze (peak / nominal)", "over_squeeze", 2),
+    ("alpha at its limit without slip", "alpha_at_limit_without_slip", 0),
+    ("peak single-pad normal force [N]", "peak_pad_normal_force_N", 1),
     ("onset detection delay [ms]", "onset_delay_ms", 1),
     ("offset detection delay [ms]", "offset_delay_ms", 1),
     ("false alarms", "false_alarms", 0),
+    ("slip flag on without slip [fraction of the no-slip time]", "flag_on_no_slip_fraction", 2),
+    ("slip flag stuck on from the start", "stuck_from_start", 0),
     ("max torque-limit violation [N m]", "max_torque_violation_Nm", 3),
 )
 

@@ -28,7 +28,6 @@ skipped. Each with a throttled warning per field that names the field and the va
 
 from __future__ import annotations
 
-import math
 from collections import Counter, deque
 from typing import Any
 
@@ -56,6 +55,7 @@ from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import Contact, ContactSet, PzrFrame
 from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator, ContactEstimatorConfig
+from rsc_sensing.pad_load import read_pads
 
 PARAMS = (
     ParamSpec("on_threshold_kpa", 6.0, "Taxel pressure that makes a contact [kPa].", low=0.0, high=1000.0),
@@ -181,25 +181,7 @@ class ContactEstimatorNode(Node):
             self._warn("stamp_restart", f"PzR {self._frame_stamps.restarted}")
         t = stamp_to_sec(msg.header.stamp)
         pad = self.pad
-        pads: dict[str, np.ndarray] = {}
-        rejected: dict[str, str] = {}
-        for tp in msg.pads:
-            name = tp.pad_name
-            if name in pads or name in rejected:
-                rejected.setdefault(name, "duplicate pad in the frame")
-                pads.pop(name, None)
-                continue
-            if name not in self.estimator.pad_names:
-                rejected[name] = f"unknown pad name {name!r}"
-            elif tp.rows != pad.rows or tp.cols != pad.cols or len(tp.pressures) != tp.rows * tp.cols:
-                rejected[name] = (
-                    f"wrong size: {tp.rows}x{tp.cols} with {len(tp.pressures)} values, "
-                    f"expected {pad.rows}x{pad.cols}={pad.rows * pad.cols}"
-                )
-            elif not math.isclose(tp.pitch, pad.pitch, rel_tol=1e-3):
-                rejected[name] = f"pitch {tp.pitch:.6g} m differs from the pad geometry's {pad.pitch:.6g} m"
-            else:
-                pads[name] = np.asarray(tp.pressures, dtype=float)
+        pads, rejected = read_pads(msg.pads, self.estimator.pad_names, pad.rows, pad.cols, pad.pitch)
         q, q_stamp, q_problem = self._nearest_joints(t)
         try:
             contacts = self.estimator.update(pads, q, t, q_problem=q_problem)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pad_load import PadLoad
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
 
@@ -45,6 +46,9 @@ class BaselineParams:
         [1] the floor adapts only while the channel probability is below this.
     init_frames : int
         Frames after a (re)start that only learn the floor (probability 0).
+    load_reference : float
+        [N] with pad loads, the score is the energy per squared newton of normal force
+        above this (0: not normalized by load).
     """
 
     low_band: int = 1
@@ -54,6 +58,7 @@ class BaselineParams:
     min_sigma: float = 0.08
     quiet_probability: float = 0.3
     init_frames: int = 20
+    load_reference: float = 0.0
 
     def __post_init__(self) -> None:
         if self.low_band < 0:
@@ -62,6 +67,8 @@ class BaselineParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v!r}")
+        if not (math.isfinite(self.load_reference) and self.load_reference >= 0):
+            raise ValueError(f"load_reference must be >= 0 [N], got {self.load_reference!r}")
         if self.init_frames < 0:
             raise ValueError(f"init_frames must be >= 0, got {self.init_frames!r}")
         if not 0.0 < self.quiet_probability <= 1.0:
@@ -107,11 +114,21 @@ class BaselineSlipDetector(StreamingDetector):
         self._seen = 0
 
     def _probabilities(
-        self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None, d_effort: np.ndarray
+        self,
+        log_energy: np.ndarray,
+        valid: np.ndarray,
+        effort: np.ndarray | None,
+        d_effort: np.ndarray,
+        load: PadLoad | None,
     ) -> np.ndarray:
         p_ = self.params
         e = np.power(10.0, log_energy[:, p_.low_band :].astype(np.float64)).sum(axis=1)
         score = np.log10(e)
+        if p_.load_reference > 0 and load is not None:
+            # The friction vibration grows with the normal load (PzE volts per newton):
+            # energy per squared newton above the reference, so a light grip's slip is not
+            # lost under a heavy grip's floor, nor a heavy grip's load change read as slip.
+            score = score - 2.0 * np.log10(np.maximum(load.force.astype(np.float64), p_.load_reference))
         if self._mean is None:
             self._mean = score.copy()
             self._var = np.full_like(score, p_.min_sigma**2)

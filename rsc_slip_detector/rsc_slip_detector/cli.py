@@ -103,6 +103,7 @@ def bench_detector(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     import torch
 
+    from rsc_sensing.pad_load import PadLoad
     from rsc_sensing.pze_features import PzeFeatureExtractor
     from rsc_slip_detector.evaluation import make_detector
     from rsc_slip_detector.trials import synthetic_trial
@@ -118,6 +119,9 @@ def bench_detector(argv: list[str]) -> int:
     tr = synthetic_trial(args.seed, duration=max(1.0, n / cfg.sample_rate + 0.01))
     x = tr.pze[:n]
     effort = tr.effort[0]
+    # Every pad touching, 2 N each (the gate passes everything: the full model cost).
+    c = cfg.num_channels
+    load = PadLoad(0.0, np.full(c, 2.0, np.float32), np.zeros(c, np.float32), np.ones(c, bool), np.ones(c, bool))
     ex = PzeFeatureExtractor(cfg)
     feat_ms, det_ms, total_ms = [], [], []
     for i in range(0, n, hop):
@@ -125,7 +129,7 @@ def bench_detector(argv: list[str]) -> int:
         frames = ex.push(i, x[i : i + hop], i / cfg.sample_rate, cfg.sample_rate)
         t1 = time.perf_counter()
         for f in frames:
-            det.step(f, effort)
+            det.step(f, effort, None, load)
         t2 = time.perf_counter()
         if frames:
             feat_ms.append((t1 - t0) * 1e3)

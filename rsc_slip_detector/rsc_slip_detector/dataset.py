@@ -1,8 +1,14 @@
 """Labelled trial sets for training and evaluation: simulator runs or synthetic signals.
 
+Sources: ``gen`` (whole trials drawn by :mod:`rsc_slip_detector.generator`: grasp family,
+surface, sensor noise, load profile, confounders, reactive grip; the training source),
+``sim`` (the five shipped scenarios with their own randomization plus
+:func:`rsc_slip_detector.sim_trials.domain_overrides`: the reference the model must not
+get worse on) and ``synthetic`` (signal-level trials for tests).
+
 Seeds: trial ``k`` of split ``s`` uses seed ``base + SPLIT_OFFSET[s] + k``, so train,
-validation and held-out test trials never share a seed, and the same command gives the
-same trials. ROS-free.
+validation, held-out test and out-of-distribution trials never share a seed, and the same
+command gives the same trials. ROS-free.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from tqdm import tqdm
 
 from rsc_slip_detector.trials import Trial, synthetic_trial
 
-SPLIT_OFFSET = {"train": 0, "val": 1_000_000, "test": 2_000_000}
+SPLIT_OFFSET = {"train": 0, "val": 1_000_000, "test": 2_000_000, "ood": 3_000_000}
 
 #: Simulator scenarios used for training and evaluation (DESIGN.md / rsc_sim_bridge).
 SIM_SCENARIOS: tuple[str, ...] = (
@@ -29,8 +35,8 @@ SIM_SCENARIOS: tuple[str, ...] = (
 
 @dataclass(frozen=True)
 class TrialSpec:
-    source: str  # "sim" or "synthetic"
-    scenario: str
+    source: str  # "gen", "sim" or "synthetic"
+    scenario: str  # gen: the generator split ("train", "val", "test", "ood")
     seed: int
     duration: float | None = None
 
@@ -44,8 +50,10 @@ def specs(source: str, split: str, count: int, base_seed: int, scenarios: Sequen
     elif source == "sim":
         # No-slip manipulation twice per cycle: false alarms come from its confounders.
         scen = list(scenarios or (*SIM_SCENARIOS, "manipulation_no_slip"))
+    elif source == "gen":
+        scen = [split]
     else:
-        raise ValueError(f"source must be 'sim' or 'synthetic', got {source!r}")
+        raise ValueError(f"source must be 'gen', 'sim' or 'synthetic', got {source!r}")
     return [TrialSpec(source, scen[k % len(scen)], base_seed + SPLIT_OFFSET[split] + k) for k in range(count)]
 
 
@@ -53,6 +61,10 @@ def make_trial(spec: TrialSpec) -> Trial:
     if spec.source == "synthetic":
         return synthetic_trial(spec.seed, slip=spec.scenario != "synthetic_no_slip", **(
             {"duration": spec.duration} if spec.duration else {}))
+    if spec.source == "gen":
+        from rsc_slip_detector.sim_trials import generated_trial
+
+        return generated_trial(spec.scenario, spec.seed)
     from rsc_slip_detector.sim_trials import sim_trial
 
     return sim_trial(spec.scenario, spec.seed, duration=spec.duration)

@@ -1,9 +1,11 @@
 """Decision logic shared by every slip detector: hysteresis, confidence, status, resets.
 
-A detector turns, one feature frame at a time, the PzE band energies of C channels and
-the joint efforts into per-channel slip probabilities (:meth:`StreamingDetector._probabilities`,
-implemented by the GRU and the baseline), and this module turns those into the
-grasp-level decision of ``rsc_msgs/SlipState``. ROS-free.
+A detector turns, one feature frame at a time, the PzE band energies of C channels, the
+joint efforts and the pad loads of the PzR frames (:mod:`rsc_sensing.pad_load`) into
+per-channel slip probabilities (:meth:`StreamingDetector._probabilities`, implemented by
+the GRU and the baseline), and this module turns those into the grasp-level decision of
+``rsc_msgs/SlipState``. A pad that touches nothing cannot slip: with pad loads, its
+probability is gated to 0 (contact gating, for every detector). ROS-free.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pad_load import PadLoad
 from rsc_sensing.pze_features import (
     CONTINUITY_BRIDGED,
     CONTINUITY_GAP,
@@ -155,6 +158,8 @@ class StreamingDetector(ABC):
     """
 
     name = "detector"
+    #: True if the model reads the pad loads (a missing PzR frame then degrades the decision).
+    uses_load = False
 
     def __init__(
         self,
@@ -196,12 +201,19 @@ class StreamingDetector(ABC):
 
     @abstractmethod
     def _probabilities(
-        self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None, d_effort: np.ndarray
+        self,
+        log_energy: np.ndarray,
+        valid: np.ndarray,
+        effort: np.ndarray | None,
+        d_effort: np.ndarray,
+        load: PadLoad | None,
     ) -> np.ndarray:
-        """Per-channel slip probability, shape (C,), from float32 features (C, B)."""
+        """Per-channel slip probability, shape (C,), from float32 features (C, B) (before gating)."""
 
     # -- one step ------------------------------------------------------------------------
-    def step(self, frame: FeatureFrame, effort: np.ndarray | None = None, t: float | None = None) -> SlipDecision:
+    def step(
+        self, frame: FeatureFrame, effort: np.ndarray | None = None, t: float | None = None, load: PadLoad | None = None
+    ) -> SlipDecision:
         """Consume one feature frame (causally) and decide.
 
         Parameters
@@ -213,12 +225,16 @@ class StreamingDetector(ABC):
             None if no joint state has been received (decision marked degraded).
         t : float, optional
             [s] sensor time of the frame (default ``frame.stamp``).
+        load : PadLoad, optional
+            The pad loads of the PzR frame paired with this frame
+            (:mod:`rsc_slip_detector.pairing`); its ``recent`` contacts gate the
+            probabilities. None: no gating (marked degraded if the model reads loads).
 
         Raises
         ------
         ValueError
-            On a frame or effort of the wrong shape, or non-finite log energies (the
-            model state is never fed a non-finite value; nothing changes then).
+            On a frame, effort or load of the wrong shape, or non-finite log energies or
+            loads (the model state is never fed a non-finite value; nothing changes then).
         """
         t0 = time.perf_counter()
         cfg = self.feature_config
@@ -240,6 +256,12 @@ class StreamingDetector(ABC):
                 raise ValueError(f"effort has shape {eff.shape}, expected ({len(self.joint_names)},)")
             if not np.all(np.isfinite(eff)):
                 eff = None
+        if load is not None:
+            shapes = {load.force.shape, load.rate.shape, load.recent.shape}
+            if shapes != {(cfg.num_channels,)}:
+                raise ValueError(f"pad load arrays have shapes {sorted(shapes)}, expected ({cfg.num_channels},)")
+            if not (np.isfinite(load.force).all() and np.isfinite(load.rate).all()):
+                raise ValueError("pad load is not finite")
         stamp = frame.stamp if t is None else float(t)
 
         status, msgs = STATUS_OK, []
@@ -261,9 +283,11 @@ class StreamingDetector(ABC):
             if not np.isfinite(d_eff).all():  # float32 overflow of two huge efforts
                 eff, d_eff = None, np.zeros(len(self.joint_names), np.float32)
 
-        p = np.asarray(self._probabilities(le, valid, eff, d_eff), dtype=np.float32)
+        p = np.asarray(self._probabilities(le, valid, eff, d_eff, load), dtype=np.float32)
         self._prev_effort = eff
         p = np.where(valid, p, np.float32(0.0))
+        if load is not None:
+            p = np.where(load.recent, p, np.float32(0.0))  # contact gating
         p_grasp = float(p[valid].max()) if valid.any() else 0.0
 
         if self._warmup_left > 0:
@@ -275,7 +299,8 @@ class StreamingDetector(ABC):
             slip = False
         else:
             slip = self.hysteresis.update(p_grasp, stamp)
-        if not valid.all() or eff is None or frame.continuity == CONTINUITY_INVALID:
+        no_load = load is None and self.uses_load
+        if not valid.all() or eff is None or no_load or frame.continuity == CONTINUITY_INVALID:
             if status == STATUS_OK:
                 status = STATUS_DEGRADED
             if not valid.all():
@@ -283,6 +308,8 @@ class StreamingDetector(ABC):
                 msgs.append(f"invalid channels ignored: {', '.join(bad)}")
             if eff is None:
                 msgs.append("no valid joint effort")
+            if no_load:
+                msgs.append("no PzR pad loads (contact gating off)")
         onset = self.hysteresis.onset if slip else None
         return SlipDecision(
             stamp=stamp,
@@ -298,11 +325,16 @@ class StreamingDetector(ABC):
             detector=self.name,
         )
 
-    def run(self, frames: Sequence[FeatureFrame], efforts: np.ndarray | None = None) -> list[SlipDecision]:
-        """Step through ``frames`` in order; ``efforts`` shape (F, J) or None."""
+    def run(
+        self,
+        frames: Sequence[FeatureFrame],
+        efforts: np.ndarray | None = None,
+        loads: Sequence[PadLoad | None] | None = None,
+    ) -> list[SlipDecision]:
+        """Step through ``frames`` in order; ``efforts`` shape (F, J) or None; ``loads`` one per frame or None."""
         out = []
         for k, f in enumerate(frames):
-            out.append(self.step(f, None if efforts is None else efforts[k]))
+            out.append(self.step(f, None if efforts is None else efforts[k], None, None if loads is None else loads[k]))
         return out
 
 

@@ -45,7 +45,8 @@ def make_detector(
 def run_detector(det: StreamingDetector, fs: FrameSet) -> list[SlipDecision]:
     """Decisions of ``det`` over one trial, from a fresh state."""
     det.reset()
-    return [det.step(f, fs.effort[k]) for k, f in enumerate(fs.frames)]
+    loads = fs.pad_loads()
+    return [det.step(f, fs.effort[k], None, loads[k]) for k, f in enumerate(fs.frames)]
 
 
 def evaluate(
@@ -58,7 +59,10 @@ def evaluate(
         all_dec.append(dec)
         tr = fs.trial
         flags = np.array([d.slip for d in dec], bool)
-        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario, t_start=tr.score_start))
+        prob = np.array([d.probability for d in dec], float).reshape(len(dec), len(det.channel_names))
+        scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario, t_start=tr.score_start,
+                                  pad_probability=prob, on_threshold=det.decision_config.on_threshold,
+                                  pad_names=det.channel_names, pad_truth=tr.slip_speed, pad_truth_t=tr.truth_t))
     rep = aggregate(scores, det.name)
     ct = np.array([d.compute_time_ms for dd in all_dec for d in dd])
     rep["compute_ms_per_frame"] = {"median": float(np.median(ct)), "p99": float(np.percentile(ct, 99))} if ct.size else {}
@@ -72,8 +76,9 @@ def baseline_probabilities(feature_config: FeatureConfig, params: BaselineParams
     for fs in sets:
         det.reset()
         p = []
+        loads = fs.pad_loads()
         for k, f in enumerate(fs.frames):
-            p.append(float(det.step(f, fs.effort[k]).probability.max()))
+            p.append(float(det.step(f, fs.effort[k], None, loads[k]).probability.max()))
         out.append(np.array(p))
     return out
 

@@ -2,14 +2,19 @@
 
 Input of one step (one feature frame), in this order:
 ``log_energy`` (C x B, row-major) | joint effort (J) [N m] | effort change since the
-previous frame (J) [N m], normalized with the training mean and standard deviation.
+previous frame (J) [N m] | (version 2 models) the pad loads, C x 3 row-major
+(:data:`rsc_sensing.pad_load.LOAD_FEATURES`: log(1 + normal force / 1 N),
+asinh(force rate / 10 N/s), recent contact) and 1 if a PzR frame was paired (else 0, the
+loads then read their training mean); all normalized with the training mean and
+standard deviation.
 Output: C logits (per-pad slip). The hidden state is kept between steps; one frame is
 processed at a time, causally.
 
 Model file (``torch.save`` of a plain dict, loaded with ``weights_only=True``)::
 
-    {"format": "rsc-slip-gru", "version": 1,
+    {"format": "rsc-slip-gru", "version": 2,
      "metadata": {"feature_config": {...}, "channel_names": [...], "joint_names": [...],
+                  "pad_load": {"features": [...], "lag": PZR_LAG} (version 2; absent in 1),
                   "architecture": {"input_size", "hidden_size", "num_layers", "output_size"},
                   "decision": {...}, "training": {...}},
      "state_dict": {...}}
@@ -28,11 +33,15 @@ import torch
 from torch import nn
 
 from rsc_description.paths import shipped_path
+from rsc_sensing.pad_load import LOAD_FEATURES, PadLoad
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
+from rsc_slip_detector.pairing import PZR_LAG
 
 FORMAT = "rsc-slip-gru"
-VERSION = 1
+VERSION = 2
+#: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads).
+VERSIONS = (1, 2)
 MAX_MODEL_BYTES = 1_000_000
 
 
@@ -40,8 +49,9 @@ class ModelError(ValueError):
     """A model file is missing, unreadable, or does not match what is expected."""
 
 
-def input_size(num_channels: int, num_bands: int, num_joints: int) -> int:
-    return num_channels * num_bands + 2 * num_joints
+def input_size(num_channels: int, num_bands: int, num_joints: int, pad_load: bool = False) -> int:
+    extra = num_channels * len(LOAD_FEATURES) + 1 if pad_load else 0
+    return num_channels * num_bands + 2 * num_joints + extra
 
 
 class SlipGRUNet(nn.Module):
@@ -71,12 +81,20 @@ class SlipGRUNet(nn.Module):
         return self.head(y), h
 
 
-def assemble_inputs(log_energy: np.ndarray, effort: np.ndarray, d_effort: np.ndarray) -> np.ndarray:
-    """Stack the inputs of a sequence: (T, C, B), (T, J), (T, J) -> (T, C*B + 2J) float32."""
+def assemble_inputs(
+    log_energy: np.ndarray,
+    effort: np.ndarray,
+    d_effort: np.ndarray,
+    load: np.ndarray | None = None,
+    load_valid: np.ndarray | None = None,
+) -> np.ndarray:
+    """Stack the inputs of a sequence: (T, C, B), (T, J), (T, J)[, (T, C, 3), (T,)] -> (T, input_size) float32."""
     le = np.asarray(log_energy, dtype=np.float32)
-    return np.concatenate(
-        [le.reshape(le.shape[0], -1), np.asarray(effort, np.float32), np.asarray(d_effort, np.float32)], axis=1
-    )
+    parts = [le.reshape(le.shape[0], -1), np.asarray(effort, np.float32), np.asarray(d_effort, np.float32)]
+    if load is not None:
+        ld = np.asarray(load, dtype=np.float32)
+        parts += [ld.reshape(ld.shape[0], -1), np.asarray(load_valid, np.float32).reshape(-1, 1)]
+    return np.concatenate(parts, axis=1)
 
 
 def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, DecisionConfig]:
@@ -94,12 +112,18 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
         raise ModelError(
             f"model file {path}: {len(channels)} channel names for {fcfg.num_channels} feature channels"
         )
-    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints))
+    pad_load = meta.get("pad_load") is not None
+    if pad_load and list(meta["pad_load"].get("features", [])) != list(LOAD_FEATURES):
+        raise ModelError(
+            f"model file {path}: pad-load features {meta['pad_load'].get('features')} differ from {list(LOAD_FEATURES)}"
+        )
+    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load)
     if arch["input_size"] != expect_in or arch["output_size"] != fcfg.num_channels:
+        loads = f" + {fcfg.num_channels} x {len(LOAD_FEATURES)} pad loads + 1" if pad_load else ""
         raise ModelError(
             f"model file {path}: architecture {arch} does not match the feature layout "
-            f"(input {expect_in} = {fcfg.num_channels} ch x {fcfg.num_bands} bands + 2 x {len(joints)} joints, "
-            f"output {fcfg.num_channels})"
+            f"(input {expect_in} = {fcfg.num_channels} ch x {fcfg.num_bands} bands + 2 x {len(joints)} joints"
+            f"{loads}, output {fcfg.num_channels})"
         )
     return fcfg, arch, dec
 
@@ -124,9 +148,15 @@ class GruSlipDetector(StreamingDetector):
         torch.set_num_threads(1)
         self.net = net.eval()
         self.metadata = metadata
+        self.uses_load = metadata.get("pad_load") is not None
         # Effort fed when no joint state is known: the training mean (normalizes to 0).
         n_le = fcfg.num_channels * fcfg.num_bands
         self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
+        # Pad loads fed when no PzR frame is paired: their training mean, and "not paired".
+        self._load_at = n_le + 2 * len(self.joint_names)
+        self._neutral_load = net.in_mean[self._load_at :].clone()
+        if self.uses_load:
+            self._neutral_load[-1] = 0.0
         self._x = torch.zeros(1, net.gru.input_size)
         # One GRUCell per layer sharing the GRU's weights: the same recurrence as
         # nn.GRU, one step at a time, at a fraction of nn.GRU's per-call overhead.
@@ -172,8 +202,10 @@ class GruSlipDetector(StreamingDetector):
             raise ModelError(f"model file {path} is corrupt or not a torch file ({type(exc).__name__}: {first})") from exc
         if not isinstance(blob, dict) or blob.get("format") != FORMAT:
             raise ModelError(f"model file {path} is not an {FORMAT!r} model")
-        if blob.get("version") != VERSION:
-            raise ModelError(f"model file {path} has format version {blob.get('version')!r}, expected {VERSION}")
+        if blob.get("version") not in VERSIONS:
+            raise ModelError(f"model file {path} has format version {blob.get('version')!r}, expected one of {VERSIONS}")
+        if (blob.get("version") == 1) != (not (blob.get("metadata") or {}).get("pad_load")):
+            raise ModelError(f"model file {path}: version {blob.get('version')} and its pad_load metadata disagree")
         meta = blob.get("metadata")
         fcfg, arch, _dec = _check_metadata(meta, path)
         if expect_config is not None and expect_config != fcfg:
@@ -201,7 +233,12 @@ class GruSlipDetector(StreamingDetector):
 
     @torch.inference_mode()
     def _probabilities(
-        self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None, d_effort: np.ndarray
+        self,
+        log_energy: np.ndarray,
+        valid: np.ndarray,
+        effort: np.ndarray | None,
+        d_effort: np.ndarray,
+        load: PadLoad | None,
     ) -> np.ndarray:
         fcfg = self.feature_config
         n_le = fcfg.num_channels * fcfg.num_bands
@@ -214,7 +251,13 @@ class GruSlipDetector(StreamingDetector):
         x[:n_le] = le
         nj = len(self.joint_names)
         x[n_le : n_le + nj] = torch.from_numpy(effort if effort is not None else self._neutral_effort)
-        x[n_le + nj :] = torch.from_numpy(np.asarray(d_effort, np.float32))
+        x[n_le + nj : self._load_at] = torch.from_numpy(np.asarray(d_effort, np.float32))
+        if self.uses_load:
+            if load is None:
+                x[self._load_at :] = self._neutral_load
+            else:
+                x[self._load_at : -1] = torch.from_numpy(load.features().reshape(-1))
+                x[-1] = 1.0
         if self._h is None:
             self._h = [torch.zeros(1, c.hidden_size) for c in self._cells]
         inp = (self._x - self.net.in_mean) / self.net.in_std
@@ -237,8 +280,9 @@ def save_model(
     joint_names: Sequence[str],
     decision: DecisionConfig,
     training: dict,
+    pad_load: bool = True,
 ) -> str:
-    """Write a model file; return the sha256 of its bytes."""
+    """Write a model file (version 2 with ``pad_load``, else 1); return the sha256 of its bytes."""
     arch = {
         "input_size": net.gru.input_size,
         "hidden_size": net.gru.hidden_size,
@@ -259,10 +303,12 @@ def save_model(
         },
         "training": training,
     }
+    if pad_load:
+        meta["pad_load"] = {"features": list(LOAD_FEATURES), "lag": PZR_LAG}
     _check_metadata(meta, Path(path))
     buf = io.BytesIO()
     state = {k: v.detach().clone().contiguous() for k, v in net.state_dict().items()}
-    torch.save({"format": FORMAT, "version": VERSION, "metadata": meta, "state_dict": state}, buf)
+    torch.save({"format": FORMAT, "version": VERSION if pad_load else 1, "metadata": meta, "state_dict": state}, buf)
     data = buf.getvalue()
     try:  # the file must load the way GruSlipDetector.load reads it (plain types only)
         torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)

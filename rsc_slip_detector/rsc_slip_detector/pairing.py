@@ -19,6 +19,12 @@ The policy (the same in training, offline replay and the live node):
 
 So the decision of every frame depends on stamps only, never on which of the two streams
 DDS delivered first, unless a joint state is later than the budget, which is counted.
+
+**Pad loads (PzR frames, 100 Hz).** A frame stamped ``t`` reads the pad loads of the newest
+PzR frame stamped at or before ``t - PZR_LAG`` (none if that one is older than
+``PZR_MAX_AGE``). ``PZR_LAG`` is one PzR period: the PzR frame that makes this pairing final
+is stamped at or before ``t`` itself, so it is already there when the frame is decided
+(the node does not wait for PzR; a frame decided before it is counted ``pzr late``).
 The generic policy (and its buffer and pairer) is :mod:`rsc_common.pairing`; this module
 adds the joint-name ordering of efforts and the lag. ROS-free.
 """
@@ -32,10 +38,15 @@ import numpy as np
 from rsc_common.pairing import STAMP_TOLERANCE, FramePairer, Paired, StampedBuffer
 from rsc_description.hand import JOINT_NAMES
 
-__all__ = ["EFFORT_LAG", "EffortBuffer", "EffortPairer", "FramePairer", "Paired", "latest_at_or_before"]
+__all__ = ["EFFORT_LAG", "PZR_LAG", "PZR_MAX_AGE", "EffortBuffer", "EffortPairer", "FramePairer", "PadLoadStream",
+           "Paired", "latest_at_or_before"]
 
 #: [s] lag of the effort behind the frame it is paired with (see the module docstring).
 EFFORT_LAG = 0.0
+#: [s] lag of the pad loads (PzR frame) behind the frame: one period of the 100 Hz PzR stream.
+PZR_LAG = 0.01
+#: [s] a PzR frame older than this before ``t - PZR_LAG`` gives no pad loads.
+PZR_MAX_AGE = 0.05
 
 
 def latest_at_or_before(t_src: np.ndarray, values: np.ndarray, t: np.ndarray, lag: float = EFFORT_LAG) -> np.ndarray:
@@ -112,3 +123,52 @@ class EffortPairer(FramePairer):
         """Store a joint state; (stored?, frames released by it)."""
         ok = self.values.add(names, effort, stamp)
         return ok, (self.release() if ok and len(self) else [])
+
+
+class PadLoadStream:
+    """The pad-load side of the pairing: PzR frames in, the :class:`PadLoad` of a frame out.
+
+    Holds a :class:`rsc_sensing.pad_load.PadLoadTracker` and the loads by stamp
+    (``PZR_LAG``, ``PZR_MAX_AGE``). The node and the offline replay feed it the same PzR
+    frames (stamps already validated, in order) and read the same loads.
+    """
+
+    def __init__(self, pad_names: Sequence[str], rows: int, cols: int, pitch: float, maxlen: int = 512) -> None:
+        from rsc_sensing.pad_load import PadLoadTracker
+
+        self.pad_names = tuple(pad_names)
+        self.rows, self.cols, self.pitch = int(rows), int(cols), float(pitch)
+        self.tracker = PadLoadTracker(len(self.pad_names))
+        self.buffer: StampedBuffer = StampedBuffer(PZR_MAX_AGE, PZR_LAG, maxlen)
+
+    def reset(self) -> None:
+        """A restarted PzR stream: forget contacts and loads."""
+        self.tracker.reset()
+        self.buffer = StampedBuffer(PZR_MAX_AGE, PZR_LAG, self.buffer.maxlen)
+
+    def add(self, stamp: float, pads: Sequence[object]) -> dict[str, str]:
+        """One PzR frame (``rsc_msgs/TaxelPad``-like pads); returns the pads ignored, with reasons.
+
+        A pad missing or ignored keeps its last load and is not gated out.
+        """
+        from rsc_sensing.pad_load import read_pads
+
+        accepted, rejected = read_pads(pads, self.pad_names, self.rows, self.cols, self.pitch)
+        pressures = np.zeros((len(self.pad_names), self.rows * self.cols))
+        known = np.zeros(len(self.pad_names), bool)
+        for i, name in enumerate(self.pad_names):
+            if name in accepted:
+                pressures[i], known[i] = accepted[name], True
+        load = self.tracker.update(float(stamp), pressures, self.pitch, known)
+        if not self.buffer.put(float(stamp), load):
+            self.reset()  # a restart the buffer refused (stamp at or before the newest): start again
+            self.buffer.put(float(stamp), self.tracker.update(float(stamp), pressures, self.pitch, known))
+        return rejected
+
+    def at(self, t: float):
+        """The PadLoad a frame stamped ``t`` reads (None: no PzR frame young enough)."""
+        return self.buffer.at(t)
+
+    def covers(self, t: float) -> bool:
+        """True if that pairing is final (a PzR frame stamped after ``t - PZR_LAG`` is here)."""
+        return len(self.buffer) > 0 and self.buffer.covers(t)

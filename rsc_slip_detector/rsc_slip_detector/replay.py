@@ -1,7 +1,8 @@
 """``./rsc replay BAG``: a recorded bag through the real nodes (or the cores) and its score.
 
 ROS mode starts the real ``pze_stream`` and ``slip_detector`` executables (resolved as
-``ros2 run`` does), plays the bag's ``tactile/pze/raw`` and ``joint_states`` into them
+``ros2 run`` does), plays the bag's ``tactile/pze/raw``, ``joint_states`` and
+``tactile/pzr/frames`` into them
 (serialized bytes as recorded, RELIABLE QoS overrides with deep queues), collects
 ``slip/state`` and scores it against the bag's ``bench/state`` ground truth.
 ``--fast`` (default) paces the player on the echo: after each PzE chunk it waits for
@@ -30,11 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
+from rsc_description.hand import default_hand
 from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
 from rsc_slip_detector.metrics import aggregate, intervals, score_trial
-from rsc_slip_detector.pairing import EffortBuffer, EffortPairer
+from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream
 
 RAW, JOINTS, BENCH, SLIP, FEATURES = "tactile/pze/raw", "joint_states", "bench/state", "slip/state", "tactile/pze/features"
+PZR = "tactile/pzr/frames"
 #: [s] after the first ground-truth sample: grasp closing, not scored (see metrics.py).
 SCORE_START = 0.2
 
@@ -44,7 +47,7 @@ class BagData:
     """The messages of a bag that replay needs (decoded) plus the raw bytes to publish."""
 
     path: Path
-    # (kind, stamp [s], raw CDR bytes, decoded message), in bag order, kind in {"pze", "joints"}
+    # (kind, stamp [s], raw CDR bytes, decoded message), in bag order, kind in {"pze", "joints", "pzr"}
     stream: list[tuple[str, float, bytes, object]] = field(default_factory=list)
     truth_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     truth_slip: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
@@ -54,7 +57,7 @@ class BagData:
 
 def _topic_kind(topic: str) -> str | None:
     t = topic.lstrip("/")
-    for name, kind in ((RAW, "pze"), (JOINTS, "joints"), (BENCH, "bench")):
+    for name, kind in ((RAW, "pze"), (JOINTS, "joints"), (BENCH, "bench"), (PZR, "pzr")):
         if t == name or t.endswith("/" + name):
             return kind
     return None
@@ -121,15 +124,20 @@ def offline_decisions(data: BagData, detector) -> list[tuple[int, bool, float]]:
     # frame waits for the joint state that makes its pairing final, as the node does when
     # its joint states are not later than effort_wait.
     pairer = EffortPairer(EffortBuffer(detector.joint_names, 0.1), budget=1.0, clock=lambda: 0.0)
+    pad = default_hand().pad
+    loads = PadLoadStream(detector.channel_names, pad.rows, pad.cols, pad.pitch)
     detector.reset()
     out = []
 
     def decide(ready: list) -> None:
         for p in ready:
-            d = detector.step(p.frame, p.effort, p.stamp)
+            d = detector.step(p.frame, p.effort, p.stamp, loads.at(p.stamp))
             out.append((_ns(p.stamp), bool(d.slip), float(d.probability.max())))
 
     for kind, stamp, _raw, msg in data.stream:
+        if kind == "pzr":
+            loads.add(stamp, msg.pads)  # the node's stamp_to_sec of the same stamp
+            continue
         if kind == "joints":
             decide(pairer.add_joint_state(list(msg.name), list(msg.effort), stamp)[1])
             continue
@@ -182,7 +190,7 @@ class ReplaySession:
         from sensor_msgs.msg import JointState
 
         from rsc_common.testing import start_node, wait_for
-        from rsc_msgs.msg import PzeChunk, SlipState
+        from rsc_msgs.msg import PzeChunk, PzrFrame, SlipState
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -196,7 +204,7 @@ class ReplaySession:
                        "-p", f"band_edges_hz:={list(config.band_edges_hz)}"]
         # effort_wait 1 s: a replay reproduces the decisions, so a frame waits for the joint
         # state after it also when the player or the machine stalls past the live 10 ms.
-        det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"),
+        det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"), *overrides(PZR, "subscription"),
                     "-p", f"detector:={self.detector_kind}", "-p", "effort_wait:=1.0", *self.extra_args]
         log_dir = self.log_dir
         if log_dir:
@@ -209,6 +217,7 @@ class ReplaySession:
         self.got: list = []
         self.raw_pub = self.node.create_publisher(PzeChunk, RAW, qos)
         self.js_pub = self.node.create_publisher(JointState, JOINTS, qos)
+        self.pzr_pub = self.node.create_publisher(PzrFrame, PZR, qos)
         self.node.create_subscription(SlipState, SLIP, self.got.append, qos)
         try:
             self.procs.append(start_node("rsc_sensing", "pze_stream", stream_args,
@@ -216,7 +225,8 @@ class ReplaySession:
             self.procs.append(start_node("rsc_slip_detector", "slip_detector", det_args,
                                          log_path=log_dir / "slip_detector.log" if log_dir else None))
             ok = wait_for(lambda: self.raw_pub.get_subscription_count() > 0 and self.js_pub.get_subscription_count() > 0
-                          and self.node.count_publishers(SLIP) > 0, self.timeout, self.spin)
+                          and self.pzr_pub.get_subscription_count() > 0 and self.node.count_publishers(SLIP) > 0,
+                          self.timeout, self.spin)
             self.alive()
             if not ok:
                 raise RuntimeError("the nodes did not connect in time")
@@ -315,7 +325,7 @@ class ReplaySession:
                 if len(got) < need and not wait_for(lambda n=need: len(got) >= n, self.timeout, self.spin):
                     info["timeouts"] += 1
                     self.alive()
-            (self.raw_pub if kind == "pze" else self.js_pub).publish(raw)
+            {"pze": self.raw_pub, "joints": self.js_pub, "pzr": self.pzr_pub}[kind].publish(raw)
             expected += n_frames
             sent.append(expected)
             self.ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player

@@ -77,6 +77,20 @@ def sim_trial(scenario: str, seed: int, duration: float | None = None, randomize
     return trial_from_record(rec, overrides)
 
 
+def generated_trial(split: str, seed: int) -> Trial:
+    """A whole trial drawn by :func:`rsc_slip_detector.generator.draw` for ``split``, simulated
+    (upstream torques only) and labelled; its drawn factors are in ``info["factors"]``."""
+    from rsc_sim_bridge.sim import run_trial
+    from rsc_slip_detector.generator import draw
+
+    d = draw(seed, split)
+    rec = run_trial(d.scenario, seed=seed, duration=d.duration, overrides=d.overrides)
+    trial = trial_from_record(rec, d.overrides)
+    trial.scenario = d.family
+    trial.info["factors"] = dict(d.factors)
+    return trial
+
+
 def trial_from_record(rec, overrides: dict | None = None) -> Trial:
     """A :class:`Trial` from a ``rsc_sim_bridge.sim.TrialRecord``."""
     pze = np.asarray(rec.pze)
@@ -96,4 +110,6 @@ def trial_from_record(rec, overrides: dict | None = None) -> Trial:
         first_sample_index=round(float(pze_t[0]) * rate),
         score_start=SCORE_START,
         info={"variables": dict(getattr(rec, "variables", {}) or {}), "overrides": overrides or {}},
+        pzr_t=np.asarray(rec.pzr_t, dtype=float),
+        pzr=np.asarray(rec.pzr, dtype=np.float32).reshape(len(rec.pzr_t), np.asarray(rec.pzr).shape[1], -1),
     )

@@ -1,4 +1,4 @@
-"""Node ``slip_detector``: PzE feature frames + joint efforts in, slip state out.
+"""Node ``slip_detector``: PzE feature frames + joint efforts + PzR pad loads in, slip state out.
 
 Thin wrapper of the streaming detectors (:mod:`rsc_slip_detector.gru`,
 :mod:`rsc_slip_detector.baseline`): one ``rsc_msgs/SlipState`` per ``PzeFeatures``
@@ -7,8 +7,11 @@ frame, stamped with the frame's sensor stamp. Frames and joint states are paired
 frame is the newest joint state stamped at or before it, and a frame waits (at most
 ``effort_wait`` of wall time) until a later joint state proves that pairing final, so a
 decision never depends on which stream DDS delivered first. A frame decided without that
-proof says so in its status. A missing, corrupt or mismatched model file stops the node at
-start (exit code 2, reason on stderr).
+proof says so in its status. PzR frames (``tactile/pzr/frames``) give each pad's contact
+state and normal load (:mod:`rsc_sensing.pad_load`); a frame reads those of the newest PzR
+frame stamped at or before ``t - PZR_LAG``: pads that touch nothing are gated out, and the
+GRU reads the loads. A missing, corrupt or mismatched model file stops the node at start
+(exit code 2, reason on stderr).
 
 Input validation (rsc_common.validation), at the top of each callback. A feature frame is
 dropped, with a throttled warning per field that names the field and the value, when its
@@ -20,7 +23,10 @@ its continuity code is unknown, a log energy is non-finite or outside
 are mapped by name to the detector's pads, whatever their order in the message). A joint
 state is skipped when its stamp is invalid, a configured joint is missing or duplicated,
 or an effort is non-finite or beyond ``EFFORT_BOUND_FACTOR`` times the joint's torque
-limit. The model state is never fed a non-finite value.
+limit. A PzR frame is dropped when its stamp is invalid or not after the previous one's; a
+pad in it with an unknown or duplicated name, the wrong size or pitch or a non-finite
+pressure is ignored (that pad keeps its last load and is not gated out). The model state is
+never fed a non-finite value.
 """
 
 from __future__ import annotations
@@ -56,7 +62,7 @@ from rsc_common.validation import (
 )
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
-from rsc_msgs.msg import PzeFeatures, SlipState
+from rsc_msgs.msg import PzeFeatures, PzrFrame, SlipState
 from rsc_sensing.pze_features import (
     CONTINUITY_CODES,
     CONTINUITY_GAP,
@@ -75,7 +81,7 @@ from rsc_slip_detector.detector import (
     StreamingDetector,
 )
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
-from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, Paired
+from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream, Paired
 
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
@@ -239,12 +245,16 @@ class SlipDetectorNode(Node):
         self.pairer = EffortPairer(
             self.efforts, self.params["effort_wait"], lambda: steady.now().nanoseconds * 1e-9
         )
-        self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0, "late_efforts": 0}
+        self.counters = {"frames": 0, "skipped_frames": 0, "skipped_joint_states": 0, "resets": 0, "late_efforts": 0,
+                         "pzr_frames": 0, "skipped_pzr_frames": 0, "late_pzr": 0}
+        hand = default_hand()
+        self.pad_loads = PadLoadStream(PAD_NAMES, hand.pad.rows, hand.pad.cols, hand.pad.pitch)
+        self._pzr_stamps = StampOrder("header.stamp", self.params["restart_after"])
         #: Each warning kind (one per refused field, "invalid_<field>"), for tests and status.
         self.counts: Counter[str] = Counter()
         self._frame_stamps = StampOrder("header.stamp", self.params["restart_after"])
         self._channels: NameMap | None = None
-        limits = default_hand().joint_limits()
+        limits = hand.joint_limits()
         self._joint_check = JointStateCheck(
             JOINT_NAMES, effort_bound=[EFFORT_BOUND_FACTOR * limits[n][2] for n in JOINT_NAMES], need=("effort",)
         )
@@ -259,10 +269,13 @@ class SlipDetectorNode(Node):
         self.create_subscription(
             PzeFeatures, "tactile/pze/features", self.on_features, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
+        self.create_subscription(
+            PzrFrame, "tactile/pzr/frames", self.on_pzr, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
+        )
         # Frames held for their effort are released by the joint state that makes their
         # pairing final, or by this timer once they waited effort_wait (steady wall time).
         self._expiry = self.create_timer(max(self.params["effort_wait"], 1e-3), self._expire, clock=steady)
-        self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states"], self._warn)
+        self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states", "tactile/pzr/frames"], self._warn)
 
     @staticmethod
     def _decision(values: dict[str, Any]) -> DecisionConfig:
@@ -283,6 +296,7 @@ class SlipDetectorNode(Node):
         self.efforts.max_age = float(merged["effort_max_age"])
         self.pairer.budget = float(merged["effort_wait"])
         self._frame_stamps.restart_after = float(merged["restart_after"])
+        self._pzr_stamps.restart_after = float(merged["restart_after"])
         return None
 
     def on_joints(self, msg: JointState) -> None:
@@ -306,6 +320,25 @@ class SlipDetectorNode(Node):
             )
         for p in ready:
             self._decide(p)
+
+    def on_pzr(self, msg: PzrFrame) -> None:
+        """A PzR frame: the pad loads at its stamp (pads in PAD_NAMES order)."""
+        t = stamp_to_sec(msg.header.stamp)
+        self.diag.health.received("tactile/pzr/frames", t)
+        why = self._pzr_stamps.check(msg.header.stamp)
+        if why is not None:
+            self.counters["skipped_pzr_frames"] += 1
+            self._warn(f"invalid_pzr_{why.field}", f"PzR frame skipped ({self.counters['skipped_pzr_frames']} so far): {why}")
+            return
+        self._pzr_stamps.accept(msg.header.stamp)
+        if self._pzr_stamps.restarted is not None:
+            self._warn("pzr_stamp_restart", f"PzR {self._pzr_stamps.restarted}; pad loads restart")
+            self.pad_loads.reset()
+        rejected = self.pad_loads.add(t, msg.pads)
+        if rejected:
+            name = next(iter(rejected))
+            self._warn("pzr_pads", f"{len(rejected)} PzR pad(s) ignored, e.g. {name}: {rejected[name]}")
+        self.counters["pzr_frames"] += 1
 
     def _expire(self) -> None:
         if len(self.pairer) and self.pairer.oldest_wait() >= self.pairer.budget:
@@ -395,8 +428,10 @@ class SlipDetectorNode(Node):
     def _decide(self, paired: Paired) -> None:
         frame, msg = paired.frame
         assert self.detector is not None
+        load = self.pad_loads.at(frame.stamp)
+        pzr_late = load is not None and not self.pad_loads.covers(frame.stamp)
         try:
-            decision = self.detector.step(frame, paired.effort, frame.stamp)
+            decision = self.detector.step(frame, paired.effort, frame.stamp, load)
             out = decision_to_msg(decision, msg.header.stamp, msg.header.frame_id, list(self.detector.channel_names))
         except ValueError as exc:  # validated input never gets here; a callback must not raise
             self.counters["skipped_frames"] += 1
@@ -413,6 +448,9 @@ class SlipDetectorNode(Node):
                 decision.status = STATUS_DEGRADED
             decision.status_message = "; ".join(m for m in (decision.status_message, note) if m)
             self._warn("late", f"{self.counters['late_efforts']} frames so far decided without a final effort: {note}")
+        if pzr_late:
+            # Decided before the PzR frame that would make its pad-load pairing final.
+            self.counters["late_pzr"] += 1
         if decision.status == STATUS_INPUT_RESET:
             self.counters["resets"] += 1
             text = f"slip detector state reset ({self.counters['resets']} so far): {decision.status_message}"

@@ -38,11 +38,20 @@ class TrainConfig:
     weight_decay: float = 1e-4
     pos_weight: float = 1.5
     gain_jitter: float = 0.3  # [log10 units] per-trial, per-channel feature offset (sensor gain)
+    pzr_dropout: float = 0.1  # share of training trials fed without pad loads (a PzR stream that is down)
     seed: int = 0
 
 
 def _xy(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
-    return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort), fs.labels.astype(np.float32)
+    load, valid = fs.load_features()
+    return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
+
+
+def gate(p: np.ndarray, fs: FrameSet) -> np.ndarray:
+    """Contact gating of per-pad probabilities (F, C), as :class:`StreamingDetector` does it."""
+    load, valid = fs.load_features()
+    recent = load[:, :, 2] > 0.5
+    return np.where(valid[:, None] & ~recent, 0.0, p)
 
 
 def _weight(fs: FrameSet) -> np.ndarray:
@@ -69,8 +78,11 @@ def train_gru(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     c, b = feature_config.num_channels, feature_config.num_bands
-    net = SlipGRUNet(input_size(c, b, num_joints), cfg.hidden_size, cfg.num_layers, c)
+    net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True), cfg.hidden_size, cfg.num_layers, c)
     mean, std = normalization(train_sets)
+    load_at = c * b + 2 * num_joints
+    neutral_load = mean[load_at:].copy()
+    neutral_load[-1] = 0.0  # what GruSlipDetector feeds when no PzR frame is paired
     net.in_mean.copy_(torch.from_numpy(mean))
     net.in_std.copy_(torch.from_numpy(std))
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
@@ -95,6 +107,8 @@ def train_gru(
             mb = np.zeros((len(batch), t_max, 1), np.float32)
             for k, (x, y, w) in enumerate(batch):
                 xb[k, : len(x)] = x
+                if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this trial
+                    xb[k, : len(x), load_at:] = neutral_load
                 # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
                 xb[k, : len(x), :n_le] += np.repeat(rng.normal(0, cfg.gain_jitter, c), b)[None, :].astype(np.float32)
                 yb[k, : len(y)] = y
@@ -149,11 +163,11 @@ def sequence_probabilities(net: SlipGRUNet, fs: FrameSet) -> np.ndarray:
     """Per-frame, per-channel probabilities (F, C) of a whole trial in one forward pass.
 
     Equal (to float rounding) to streaming the frames one by one through the detector
-    when every channel is valid; used to tune thresholds fast.
+    when every channel is valid (contact gating included); used to tune thresholds fast.
     """
     x, _ = _xy(fs)
     logits, _ = net(torch.from_numpy(x)[None])
-    return torch.sigmoid(logits[0]).numpy()
+    return gate(torch.sigmoid(logits[0]).numpy(), fs)
 
 
 def decide(p_grasp: np.ndarray, stamp: np.ndarray, dec: DecisionConfig) -> np.ndarray:

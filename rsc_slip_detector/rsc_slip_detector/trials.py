@@ -1,10 +1,11 @@
 """Labelled trials: the common form of simulator runs, bags and synthetic signals.
 
-A :class:`Trial` holds the raw PzE stream, the joint efforts and the per-pad true slip
-speed, each with its own sensor-time axis. :func:`frame_dataset` turns it into what the
-detectors consume and are scored on: one feature frame per hop, the effort at each frame
-(latest joint sample at or before the frame stamp) and per-channel labels (pad slip
-speed > 1 mm/s at the frame stamp). ROS-free.
+A :class:`Trial` holds the raw PzE stream, the joint efforts, the PzR frames and the
+per-pad true slip speed, each with its own sensor-time axis. :func:`frame_dataset` turns it
+into what the detectors consume and are scored on: one feature frame per hop, the effort at
+each frame (latest joint sample at or before the frame stamp), the pad loads at each frame
+(:mod:`rsc_sensing.pad_load` of the newest PzR frame at or before the stamp minus
+``PZR_LAG``) and per-channel labels (pad slip speed > 1 mm/s at the frame stamp). ROS-free.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
-from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES, PadGeometry
+from rsc_sensing.pad_load import PadLoad, track
 from rsc_sensing.pze_features import FeatureConfig, FeatureFrame, PzeFeatureExtractor
-from rsc_slip_detector.pairing import EFFORT_LAG, latest_at_or_before
+from rsc_slip_detector.pairing import EFFORT_LAG, PZR_LAG, PZR_MAX_AGE, latest_at_or_before
 
 #: [m/s] slip speed above which a pad slips (DESIGN.md).
 SLIP_SPEED_THRESHOLD = 1e-3
@@ -48,6 +50,12 @@ class Trial:
     first_sample_index : int
     score_start : float
         [s] sensor time from which detections are scored and trained on.
+    pzr_t : ndarray, shape (M,), optional
+        [s] stamps of the PzR frames (None: the recording has none).
+    pzr : ndarray, shape (M, C, N), optional
+        [kPa] taxel pressures of each pad, row-major.
+    pzr_pitch : float
+        [m] taxel pitch of the pads.
     """
 
     pze: np.ndarray
@@ -62,6 +70,9 @@ class Trial:
     first_sample_index: int = 0
     score_start: float = 0.0  # [s] scoring and training loss start here (see metrics)
     info: dict = field(default_factory=dict)
+    pzr_t: np.ndarray | None = None
+    pzr: np.ndarray | None = None
+    pzr_pitch: float = PadGeometry().pitch
 
     @property
     def duration(self) -> float:
@@ -89,6 +100,25 @@ class FrameSet:
     d_effort: np.ndarray  # (F, J) float32
     labels: np.ndarray  # (F, C) bool, per-pad truth at the frame stamp
     trial: Trial
+    loads: list[PadLoad] | None = None  # one per PzR frame of the trial (rsc_sensing.pad_load.track)
+    load_index: np.ndarray | None = None  # (F,) int: the PzR frame paired with each frame, -1 = none
+
+    def pad_loads(self) -> list[PadLoad | None]:
+        """The :class:`PadLoad` each frame is paired with, as the detector's ``step`` takes it."""
+        if self.loads is None or self.load_index is None:
+            return [None] * len(self.frames)
+        return [self.loads[i] if i >= 0 else None for i in self.load_index]
+
+    def load_features(self) -> tuple[np.ndarray, np.ndarray]:
+        """(F, C, 3) float32 :meth:`PadLoad.features` per frame (0 where none) and validity (F,)."""
+        c = self.log_energy.shape[1]
+        feats = np.zeros((len(self.stamp), c, 3), np.float32)
+        if self.loads is None or self.load_index is None:
+            return feats, np.zeros(len(self.stamp), bool)
+        table = np.stack([ld.features() for ld in self.loads]) if self.loads else np.zeros((0, c, 3), np.float32)
+        valid = self.load_index >= 0
+        feats[valid] = table[self.load_index[valid]]
+        return feats, valid
 
     def __getstate__(self) -> dict:
         # Pickle compactly (trial caches): frames as arrays, without the raw PzE.
@@ -101,7 +131,7 @@ class FrameSet:
             [f.status_message for f in fr],
         )
         tr = state["trial"]
-        state["trial"] = dataclasses.replace(tr, pze=np.zeros((0, tr.pze.shape[1]), np.float32))
+        state["trial"] = dataclasses.replace(tr, pze=np.zeros((0, tr.pze.shape[1]), np.float32), pzr=None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -110,7 +140,23 @@ class FrameSet:
             FeatureFrame(int(i), float(t), le, v, int(c), m)
             for i, t, le, v, c, m in zip(idx, state["stamp"], state["log_energy"], valid, cont, msgs, strict=True)
         ]
+        state.setdefault("loads", None)
+        state.setdefault("load_index", None)
         self.__dict__.update(state)
+
+
+def paired_loads(trial: Trial, stamp: np.ndarray) -> tuple[list[PadLoad] | None, np.ndarray | None]:
+    """The trial's pad loads and, per frame stamp, the index of the one paired (PZR_LAG
+    pairing, -1 if none or older than PZR_MAX_AGE)."""
+    if trial.pzr_t is None or trial.pzr is None or len(trial.pzr_t) == 0:
+        return None, None
+    pzr = np.asarray(trial.pzr, dtype=np.float32).reshape(len(trial.pzr_t), trial.pzr.shape[1], -1)
+    loads = track(trial.pzr_t, pzr, trial.pzr_pitch)
+    t_src = np.asarray(trial.pzr_t, dtype=float)
+    t_want = np.asarray(stamp, dtype=float) - PZR_LAG
+    idx = np.searchsorted(t_src, t_want + 1e-9, side="right") - 1
+    ok = (idx >= 0) & (t_want - t_src[np.clip(idx, 0, None)] <= PZR_MAX_AGE)
+    return loads, np.where(ok, idx, -1)
 
 
 def frame_dataset(trial: Trial, config: FeatureConfig) -> FrameSet:
@@ -124,7 +170,8 @@ def frame_dataset(trial: Trial, config: FeatureConfig) -> FrameSet:
     d_eff = np.zeros_like(eff)
     d_eff[1:] = eff[1:] - eff[:-1]
     labels = sample_at(trial.truth_t, trial.slip_speed, stamp) > SLIP_SPEED_THRESHOLD
-    return FrameSet(frames, stamp, le.astype(np.float32), eff, d_eff, labels, trial)
+    loads, load_index = paired_loads(trial, stamp)
+    return FrameSet(frames, stamp, le.astype(np.float32), eff, d_eff, labels, trial, loads, load_index)
 
 
 # ---------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pad_load import PadLoad
 from rsc_sensing.pze_features import (
     CONTINUITY_GAP,
     CONTINUITY_REORDERED,
@@ -32,11 +33,13 @@ from rsc_slip_detector.trials import frame_dataset, synthetic_trial
 
 CFG = FeatureConfig()
 J = len(JOINT_NAMES)
+#: Every pad touching (2 N): the contact gate passes everything.
+TOUCHING = PadLoad(0.0, np.full(12, 2.0, np.float32), np.zeros(12, np.float32), np.ones(12, bool), np.ones(12, bool))
 
 
 def random_gru(tmp_path, seed: int = 0) -> GruSlipDetector:
     torch.manual_seed(seed)
-    net = SlipGRUNet(input_size(12, CFG.num_bands, J), 32, 2, 12)
+    net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True), 32, 2, 12)
     net.in_mean.fill_(-6.0)
     net.in_mean[12 * CFG.num_bands :] = 0.0
     path = tmp_path / f"gru{seed}.pt"
@@ -124,27 +127,41 @@ def test_gap_resets_state_invalid_channels_degrade_and_the_detector_recovers(kin
     det = random_gru(tmp_path) if kind == "gru" else BaselineSlipDetector(CFG)
     frames = extract_all(synthetic_trial(4).pze, CFG)
     eff = np.zeros(J)
-    out = [det.step(f, eff) for f in frames[:50]]
+    out = [det.step(f, eff, None, TOUCHING) for f in frames[:50]]
     assert out[0].status == STATUS_INPUT_RESET  # first frame of the stream (RESET)
     assert [d.status for d in out[1:3]] == [STATUS_WARMING_UP] * 2 and out[3].status == STATUS_OK
     # A gap: state reset, warm-up, then exactly what a fresh detector gives.
     g = dataclasses.replace(frames[50], continuity=CONTINUITY_GAP, status_message="gap of 7 samples")
-    after = [det.step(g, eff)] + [det.step(f, eff) for f in frames[51:80]]
+    after = [det.step(g, eff, None, TOUCHING)] + [det.step(f, eff, None, TOUCHING) for f in frames[51:80]]
     assert after[0].status == STATUS_INPUT_RESET and "gap of 7 samples" in after[0].status_message
     fresh_det = random_gru(tmp_path) if kind == "gru" else BaselineSlipDetector(CFG)
-    fresh = [fresh_det.step(g, eff)] + [fresh_det.step(f, eff) for f in frames[51:80]]
+    fresh = [fresh_det.step(g, eff, None, TOUCHING)] + [fresh_det.step(f, eff, None, TOUCHING) for f in frames[51:80]]
     assert decisions_equal(after, fresh)
     # Reordered chunk: reported, no reset.
-    r = det.step(dataclasses.replace(frames[80], continuity=CONTINUITY_REORDERED, status_message="dropped"), eff)
+    r = det.step(dataclasses.replace(frames[80], continuity=CONTINUITY_REORDERED, status_message="dropped"), eff,
+                 None, TOUCHING)
     assert r.status == STATUS_OK and "dropped" in r.status_message
     # Invalid channel: probability 0 there, degraded, named.
     valid = np.ones(12, bool)
     valid[5] = False
-    d = det.step(dataclasses.replace(frames[81], channel_valid=valid), eff)
+    d = det.step(dataclasses.replace(frames[81], channel_valid=valid), eff, None, TOUCHING)
     assert d.status == STATUS_DEGRADED and d.probability[5] == 0.0 and PAD_NAMES[5] in d.status_message
     # No effort: degraded, still a decision; clean data again: OK.
-    assert det.step(frames[82], None).status == STATUS_DEGRADED
-    assert det.step(frames[83], eff).status == STATUS_OK
+    assert det.step(frames[82], None, None, TOUCHING).status == STATUS_DEGRADED
+    assert det.step(frames[83], eff, None, TOUCHING).status == STATUS_OK
+    # No PzR pad loads: a model that reads them is degraded and says why; the baseline is not.
+    d = det.step(frames[84], eff)
+    if kind == "gru":
+        assert d.status == STATUS_DEGRADED and "no PzR pad loads" in d.status_message
+    else:
+        assert d.status == STATUS_OK
+    # Contact gating: only the touching pads can slip.
+    touching = np.zeros(12, bool)
+    touching[[1, 4]] = True
+    one = PadLoad(0.0, np.where(touching, 3.0, 0.0).astype(np.float32), np.zeros(12, np.float32), touching, touching)
+    d = det.step(frames[85], eff, None, one)
+    assert d.status == STATUS_OK and np.all(d.probability[~touching] == 0.0)
+    assert np.any(d.probability[touching] > 0.0)
 
 
 def test_bad_shapes_raise_value_errors_naming_them(tmp_path):

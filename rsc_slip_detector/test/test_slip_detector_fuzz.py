@@ -17,14 +17,15 @@ from rsc_common.fuzz import InProcess, field_values, messages, mutations, non_fi
 from rsc_common.params import ParameterRefused
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
-from rsc_msgs.msg import PzeFeatures, SlipState
+from rsc_msgs.msg import PzeFeatures, PzrFrame, SlipState, TaxelPad
 from rsc_sensing.pze_features import FeatureConfig, FeatureFrame
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.slip_detector_node import SlipDetectorNode
 
 CFG = FeatureConfig()
 C, B = CFG.num_channels, CFG.num_bands
-PARAMS = reliable_overrides(("/tactile/pze/features", "subscription"), ("/joint_states", "subscription"))
+PARAMS = reliable_overrides(("/tactile/pze/features", "subscription"), ("/joint_states", "subscription"),
+                            ("/tactile/pzr/frames", "subscription"))
 RNG = np.random.default_rng(3)
 
 
@@ -176,6 +177,65 @@ def test_bad_joint_states_are_skipped(rig):
     s = rig.decide()
     check_state(s)
     assert "no valid joint effort" not in s.status_message
+
+
+def pzr_frame(stamp_ns: int, peaks: dict[str, float]) -> PzrFrame:
+    """A PzR frame: the listed pads pressed (a 2 x 2 taxel blob at ``peak`` kPa), the others at rest."""
+    m = PzrFrame()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, NSEC_PER_SEC)
+    for name in PAD_NAMES:
+        p = np.full(64, 0.4)
+        if name in peaks:
+            p[[27, 28, 35, 36]] = peaks[name]
+        m.pads.append(TaxelPad(pad_name=name, link=name, rows=8, cols=8, pitch=0.002, pressures=p.tolist()))
+    return m
+
+
+def test_pzr_contacts_gate_the_pads_and_bad_pzr_frames_are_refused(rig):
+    """Over DDS: pads that touch nothing in the PzR frame get probability 0 in the SlipState
+    (contact gating); malformed PzR frames are refused with reasons, never a crash."""
+    pub = rig.h.publisher(PzrFrame, "tactile/pzr/frames")
+    handled = rig.h.count_calls("tactile/pzr/frames")
+    assert rig.h.wait(lambda: pub.get_subscription_count() > 0)
+    sent = 0
+
+    def send(msg: PzrFrame) -> None:
+        nonlocal sent
+        sent += 1
+        pub.publish(msg)
+        assert rig.h.wait(lambda: handled[0] >= sent), "PzR frame never reached the node"
+
+    touching = {"f1_intermediate": 40.0, "f3_intermediate": 40.0}
+    idx = [PAD_NAMES.index(n) for n in touching]
+    loud = np.full((C, B), -2.0)  # every pad vibrating as in a slip
+    t = rig.next_stamp()
+    send(pzr_frame(t, touching))
+    s = rig.decide(features(t + 15_000_000, loud))  # PZR_LAG 10 ms: reads the frame at t
+    p = np.asarray(s.probability)
+    assert np.all(np.delete(p, idx) == 0.0), p
+    assert np.all(p[idx] > 0.0), p
+    assert "no PzR" not in s.status_message
+    # Without a young enough PzR frame the gate is off (and a model that reads loads says so).
+    s = rig.decide(features(t + 200_000_000, loud))
+    assert ("no PzR pad loads" in s.status_message) == rig.node.detector.uses_load, s.status_message
+    assert np.count_nonzero(s.probability) > len(idx)
+    # Bad frames: a NaN pad, a wrong size, an unknown pad, a negative stamp.
+    t = rig.next_stamp()
+    bad = pzr_frame(t, touching)
+    bad.pads[idx[0]].pressures = [float("nan")] * 64
+    bad.pads[5].pressures = [1.0] * 10
+    bad.pads.append(TaxelPad(pad_name="f9_distal", rows=8, cols=8, pitch=0.002, pressures=[0.0] * 64))
+    send(bad)
+    neg = pzr_frame(0, touching)
+    neg.header.stamp.sec = -3
+    send(neg)
+    assert rig.node.counts["pzr_pads"] == 1 and rig.node.counts["invalid_pzr_header.stamp.sec"] == 1
+    s = rig.decide(features(t + 15_000_000, loud))
+    check_state(s)
+    p = np.asarray(s.probability)
+    assert p[idx[0]] > 0.0  # its reading was bad: kept its last load, not gated out
+    assert p[5] > 0.0  # the wrong-size pad: never read, so not gated out either
+    assert p[idx[1]] > 0.0 and p[PAD_NAMES.index("f4_distal")] == 0.0
 
 
 def test_thresholds_refused_by_their_names_not_the_model_path():

@@ -38,8 +38,8 @@ class Recorder:
         self.det.reset()
         self.log.clear()
 
-    def step(self, frame, effort=None, t=None) -> SlipDecision:
-        d = self.det.step(frame, effort, t)
+    def step(self, frame, effort=None, t=None, load=None) -> SlipDecision:
+        d = self.det.step(frame, effort, t, load)
         self.log.append((frame, d))
         return d
 

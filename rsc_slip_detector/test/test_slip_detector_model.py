@@ -38,7 +38,7 @@ def test_shipped_model_is_small_complete_and_loads():
 
 def _tiny(tmp_path, name="m.pt", channels=PAD_NAMES, cfg=None):
     cfg = cfg or FeatureConfig()
-    net = SlipGRUNet(input_size(len(channels), cfg.num_bands, len(JOINT_NAMES)), 8, 1, len(channels))
+    net = SlipGRUNet(input_size(len(channels), cfg.num_bands, len(JOINT_NAMES), pad_load=True), 8, 1, len(channels))
     path = tmp_path / name
     save_model(path, net, cfg, channels, JOINT_NAMES, DecisionConfig(), {"source": "test"})
     return path
