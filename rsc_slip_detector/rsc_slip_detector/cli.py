@@ -27,7 +27,7 @@ def _write_json(path: str | None, data: dict) -> None:
 
 
 def _headline(d: dict) -> dict:
-    keys = ("detector", "onset_delay_ms", "offset_delay_ms", "recall", "false_alarms_per_min", "per_hop_ms")
+    keys = ("detector", "onset_delay_ms", "offset_delay_ms", "recall", "false_alarms_per_min", "per_hop_ms", "summary")
     return {k: d[k] for k in keys if k in d} or d
 
 
@@ -39,8 +39,8 @@ def train_detector(argv: list[str]) -> int:
     ap.add_argument("--out", help="output folder (default: the package's models/ for a full run, "
                     "build/train-detector-quick for --quick)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--source", choices=("sim", "synthetic"), default="sim",
-                    help="trial generator: the rsc_sim_bridge simulator, or synthetic signals")
+    ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
+                    help="trials: drawn by the generator (simulated), the shipped scenarios, or synthetic signals")
     ap.add_argument("--workers", type=int, default=2, help="processes generating trials")
     ap.add_argument("--cache", help="folder caching the generated trial features (reused when identical)")
     args = ap.parse_args(argv)
@@ -55,8 +55,8 @@ def train_detector(argv: list[str]) -> int:
     summary = {
         "out": str(out),
         "wall_s": time.perf_counter() - t0,
-        "gru": _headline(rep["gru"]),
-        "baseline": _headline(rep["baseline"]),
+        **{f"{name}_{det}": ev[det].get("summary") for name, ev in rep.get("evaluations", {}).items()
+           for det in ("gru", "baseline")},
         "model_bytes": rep["model"]["bytes"],
     }
     print(json.dumps(summary, indent=2))
@@ -72,8 +72,11 @@ def eval_detector(argv: list[str]) -> int:
     ap.add_argument("--model", help="GRU model file (default: the shipped one)")
     ap.add_argument("--baseline", help="baseline JSON (default: the shipped one)")
     ap.add_argument("--trials", type=int, default=60, help="held-out trials")
-    ap.add_argument("--seed", type=int, default=0, help="base seed (test split: seed + 2000000 + k)")
-    ap.add_argument("--source", choices=("sim", "synthetic"), default="sim")
+    ap.add_argument("--seed", type=int, default=0, help="base seed (test split: seed + 2000000 + k, ood: + 3000000)")
+    ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
+                    help="generated trials (default), the shipped scenarios, or synthetic signals")
+    ap.add_argument("--split", choices=("test", "ood"), default="test",
+                    help="gen: the training distribution on new seeds, or the held-out families and ranges")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     from rsc_slip_detector.evaluation import evaluate, make_detector
@@ -83,9 +86,12 @@ def eval_detector(argv: list[str]) -> int:
         det = make_detector(args.detector, args.model, args.baseline)
     except ValueError as exc:  # a missing or malformed model / baseline file (ModelError)
         return report("rsc eval detector", exc)
-    sets = build_sets(args.source, "test", args.trials, args.seed, det.feature_config, args.workers, True)
+    if args.split == "ood" and args.source != "gen":
+        return report("rsc eval detector", ValueError("--split ood needs --source gen"))
+    sets = build_sets(args.source, args.split, args.trials, args.seed, det.feature_config, args.workers, True)
     rep, _ = evaluate(det, sets, progress=True)
     rep["source"] = args.source
+    rep["split"] = args.split
     rep["seed"] = args.seed
     _write_json(args.json, rep)
     return 0
@@ -199,12 +205,14 @@ def eval_tradeoff(argv: list[str]) -> int:
     import torch
 
     from rsc_description.hand import JOINT_NAMES
+    from rsc_sensing.pad_load import LOAD_FEATURES
     from rsc_sensing.pze_features import FeatureConfig
     from rsc_slip_detector.baseline import BaselineSlipDetector
     from rsc_slip_detector.dataset import generate, specs
     from rsc_slip_detector.detector import DecisionConfig
     from rsc_slip_detector.evaluation import evaluate, tune_baseline
     from rsc_slip_detector.gru import GruSlipDetector
+    from rsc_slip_detector.pairing import PZR_LAG
     from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
     from rsc_slip_detector.trials import frame_dataset
 
@@ -231,7 +239,8 @@ def eval_tradeoff(argv: list[str]) -> int:
                     "joint_names": list(JOINT_NAMES),
                     "architecture": {"input_size": net.gru.input_size, "hidden_size": net.gru.hidden_size,
                                      "num_layers": net.gru.num_layers, "output_size": net.head.out_features},
-                    "decision": {k: getattr(gdec, k) for k in DecisionConfig.__dataclass_fields__}}
+                    "decision": {k: getattr(gdec, k) for k in DecisionConfig.__dataclass_fields__},
+                    "pad_load": {"features": list(LOAD_FEATURES), "lag": PZR_LAG}}
             rep, _ = evaluate(GruSlipDetector(net, meta), sets["test"])
             row["gru"] = _brief(rep)
         rows.append(row)

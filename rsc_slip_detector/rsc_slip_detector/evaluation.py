@@ -17,6 +17,7 @@ from tqdm import tqdm
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
 from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDetector
+from rsc_slip_detector.factors import against_targets, per_factor, summary
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.metrics import aggregate, score_trial
 from rsc_slip_detector.train import pick_setting, score_sets, setting_summary
@@ -52,7 +53,8 @@ def run_detector(det: StreamingDetector, fs: FrameSet) -> list[SlipDecision]:
 def evaluate(
     det: StreamingDetector, sets: Sequence[FrameSet], progress: bool = False
 ) -> tuple[dict, list[list[SlipDecision]]]:
-    """Report of ``det`` over ``sets`` (aggregate of :func:`metrics.score_trial`)."""
+    """Report of ``det`` over ``sets`` (aggregate of :func:`metrics.score_trial`), with its
+    :func:`factors.summary` against the targets and, for generated trials, per factor."""
     scores, all_dec = [], []
     for fs in tqdm(sets, desc=f"evaluate {det.name}", unit="trial", disable=not progress):
         dec = run_detector(det, fs)
@@ -64,6 +66,11 @@ def evaluate(
                                   pad_probability=prob, on_threshold=det.decision_config.on_threshold,
                                   pad_names=det.channel_names, pad_truth=tr.slip_speed, pad_truth_t=tr.truth_t))
     rep = aggregate(scores, det.name)
+    rep["summary"] = summary(scores, det.name)
+    rep["summary"]["targets"] = against_targets(rep["summary"])
+    factors = [fs.trial.info.get("factors") for fs in sets]
+    if sets and all(factors):
+        rep["per_factor"] = per_factor(scores, factors, det.name)
     ct = np.array([d.compute_time_ms for dd in all_dec for d in dd])
     rep["compute_ms_per_frame"] = {"median": float(np.median(ct)), "p99": float(np.percentile(ct, 99))} if ct.size else {}
     return rep, all_dec

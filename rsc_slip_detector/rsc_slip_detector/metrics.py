@@ -300,6 +300,12 @@ def _flag_on_figures(scores: Sequence[TrialScore]) -> dict:
     return out
 
 
+def _no_slip_rate(scores: list[TrialScore]) -> float | None:
+    quiet = [s for s in scores if s.events == 0]
+    m = sum(s.duration for s in quiet) / 60.0
+    return (sum(s.false_alarms for s in quiet) / m) if m > 0 else None
+
+
 def aggregate(scores: Iterable[TrialScore], detector: str, no_slip_scenario: str = "manipulation_no_slip") -> dict:
     """Report of the issue: onset/offset delay stats [ms], recall, false alarms per minute,
     flag-on time without slip (sums and fraction), stuck trials, per-pad false alarms (when
@@ -343,6 +349,8 @@ def aggregate(scores: Iterable[TrialScore], detector: str, no_slip_scenario: str
         else ((fa / minutes) if minutes > 0 else None),
         "false_alarms_per_min_scope": no_slip_scenario if ns_min > 0 else "all",
         "false_alarms_per_min_all": (fa / minutes) if minutes > 0 else None,
+        # Over the trials without any slip event (generated trials: the no-slip draws).
+        "false_alarms_per_min_no_slip_trials": _no_slip_rate(scores),
         "scored_minutes": minutes,
         "no_slip_minutes": ns_min,
         # A flag stuck on matches every event and is one false alarm at most: the time it

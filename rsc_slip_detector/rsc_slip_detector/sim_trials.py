@@ -80,13 +80,12 @@ def sim_trial(scenario: str, seed: int, duration: float | None = None, randomize
 def generated_trial(split: str, seed: int) -> Trial:
     """A whole trial drawn by :func:`rsc_slip_detector.generator.draw` for ``split``, simulated
     (upstream torques only) and labelled; its drawn factors are in ``info["factors"]``."""
-    from rsc_sim_bridge.sim import run_trial
-    from rsc_slip_detector.generator import draw
+    from rsc_slip_detector.generator import draw, run
 
     d = draw(seed, split)
-    rec = run_trial(d.scenario, seed=seed, duration=d.duration, overrides=d.overrides)
+    rec = run(d)
     trial = trial_from_record(rec, d.overrides)
-    trial.scenario = d.family
+    trial.scenario = f"gen:{d.family}"  # not a shipped scenario's name: its truth is its own
     trial.info["factors"] = dict(d.factors)
     return trial
 

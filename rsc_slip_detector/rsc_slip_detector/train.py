@@ -205,34 +205,44 @@ def setting_summary(g: dict) -> dict:
         "onset_p95_ms": rep["onset_delay_ms"]["p95"],
         "offset_median_ms": rep["offset_delay_ms"]["median"],
         "false_alarms_per_min_all": rep["false_alarms_per_min_all"],
+        "false_alarms_per_min_no_slip_trials": rep.get("false_alarms_per_min_no_slip_trials"),
+        "flag_on_no_slip_fraction": rep.get("flag_on_no_slip_fraction"),
     }
 
 
 def pick_setting(grid: Sequence[dict]) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
-    False alarms per minute are those of the no-slip manipulation trials (all trials if
-    there are none).
+    False alarms per minute are those of the trials without any slip event (else of the
+    no-slip manipulation scenario, else of all trials); "quiet" means at most 1 per minute
+    and the flag on for at most 0.5 % of the time without slip.
 
-    1. recall >= 99 % and <= 1 false alarm per minute: smallest onset p95 + |offset median|;
-    2. else, among settings with <= 1 false alarm per minute: best recall, then that cost;
-    3. else: fewest false alarms, then best recall.
+    1. recall >= 99 % and quiet: smallest onset p95 + |offset median|;
+    2. else, among quiet settings: best recall, then that cost;
+    3. else: fewest false alarms, then least flag-on time without slip, then best recall.
     """
 
     def fa(g: dict) -> float:
-        # The no-slip manipulation rate when those trials are present (the target's scope).
-        return g["report"]["false_alarms_per_min"] or 0.0
+        r = g["report"]
+        v = r.get("false_alarms_per_min_no_slip_trials")
+        return (v if v is not None else r["false_alarms_per_min"]) or 0.0
+
+    def on_time(g: dict) -> float:
+        return g["report"].get("flag_on_no_slip_fraction") or 0.0
 
     def rec(g: dict) -> float:
         return g["report"]["recall"] or 0.0
 
-    ok = [g for g in grid if rec(g) >= 0.99 and fa(g) <= 1.0]
+    def quiet(g: dict) -> bool:
+        return fa(g) <= 1.0 and on_time(g) <= 0.005
+
+    ok = [g for g in grid if rec(g) >= 0.99 and quiet(g)]
     if ok:
         return min(ok, key=lambda g: _cost(g["report"]))
-    quiet = [g for g in grid if fa(g) <= 1.0]
-    if quiet:
-        return min(quiet, key=lambda g: (-round(rec(g), 3), _cost(g["report"])))
-    return min(grid, key=lambda g: (fa(g), -rec(g)))
+    calm = [g for g in grid if quiet(g)]
+    if calm:
+        return min(calm, key=lambda g: (-round(rec(g), 3), _cost(g["report"])))
+    return min(grid, key=lambda g: (fa(g), on_time(g), -rec(g)))
 
 
 def tune_decision(

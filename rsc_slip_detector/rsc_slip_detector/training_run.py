@@ -1,7 +1,14 @@
 """``./rsc train-detector``: data generation, training, tuning, held-out evaluation, report.
 
+Trials (source ``gen``, :mod:`rsc_slip_detector.generator`): ``train`` and ``val`` from the
+training distribution; three evaluation sets, never trained or tuned on: ``test`` (the
+training distribution, new seeds), ``ood`` (families and factor ranges the training never
+drew, one held-out factor per trial) and ``shipped`` (the five shipped scenarios with their
+own randomization: what worked before must not get worse). The GRU's hysteresis and the
+baseline (its parameters and hysteresis) are tuned on ``val`` by the same rule.
+
 Writes into ``out``: ``slip_gru.pt`` (model + metadata), ``baseline.json`` (tuned
-baseline), ``training_report.json`` and ``report/*.png``. ROS-free.
+baseline), ``training_report.json`` (every set, per factor) and ``report/*.png``. ROS-free.
 """
 
 from __future__ import annotations
@@ -36,12 +43,19 @@ class RunPlan:
     n_val: int
     n_test: int
     train: TrainConfig
+    n_ood: int = 0  # out-of-distribution trials (source gen)
+    n_shipped: int = 0  # shipped-scenario trials (source sim)
 
 
 PLANS = {
-    "quick": RunPlan(n_train=40, n_val=10, n_test=20, train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
-    "full": RunPlan(n_train=300, n_val=60, n_test=100, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2)),
+    "quick": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10,
+                     train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
+    "full": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50,
+                    train=TrainConfig(epochs=20, hidden_size=64, num_layers=2)),
 }
+
+#: Bump when the trials or their frame sets change in a way the cache key does not see.
+CACHE_VERSION = "pad-load-1"
 
 
 def _git_commit() -> str:
@@ -69,7 +83,8 @@ def build_sets(
     """Frame sets of a split; with ``cache``, stored/reused as a pickle keyed by everything that matters."""
     path = None
     if cache is not None:
-        key = hashlib.sha256(json.dumps([source, split, count, seed, config.to_dict(), _sim_commit()]).encode())
+        key = hashlib.sha256(json.dumps([source, split, count, seed, config.to_dict(), _sim_commit(), CACHE_VERSION,
+                                         _generator_digest() if source == "gen" else ""]).encode())
         path = Path(cache) / f"{split}_{source}_{count}_{seed}_{key.hexdigest()[:12]}.pkl"
         if path.is_file():
             with open(path, "rb") as fh:
@@ -87,6 +102,16 @@ def build_sets(
     return sets
 
 
+def _generator_digest() -> str:
+    """Hash of the generator and its grasp families (generated trials change with them)."""
+    import rsc_slip_detector.generator as gen
+
+    h = hashlib.sha256(Path(gen.__file__).read_bytes())
+    for f in sorted(gen.family_dir().glob("*.yaml")):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _sim_commit() -> str:
     """Last commit touching the simulator (trial caches are invalid after it changes)."""
     try:
@@ -101,7 +126,7 @@ def run_training(
     out: Path,
     quick: bool = False,
     seed: int = 0,
-    source: str = "sim",
+    source: str = "gen",
     workers: int = 2,
     feature_config: FeatureConfig | None = None,
     progress: bool = True,
@@ -120,7 +145,12 @@ def run_training(
     t = time.perf_counter()
     train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress, cache)
     val_sets = build_sets(source, "val", plan.n_val, seed, fcfg, workers, progress, cache)
-    test_sets = build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)
+    eval_sets = {"test": build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)}
+    if source == "gen" and plan.n_ood:
+        eval_sets["ood"] = build_sets(source, "ood", plan.n_ood, seed, fcfg, workers, progress, cache)
+    if source == "gen" and plan.n_shipped:
+        eval_sets["shipped"] = build_sets("sim", "test", plan.n_shipped, seed, fcfg, workers, progress, cache)
+    test_sets = eval_sets["test"]
     timings["data_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -138,7 +168,7 @@ def run_training(
         "source": source,
         "seed": seed,
         "plan": "quick" if quick else "full",
-        "trials": {"train": plan.n_train, "val": plan.n_val, "test": plan.n_test},
+        "trials": {"train": plan.n_train, "val": plan.n_val, **{k: len(v) for k, v in eval_sets.items()}},
         "train_config": asdict(tcfg),
         "best_val_loss": history["best_val_loss"],
         "git_commit": _git_commit(),
@@ -152,15 +182,27 @@ def run_training(
 
     t = time.perf_counter()
     gru = GruSlipDetector.load(model_path)
-    gru_rep, gru_dec = evaluate(gru, test_sets, progress=progress)
     base = BaselineSlipDetector(fcfg, b_params, b_decision)
-    base_rep, base_dec = evaluate(base, test_sets, progress=progress)
+    evaluations: dict[str, dict] = {}
+    for name, sets in eval_sets.items():
+        g_rep, g_dec = evaluate(gru, sets, progress=progress)
+        b_rep, b_dec = evaluate(base, sets, progress=progress)
+        evaluations[name] = {"gru": g_rep, "baseline": b_rep}
+        if name == "test":
+            gru_rep, gru_dec, base_rep, base_dec = g_rep, g_dec, b_rep, b_dec
     timings["eval_s"] = time.perf_counter() - t
     timings["total_s"] = time.perf_counter() - t_start
 
+    never_shown: list[str] = []
+    if source == "gen":
+        from rsc_slip_detector.generator import describe
+
+        never_shown = describe()
     report = {
         "gru": gru_rep,
         "baseline": base_rep,
+        "evaluations": evaluations,
+        "training_distribution": never_shown,
         "model": {"path": str(model_path), "sha256": sha, "bytes": model_path.stat().st_size,
                   "decision": asdict(decision), "feature_config": fcfg.to_dict()},
         "baseline_params": {"params": b_params.to_dict(), "decision": asdict(b_decision)},

@@ -1,0 +1,99 @@
+"""Detection scores per factor of the trial generator, and the targets they are held to.
+
+Every generated trial carries the value of each factor it was drawn with
+(``trial.info["factors"]``, :mod:`rsc_slip_detector.generator`). :func:`per_factor` groups
+the trials by each factor (categories as they are; numbers in tertiles of the values
+present) and scores every group with the same definitions as the whole set
+(:mod:`rsc_slip_detector.metrics`), so a weakness on one condition (a creeping load, a
+noisy amplifier, a light grip) is not averaged away. :func:`summary` is the compact row
+of one group; :func:`against_targets` says which targets of issue 12 a row meets. ROS-free.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from rsc_slip_detector.metrics import TrialScore, aggregate
+
+#: The targets of issue 12 (held-out families): recall, onset median / p95 [ms], false
+#: alarms per minute of no-slip trials, share of no-slip time with the flag on.
+TARGETS = {"recall": 0.97, "onset_median_ms": 8.0, "onset_p95_ms": 20.0, "false_alarms_per_min_no_slip": 1.0,
+           "flag_on_no_slip_fraction": 0.005}
+
+
+def summary(scores: Sequence[TrialScore], name: str = "") -> dict:
+    """Headline figures of a group of trials.
+
+    ``false_alarms_per_min_no_slip`` counts the false alarms of the trials without any slip
+    event over their scored minutes (the no-slip manipulation figure of the targets);
+    ``stuck_trials`` the trials whose flag was stuck on from the scoring start.
+    """
+    scores = list(scores)
+    rep = aggregate(scores, name)
+    quiet = [s for s in scores if s.events == 0]
+    quiet_min = sum(s.duration for s in quiet) / 60.0
+    return {
+        "trials": len(scores),
+        "no_slip_trials": len(quiet),
+        "events": rep["events"],
+        "recall": rep["recall"],
+        "onset_median_ms": rep["onset_delay_ms"]["median"],
+        "onset_p95_ms": rep["onset_delay_ms"]["p95"],
+        "false_alarms": rep["false_alarms"],
+        "false_alarms_per_min_no_slip": (sum(s.false_alarms for s in quiet) / quiet_min) if quiet_min > 0 else None,
+        "false_alarms_per_min_all": rep["false_alarms_per_min_all"],
+        "flag_on_no_slip_fraction": rep.get("flag_on_no_slip_fraction"),
+        "stuck_trials": rep.get("stuck_trials", 0),
+    }
+
+
+def against_targets(row: dict) -> dict[str, bool | None]:
+    """For each target: met (True), missed (False) or not measurable in this group (None)."""
+    out: dict[str, bool | None] = {}
+    for key, bound in TARGETS.items():
+        v = row.get(key)
+        if v is None:
+            out[key] = None
+        else:
+            out[key] = bool(v >= bound) if key == "recall" else bool(v <= bound)
+    return out
+
+
+def _groups(values: list) -> list[tuple[str, list[int]]]:
+    """(label, trial indices) per category, or per tertile of numeric values."""
+    idx = [k for k, v in enumerate(values) if v is not None]
+    if not idx:
+        return []
+    if all(isinstance(values[k], (bool, str)) for k in idx):
+        labels = sorted({str(values[k]) for k in idx})
+        return [(lab, [k for k in idx if str(values[k]) == lab]) for lab in labels]
+    x = np.array([float(values[k]) for k in idx])
+    if np.unique(x).size <= 3:
+        return [(f"{u:g}", [k for k in idx if float(values[k]) == u]) for u in np.unique(x)]
+    edges = np.quantile(x, [0.0, 1 / 3, 2 / 3, 1.0])
+    out = []
+    for j in range(3):
+        lo, hi = edges[j], edges[j + 1]
+        members = [k for k in idx if lo <= float(values[k]) <= hi and (j == 2 or float(values[k]) < hi)]
+        if members:
+            out.append((f"{lo:.3g}..{hi:.3g}", members))
+    return out
+
+
+def per_factor(scores: Sequence[TrialScore], factors: Sequence[dict], name: str = "") -> dict[str, dict[str, dict]]:
+    """{factor: {group label: summary row + "targets"}} over trials with their factor dicts."""
+    if len(scores) != len(factors):
+        raise ValueError(f"{len(scores)} scores for {len(factors)} factor sets")
+    keys = sorted({k for f in factors for k in f})
+    out: dict[str, dict[str, dict]] = {}
+    for key in keys:
+        rows = {}
+        for label, members in _groups([f.get(key) for f in factors]):
+            row = summary([scores[k] for k in members], name)
+            row["targets"] = against_targets(row)
+            rows[label] = row
+        if rows:
+            out[key] = rows
+    return out
