@@ -14,6 +14,15 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <!-- the GRU (node, training), trial signals, progress bars, report plots, bag replay -->
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mcap</exec_depend>
+  <!-- training and evaluation simulate their trials (the node never imports it) -->
+  <test_depend>rsc_sim_bridge</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <export>

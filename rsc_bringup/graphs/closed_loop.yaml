@@ -75,6 +75,9 @@ nodes:
       qos_overrides./joint_states.subscription.reliability: reliable
       qos_overrides./joint_states.subscription.durability: transient_local
       qos_overrides./joint_states.subscription.depth: 1000
+      qos_overrides./tactile/pzr/frames.subscription.reliability: reliable
+      qos_overrides./tactile/pzr/frames.subscription.durability: transient_local
+      qos_overrides./tactile/pzr/frames.subscription.depth: 1000
       qos_overrides./slip/state.publisher.reliability: reliable
       qos_overrides./slip/state.publisher.durability: transient_local
       qos_overrides./slip/state.publisher.depth: 1000

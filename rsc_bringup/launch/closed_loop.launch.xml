@@ -54,6 +54,9 @@
     <param name="qos_overrides./joint_states.subscription.reliability" value="reliable"/>
     <param name="qos_overrides./joint_states.subscription.durability" value="transient_local"/>
     <param name="qos_overrides./joint_states.subscription.depth" value="1000"/>
+    <param name="qos_overrides./tactile/pzr/frames.subscription.reliability" value="reliable"/>
+    <param name="qos_overrides./tactile/pzr/frames.subscription.durability" value="transient_local"/>
+    <param name="qos_overrides./tactile/pzr/frames.subscription.depth" value="1000"/>
     <param name="qos_overrides./slip/state.publisher.reliability" value="reliable"/>
     <param name="qos_overrides./slip/state.publisher.durability" value="transient_local"/>
     <param name="qos_overrides./slip/state.publisher.depth" value="1000"/>

@@ -65,8 +65,11 @@ def _refused(prog: str, exc: Exception) -> int | None:
 def experiment(argv: list[str]) -> int:
     """Run a paper experiment: controlled_trials or an online closed-loop scenario."""
     ap = argparse.ArgumentParser(prog="rsc experiment", description=experiment.__doc__)
-    ap.add_argument("name", choices=["controlled_trials", "faults", *ONLINE_SCENARIOS],
-                    help="faults: kill -9 each node of the closed loop at --kill-at (sim time) on tri_asym_10N")
+    ap.add_argument("name", choices=["controlled_trials", "faults", "generated", *ONLINE_SCENARIOS],
+                    help="faults: kill -9 each node of the closed loop at --kill-at (sim time) on tri_asym_10N; "
+                         "generated: the integrated loop on draws of the detector's trial generator (--split)")
+    ap.add_argument("--split", choices=["test", "ood"], default="ood",
+                    help="generated: the training distribution on new seeds, or held-out families and ranges")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here (default: stdout)")
     ap.add_argument("--trials", type=int, default=None,
                     help="trials per configuration (default: 20 for controlled_trials, 3 online)")
@@ -106,6 +109,10 @@ def experiment(argv: list[str]) -> int:
             ap.error(str(exc))
     elif a.name == "controlled_trials":
         data = controlled_trials(seeds, a.detector)
+    elif a.name == "generated":
+        from rsc_bringup.generated import run_generated
+
+        data, _ = run_generated(a.split, seeds, a.work_dir / "generated", config=(a.configs or ["integrated"])[0])
     elif a.loop == "oracle":
         try:
             data, _ = run_online_oracle(a.name, a.configs or ["integrated", "uniform", "off"], seeds)

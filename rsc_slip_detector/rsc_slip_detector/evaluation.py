@@ -93,15 +93,16 @@ def baseline_probabilities(feature_config: FeatureConfig, params: BaselineParams
 def tune_baseline(
     feature_config: FeatureConfig, sets: Sequence[FrameSet], warmup_frames: int = 3, progress: bool = False
 ) -> tuple[BaselineParams, DecisionConfig, list[dict]]:
-    """Grid over the baseline's z threshold and floor time constant, and its hysteresis.
+    """Grid over the baseline's z threshold, floor time constant and load normalization, and its hysteresis.
 
     Same rule as the GRU's tuning: recall >= 99 % and <= 1 false alarm per minute on the
     validation trials, then the smallest onset p95 + offset median.
     """
     results = []
-    grid = list(itertools.product((3.0, 4.0, 5.0, 6.0, 8.0), (0.1, 0.3, 1.0)))
-    for z, tau in tqdm(grid, desc="tune baseline", unit="setting", disable=not progress):
-        params = BaselineParams(z_threshold=z, floor_time_constant=tau)
+    # Load normalization off or on (energy per squared newton above 0.5 N).
+    grid = list(itertools.product((3.0, 4.0, 5.0, 6.0, 8.0), (0.3, 1.0), (0.0, 0.5)))
+    for z, tau, load_ref in tqdm(grid, desc="tune baseline", unit="setting", disable=not progress):
+        params = BaselineParams(z_threshold=z, floor_time_constant=tau, load_reference=load_ref)
         p = baseline_probabilities(feature_config, params, sets)
         for on, off, n_on, n_off in itertools.product((0.5, 0.7, 0.9), (0.3, 0.5), (1, 2, 3), (1, 2, 4)):
             if off > on:

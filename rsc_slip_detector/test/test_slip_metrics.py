@@ -132,3 +132,25 @@ def test_per_pad_false_alarms_are_counted_on_the_pad_that_does_not_slip():
     with pytest.raises(ValueError, match="pad_truth must have shape"):
         score_trial(dt, grasp, t, (speed > 1e-3).any(axis=1), pad_probability=prob, on_threshold=0.6,
                     pad_truth=labels[:, :2])
+
+
+def _setting(recall, fa_no_slip, on_fraction, onset_p95=5.0, name=""):
+    return {"params": {"name": name}, "report": {
+        "recall": recall, "false_alarms_per_min": 0.0, "false_alarms_per_min_no_slip_trials": fa_no_slip,
+        "flag_on_no_slip_fraction": on_fraction, "onset_delay_ms": {"p95": onset_p95}, "offset_delay_ms": {"median": 1.0}}}
+
+
+def test_tuning_never_picks_a_setting_whose_flag_stays_on_without_slip():
+    """The tuning rule (train.pick_setting): a setting with full recall but its flag on 30 %
+    of the no-slip time (a stuck flag matches every event) loses to a quiet one."""
+    from rsc_slip_detector.train import pick_setting
+
+    stuck = _setting(1.0, 0.0, 0.30, onset_p95=-500.0, name="stuck")
+    storm = _setting(1.0, 12.0, 0.001, name="storm")
+    quiet = _setting(0.95, 0.5, 0.001, onset_p95=9.0, name="quiet")
+    best = _setting(0.995, 0.2, 0.002, onset_p95=12.0, name="best")
+    assert pick_setting([stuck, storm, quiet, best])["params"]["name"] == "best"
+    assert pick_setting([stuck, storm, quiet])["params"]["name"] == "quiet"
+    # Nothing quiet: fewest false alarms first, then the least flag-on time.
+    assert pick_setting([stuck, storm])["params"]["name"] == "stuck"
+    assert pick_setting([_setting(1.0, 3.0, 0.2, name="a"), _setting(1.0, 3.0, 0.05, name="b")])["params"]["name"] == "b"
