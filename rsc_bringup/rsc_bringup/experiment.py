@@ -267,7 +267,8 @@ def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
 
 def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Path,
                progress: bool = True, time_mode: str = "lockstep",
-               real_time_factor: float = 1.0) -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
+               real_time_factor: float = 1.0,
+               overrides: list[str] | None = None) -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
     """Every (configuration, seed) trial of an online scenario; JSON-ready summary."""
     from tqdm import tqdm
 
@@ -276,7 +277,7 @@ def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Pa
     jobs = [(c, s) for c in configs for s in seeds]
     for c, s in tqdm(jobs, desc=f"{scenario} ({time_mode})", unit="trial", disable=not progress):
         results[c].append(run_trial_graph(scenario, s, c, work_dir / f"{time_mode}_{c}_{s}", time_mode=time_mode,
-                                          real_time_factor=real_time_factor))
+                                          real_time_factor=real_time_factor, overrides=overrides))
     mode = ("graph: one process per node, lockstep simulation" if time_mode == "lockstep" else
             f"graph: one process per node, simulator on the wall clock x{real_time_factor:g}")
     return online_summary(scenario, seeds, results, mode), results

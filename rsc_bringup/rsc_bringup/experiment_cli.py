@@ -89,7 +89,11 @@ def experiment(argv: list[str]) -> int:
     ap.add_argument("--duration", type=float, default=6.0,
                     help="faults: trial duration [s] (long enough for the node to restart and rejoin)")
     ap.add_argument("--nodes", nargs="+", default=None, help="faults: the nodes to kill (default: every product node)")
+    ap.add_argument("--model", type=Path, default=None,
+                    help="graph loop: the slip detector's GRU model file (default: the shipped one), e.g. "
+                         "rsc_slip_detector/models/slip_gru_general.pt")
     a = ap.parse_args(argv)
+    graph_overrides = [f"slip_detector.model_path={a.model.resolve()}"] if a.model else None
     if not a.real_time_factor > 0:
         ap.error("--real-time-factor must be > 0")
     if a.time != "lockstep" and a.loop != "graph":
@@ -112,7 +116,8 @@ def experiment(argv: list[str]) -> int:
     elif a.name == "generated":
         from rsc_bringup.generated import run_generated
 
-        data, _ = run_generated(a.split, seeds, a.work_dir / "generated", config=(a.configs or ["integrated"])[0])
+        data, _ = run_generated(a.split, seeds, a.work_dir / "generated", config=(a.configs or ["integrated"])[0],
+                                overrides=graph_overrides)
     elif a.loop == "oracle":
         try:
             data, _ = run_online_oracle(a.name, a.configs or ["integrated", "uniform", "off"], seeds)
@@ -123,7 +128,8 @@ def experiment(argv: list[str]) -> int:
 
         try:
             data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds,
-                                 a.work_dir / a.name, time_mode=a.time, real_time_factor=a.real_time_factor)
+                                 a.work_dir / a.name, time_mode=a.time, real_time_factor=a.real_time_factor,
+                                 overrides=graph_overrides)
         except GraphError as exc:
             code = _refused("rsc experiment", exc)
             if code is None:

@@ -4,7 +4,8 @@ The shipped online scenarios are three grasps that the detector was tuned on. He
 trial is a draw of :mod:`rsc_slip_detector.generator` (grasp family, surface, noise and
 hum, grip level, load profile, knocks, flicks, grip jumps), written out as a resolved
 scenario file and run through the whole graph (every node its own process, lockstep), so
-the closed-loop failure modes of a detector that does not generalize show: alpha driven to
+the closed-loop failure modes of a detector that does not generalize show (the draw's
+emulated reactive grip is left out: the controller reacts): alpha driven to
 its limit without a slip, an object squeezed far beyond its nominal grip
 (``over_squeeze``), a slip not stopped. Per trial: the closed-loop metrics of
 :mod:`rsc_bringup.metrics` and the draw's factors. ROS-free here; the trials run processes.
@@ -32,7 +33,10 @@ def scenario_file(split: str, seed: int, folder: Path) -> tuple[Path, Any]:
     from rsc_slip_detector.generator import draw
 
     d = draw(seed, split)
-    sc = load_scenario(d.scenario, d.sim_seed, {**d.overrides, "duration": d.duration})
+    # The emulated reactive grip stands in for a controller when the detector is trained;
+    # here the controller itself reacts.
+    overrides = {k: v for k, v in d.overrides.items() if k != "grasp.reflex"}
+    sc = load_scenario(d.scenario, d.sim_seed, {**overrides, "duration": d.duration})
     data = json.loads(json.dumps(sc.data))  # tuples to lists: plain YAML
     data["name"] = f"gen_{split}_{seed}_{d.family}"
     folder.mkdir(parents=True, exist_ok=True)
@@ -42,7 +46,7 @@ def scenario_file(split: str, seed: int, folder: Path) -> tuple[Path, Any]:
 
 
 def run_generated(split: str, seeds: list[int], work_dir: Path, config: str = "integrated",
-                  progress: bool = True) -> tuple[dict[str, Any], list[TrialResult]]:
+                  progress: bool = True, overrides: list[str] | None = None) -> tuple[dict[str, Any], list[TrialResult]]:
     """Closed-loop trials of the draws ``seeds`` of ``split``; JSON-ready summary and the results."""
     from tqdm import tqdm
 
@@ -50,10 +54,11 @@ def run_generated(split: str, seeds: list[int], work_dir: Path, config: str = "i
     rows = []
     for seed in tqdm(seeds, desc=f"generated {split} ({config})", unit="trial", disable=not progress):
         path, d = scenario_file(split, seed, work_dir / "scenarios")
-        r = run_trial_graph(str(path), d.sim_seed, config, work_dir / f"{split}_{seed}")
+        r = run_trial_graph(str(path), d.sim_seed, config, work_dir / f"{split}_{seed}", overrides=overrides)
         results.append(r)
+        factors = {k: v for k, v in d.factors.items() if not k.startswith("reflex")}
         rows.append({"seed": seed, "family": d.family, "expect_slip": d.expect_slip,
-                     **{k: r.metrics.get(k) for k in TRIAL_KEYS}, "factors": dict(d.factors)})
+                     **{k: r.metrics.get(k) for k in TRIAL_KEYS}, "factors": factors})
     no_slip = [row for row in rows if not row["expect_slip"]]
     summary = {
         "experiment": f"generated {split}",

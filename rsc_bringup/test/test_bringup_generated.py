@@ -14,7 +14,9 @@ def test_the_written_scenario_is_the_draw(tmp_path, split, seed):
     path, d = scenario_file(split, seed, tmp_path)
     assert d == draw(seed, split)
     written = load_scenario(path, d.sim_seed)
-    direct = load_scenario(d.scenario, d.sim_seed, {**d.overrides, "duration": d.duration})
+    overrides = {k: v for k, v in d.overrides.items() if k != "grasp.reflex"}  # the controller reacts
+    direct = load_scenario(d.scenario, d.sim_seed, {**overrides, "duration": d.duration})
+    assert written.config.grasp.reflex is None
     # Every typed key, geometry to reflex, but its name.
     assert dataclasses.replace(written.config, name=direct.config.name) == direct.config
     assert written.name == f"gen_{split}_{seed}_{d.family}"

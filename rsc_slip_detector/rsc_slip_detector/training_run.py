@@ -1,7 +1,7 @@
 """``./rsc train-detector``: data generation, training, tuning, held-out evaluation, report.
 
 Trials (source ``gen``, :mod:`rsc_slip_detector.generator`): ``train`` and ``val`` from the
-training distribution; three evaluation sets, never trained or tuned on: ``test`` (the
+training distribution, plus shipped-scenario trials (source ``sim``); three evaluation sets, never trained or tuned on: ``test`` (the
 training distribution, new seeds), ``ood`` (families and factor ranges the training never
 drew, one held-out factor per trial) and ``shipped`` (the five shipped scenarios with their
 own randomization: what worked before must not get worse). The GRU's hysteresis and the
@@ -44,14 +44,16 @@ class RunPlan:
     n_test: int
     train: TrainConfig
     n_ood: int = 0  # out-of-distribution trials (source gen)
-    n_shipped: int = 0  # shipped-scenario trials (source sim)
+    n_shipped: int = 0  # shipped-scenario test trials (source sim)
+    n_train_shipped: int = 0  # shipped-scenario trials added to the training split (source gen)
+    n_val_shipped: int = 0  # ... and to the validation split
 
 
 PLANS = {
-    "quick": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10,
+    "quick": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
                      train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
-    "full": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50,
-                    train=TrainConfig(epochs=20, hidden_size=64, num_layers=2)),
+    "full": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
+                    n_val_shipped=40, train=TrainConfig(epochs=30, hidden_size=64, num_layers=2)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
@@ -145,6 +147,11 @@ def run_training(
     t = time.perf_counter()
     train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress, cache)
     val_sets = build_sets(source, "val", plan.n_val, seed, fcfg, workers, progress, cache)
+    if source == "gen":
+        # The shipped scenarios too (their regrasp, grip ramps and postures are confounders
+        # the generator's families replace): what worked on them must keep working.
+        train_sets += build_sets("sim", "train", plan.n_train_shipped, seed, fcfg, workers, progress, cache)
+        val_sets += build_sets("sim", "val", plan.n_val_shipped, seed, fcfg, workers, progress, cache)
     eval_sets = {"test": build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)}
     if source == "gen" and plan.n_ood:
         eval_sets["ood"] = build_sets(source, "ood", plan.n_ood, seed, fcfg, workers, progress, cache)
@@ -168,7 +175,7 @@ def run_training(
         "source": source,
         "seed": seed,
         "plan": "quick" if quick else "full",
-        "trials": {"train": plan.n_train, "val": plan.n_val, **{k: len(v) for k, v in eval_sets.items()}},
+        "trials": {"train": len(train_sets), "val": len(val_sets), **{k: len(v) for k, v in eval_sets.items()}},
         "train_config": asdict(tcfg),
         "best_val_loss": history["best_val_loss"],
         "git_commit": _git_commit(),

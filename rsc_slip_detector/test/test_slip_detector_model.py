@@ -36,6 +36,33 @@ def test_shipped_model_is_small_complete_and_loads():
     assert 0 <= dec.off_threshold <= dec.on_threshold <= 1 and params.z_threshold > 0
 
 
+def test_general_model_reads_pad_loads_and_is_gated(tmp_path):
+    """slip_gru_general.pt: format v2 (pad loads), same layout as the default; without a PzR
+    frame it says so, with one it gates the pads that touch nothing."""
+    import numpy as np
+
+    from rsc_sensing.pad_load import PadLoad
+    from rsc_sensing.pze_features import FeatureFrame
+    from rsc_slip_detector.detector import STATUS_DEGRADED
+
+    path = default_model_path().parent / "slip_gru_general.pt"
+    det = GruSlipDetector.load(path, expect_config=FeatureConfig(), expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
+    assert det.uses_load and det.metadata["pad_load"]["features"] == ["log_force", "rate", "recent_contact"]
+    assert not GruSlipDetector.load(default_model_path()).uses_load
+    assert {"trials", "train_config", "git_commit"} <= set(det.metadata["training"])
+    rng = np.random.default_rng(0)
+    touching = np.zeros(12, bool)
+    touching[[2, 8]] = True
+    load = PadLoad(0.0, np.where(touching, 3.0, 0.0).astype(np.float32), np.zeros(12, np.float32), touching, touching)
+    for k in range(40):
+        f = FeatureFrame(k, k * 0.0016, rng.uniform(-6, -2, (12, 4)).astype(np.float32), np.ones(12, bool), 0, "")
+        with_load = det.step(f, np.zeros(len(JOINT_NAMES)), None, load)
+        assert np.all(with_load.probability[~touching] == 0.0)
+    d = det.step(FeatureFrame(40, 0.064, rng.uniform(-6, -2, (12, 4)).astype(np.float32), np.ones(12, bool), 0, ""),
+                 np.zeros(len(JOINT_NAMES)))
+    assert d.status == STATUS_DEGRADED and "no PzR pad loads" in d.status_message
+
+
 def _tiny(tmp_path, name="m.pt", channels=PAD_NAMES, cfg=None):
     cfg = cfg or FeatureConfig()
     net = SlipGRUNet(input_size(len(channels), cfg.num_bands, len(JOINT_NAMES), pad_load=True), 8, 1, len(channels))
