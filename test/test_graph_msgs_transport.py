@@ -25,6 +25,7 @@ SEED = 1234
 PUBLISHER = textwrap.dedent(
     """
     import sys, rclpy
+    from rclpy.executors import ExternalShutdownException
     from rclpy.node import Node
     import importlib
     from rsc_common.qos import RELIABLE
@@ -38,8 +39,8 @@ PUBLISHER = textwrap.dedent(
     node.create_timer(0.1, lambda: [p.publish(m) for p, m in pubs])
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass  # the stop signal: as SIGINT, or as the context rclpy's handler shut down
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
