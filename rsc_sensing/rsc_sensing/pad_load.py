@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from rsc_sensing.contact_estimation import ContactEstimatorConfig
+
 #: The per-pad features the detector model reads, in this order (see :meth:`PadLoad.features`).
 LOAD_FEATURES = ("log_force", "rate", "recent_contact")
 
@@ -35,8 +37,9 @@ LOAD_FEATURES = ("log_force", "rate", "recent_contact")
 class PadLoadConfig:
     """Thresholds of :mod:`rsc_sensing.pad_load` (units in brackets)."""
 
-    on_kpa: float = 6.0  # [kPa] a taxel at or above this makes a contact
-    off_kpa: float = 3.0  # [kPa] taxels below this count as no load; none at or above: no contact
+    # The contact estimator's thresholds: one definition of "touching" for the whole graph.
+    on_kpa: float = ContactEstimatorConfig.on_threshold_kpa  # [kPa] a taxel at or above this makes a contact
+    off_kpa: float = ContactEstimatorConfig.off_threshold_kpa  # [kPa] below: no load; none at or above: no contact
     hold: float = 0.03  # [s] a pad stays "recent" this long after its contact ends
     max_gap: float = 0.05  # [s] frames further apart than this give rate 0
     rate_scale: float = 10.0  # [N/s] the model reads asinh(rate / rate_scale)

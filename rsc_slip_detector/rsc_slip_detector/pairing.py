@@ -65,8 +65,12 @@ def latest_at_or_before(t_src: np.ndarray, values: np.ndarray, t: np.ndarray, la
     Before the first stamp the first value is returned (a trial starts with its joints at
     rest; the live node marks such frames degraded instead).
     """
-    idx = np.searchsorted(t_src, np.asarray(t) - lag + STAMP_TOLERANCE, side="right") - 1
-    return values[np.clip(idx, 0, len(t_src) - 1)]
+    return values[np.clip(index_at_or_before(t_src, t, lag), 0, len(t_src) - 1)]
+
+
+def index_at_or_before(t_src: np.ndarray, t: np.ndarray, lag: float) -> np.ndarray:
+    """Index of the newest stamp of ``t_src`` at or before each ``t - lag`` (1 ns tolerance); -1 if none."""
+    return np.searchsorted(t_src, np.asarray(t) - lag + STAMP_TOLERANCE, side="right") - 1
 
 
 class EffortBuffer(StampedBuffer[np.ndarray]):

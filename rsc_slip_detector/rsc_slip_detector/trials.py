@@ -19,7 +19,7 @@ from scipy import signal
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, PadGeometry
 from rsc_sensing.pad_load import PadLoad, track
 from rsc_sensing.pze_features import FeatureConfig, FeatureFrame, PzeFeatureExtractor
-from rsc_slip_detector.pairing import EFFORT_LAG, PZR_LAG, PZR_MAX_AGE, latest_at_or_before
+from rsc_slip_detector.pairing import EFFORT_LAG, PZR_LAG, PZR_MAX_AGE, index_at_or_before, latest_at_or_before
 
 #: [m/s] slip speed above which a pad slips (DESIGN.md).
 SLIP_SPEED_THRESHOLD = 1e-3
@@ -154,7 +154,7 @@ def paired_loads(trial: Trial, stamp: np.ndarray) -> tuple[list[PadLoad] | None,
     loads = track(trial.pzr_t, pzr, trial.pzr_pitch)
     t_src = np.asarray(trial.pzr_t, dtype=float)
     t_want = np.asarray(stamp, dtype=float) - PZR_LAG
-    idx = np.searchsorted(t_src, t_want + 1e-9, side="right") - 1
+    idx = index_at_or_before(t_src, stamp, PZR_LAG)
     ok = (idx >= 0) & (t_want - t_src[np.clip(idx, 0, None)] <= PZR_MAX_AGE)
     return loads, np.where(ok, idx, -1)
 
