@@ -18,7 +18,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from rsc_bringup.graph import GraphSpec, NodeSpec
-from rsc_common.node_runtime import start_rclpy
+from rsc_common.node_runtime import start_rclpy, stop_signals_held
 from rsc_common.params import ParameterRefused
 
 
@@ -54,19 +54,20 @@ def run_composed(graph: GraphSpec, work_dir: Path) -> int:
     classes = [(spec, node_class(spec)) for spec in graph.nodes]
     nodes: list[Node] = []
     try:
-        executor = start_rclpy(global_args(graph, params))
-        for spec, cls in classes:
-            try:
-                node = cls()
-            except ParameterRefused as exc:
-                print(f"[rsc] {spec.name} refused to start: {exc}", flush=True)
-                return 2
-            if node.get_name() != spec.name or node.get_namespace().strip("/") != spec.namespace.strip("/"):
-                raise LookupError(
-                    f"composed mode keeps default node names: {spec.package}/{spec.executable} is "
-                    f"{node.get_fully_qualified_name()!r}, the graph calls it {spec.fqn!r}"
-                )
-            nodes.append(node)
+        with stop_signals_held():
+            executor = start_rclpy(global_args(graph, params))
+            for spec, cls in classes:
+                try:
+                    node = cls()
+                except ParameterRefused as exc:
+                    print(f"[rsc] {spec.name} refused to start: {exc}", flush=True)
+                    return 2
+                nodes.append(node)
+                if node.get_name() != spec.name or node.get_namespace().strip("/") != spec.namespace.strip("/"):
+                    raise LookupError(
+                        f"composed mode keeps default node names: {spec.package}/{spec.executable} is "
+                        f"{node.get_fully_qualified_name()!r}, the graph calls it {spec.fqn!r}"
+                    )
         for n in nodes:
             executor.add_node(n)
         executor.spin()

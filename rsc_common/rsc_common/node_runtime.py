@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -44,17 +45,22 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     node: Node | None = None
     try:
-        try:
-            executor = start_rclpy(args if args is not None else sys.argv)
-        except _rclpy.RCLError as exc:
-            # A malformed --ros-args part (a -p rule, an unreadable params file): rcl logs
-            # "Failed to parse global arguments" itself; this line says which part.
-            text = one_line(exc).split(", at /")[0]
-            return report_config_error(ConfigError(f"bad command-line arguments: {text}"))
-        try:
-            node = factory()
-        except CONFIG_ERRORS as exc:
-            return report_config_error(exc)
+        refused: BaseException | None = None
+        with stop_signals_held():
+            try:
+                executor = start_rclpy(args if args is not None else sys.argv)
+            except _rclpy.RCLError as exc:
+                # A malformed --ros-args part (a -p rule, an unreadable params file): rcl
+                # logs "Failed to parse global arguments" itself; this line says which.
+                text = one_line(exc).split(", at /")[0]
+                refused = ConfigError(f"bad command-line arguments: {text}")
+            else:
+                try:
+                    node = factory()
+                except CONFIG_ERRORS as exc:
+                    refused = exc
+        if refused is not None:
+            return report_config_error(refused)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -73,30 +79,39 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
 STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
-def start_rclpy(args: list[str] | None = None) -> SingleThreadedExecutor:
-    """``rclpy.init`` and the executor, with the stop signals held back until both exist.
+@contextmanager
+def stop_signals_held() -> Iterator[None]:
+    """Hold the stop signals back while rclpy, the executor and the nodes are built.
 
-    A stop signal that lands inside ``Executor.__init__`` leaves a half-built executor
-    (or its signal guard condition) whose ``__del__`` prints a traceback (``no attribute
-    '_sigint_gc'``). Masking the signal cannot help: rclpy's own threads would take it.
-    So rclpy is initialised without its signal handlers, a Python handler notes any stop
-    signal while the executor is built, rclpy's handlers are then installed as
-    ``rclpy.init`` would have, and a noted signal becomes the ``KeyboardInterrupt`` any
-    stop signal is for the caller: the stop arrives microseconds late, never lost, and
-    only once everything it interrupts is whole.
+    A stop signal that lands inside start-up leaves something half-built: inside
+    ``Executor.__init__`` an executor (or its signal guard condition) whose ``__del__``
+    prints a traceback (``no attribute '_sigint_gc'``); inside a node's constructor,
+    rclpy's handler shuts the context down under it and the next ``create_service``
+    fails with ``RCLError: rcl node's context is invalid``. Masking the signal cannot
+    help: rclpy's own threads would take it. So, in this block, rclpy must be initialised
+    without its signal handlers (:func:`start_rclpy`) and a Python handler notes any stop
+    signal; on leaving it rclpy's handlers are installed as ``rclpy.init`` would have, and
+    a noted signal becomes the ``KeyboardInterrupt`` any stop signal is for the caller:
+    the stop arrives late (by the time the nodes take to build), never lost, and only once
+    everything it interrupts is whole, so the caller's clean-up destroys whole nodes.
     """
     noted: list[int] = []
     saved = {sig: signal.signal(sig, lambda signum, _frame: noted.append(signum)) for sig in STOP_SIGNALS}
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        executor = SingleThreadedExecutor()
+        yield
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)
-    install_signal_handlers(SignalHandlerOptions.ALL)
+        install_signal_handlers(SignalHandlerOptions.ALL)
     if noted:
         raise KeyboardInterrupt(f"stopped by signal {signal.Signals(noted[0]).name} during start-up")
-    return executor
+
+
+def start_rclpy(args: list[str] | None = None) -> SingleThreadedExecutor:
+    """``rclpy.init`` without rclpy's signal handlers, and the executor; call it inside
+    :func:`stop_signals_held`, which installs the handlers once start-up is whole."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return SingleThreadedExecutor()
 
 
 def _clean_up(node: Node | None) -> None:

@@ -15,9 +15,13 @@ from rsc_common import node_runtime
 def test_a_stop_signal_inside_the_executor_constructor_is_a_clean_stop(monkeypatch, capfd, sig):
     """The CI failure of session 4: SIGINT inside ``Executor.__init__`` left a half-built
     executor whose ``__del__`` printed a traceback. Here the signal is sent from inside the
-    constructor itself (deterministic): the executor must be completed, the node never
-    built, the exit code 0 and nothing printed."""
+    constructor itself (deterministic): the executor must be completed, the node built
+    whole and then destroyed (the stop waits for start-up), the exit code 0 and nothing
+    printed."""
+    from rclpy.node import Node
+
     built = []
+    nodes = []
     original = SingleThreadedExecutor.__init__
 
     def init_with_a_signal(self, *args, **kwargs):
@@ -25,8 +29,14 @@ def test_a_stop_signal_inside_the_executor_constructor_is_a_clean_stop(monkeypat
         original(self, *args, **kwargs)
         built.append(self)
 
+    class Probe(Node):
+        def destroy_node(self):
+            nodes.append("destroyed")
+            return super().destroy_node()
+
     def factory():
-        raise AssertionError("the node was built after the stop signal")
+        nodes.append("built")
+        return Probe("runtime_probe_executor")
 
     monkeypatch.setattr(SingleThreadedExecutor, "__init__", init_with_a_signal)
     previous = {s: signal.getsignal(s) for s in node_runtime.STOP_SIGNALS}
@@ -41,6 +51,41 @@ def test_a_stop_signal_inside_the_executor_constructor_is_a_clean_stop(monkeypat
     err = capfd.readouterr().err
     assert code == 0
     assert built_ok == [True], "the executor's constructor was interrupted before it finished"
+    assert nodes == ["built", "destroyed"]
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_stop_signal_inside_a_node_constructor_is_a_clean_stop(capfd, sig):
+    """The CI failure of session 5: the composed runner got SIGINT while a node's
+    constructor created its parameter services; rclpy's handler had shut the context down
+    under it (``RCLError: rcl node's context is invalid``, exit 1). Here the signal is sent
+    from inside the constructor, before it creates anything more: the node must be built
+    whole, then destroyed, exit code 0, nothing printed."""
+    from rclpy.node import Node
+
+    events = []
+
+    class Probe(Node):
+        def __init__(self):
+            os.kill(os.getpid(), sig)  # the supervisor's stop, mid-construction
+            super().__init__("runtime_probe_signal")
+            self.create_timer(1.0, lambda: None)
+            events.append("built")
+
+        def destroy_node(self):
+            events.append("destroyed")
+            return super().destroy_node()
+
+    previous = {s: signal.getsignal(s) for s in node_runtime.STOP_SIGNALS}
+    try:
+        code = node_runtime.run_node(Probe, args=["test_node"])
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    err = capfd.readouterr().err
+    assert code == 0
+    assert events == ["built", "destroyed"]
     assert "Traceback" not in err and "Exception ignored" not in err, err
 
 
