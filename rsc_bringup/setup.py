@@ -37,6 +37,7 @@ setup(
             "experiment = rsc_bringup.experiment_cli:experiment",
             "demo = rsc_bringup.experiment_cli:demo",
             "bench.graph = rsc_bringup.bench_graph:main",
+            "bench.spin = rsc_bringup.bench_spin:main",
         ],
     },
 )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterator
@@ -14,6 +15,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions, install_signal_handlers
 
 from rsc_common.errors import ConfigError, one_line, report
+from rsc_common.spin import FastSpin
 
 #: What a node's construction raises for a configuration it refuses. At start-up a node's
 #: only inputs are its parameters and the files they name, so besides ConfigError (and
@@ -62,7 +64,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         if refused is not None:
             return report_config_error(refused)
         executor.add_node(node)
-        executor.spin()
+        spin(executor, [node])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -112,6 +114,21 @@ def start_rclpy(args: list[str] | None = None) -> SingleThreadedExecutor:
     :func:`stop_signals_held`, which installs the handlers once start-up is whole."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return SingleThreadedExecutor()
+
+
+#: Environment switch: ``RSC_SPIN=executor`` spins with rclpy's executor alone (the
+#: baseline of ``./rsc bench graph``); anything else, the subscription fast path.
+SPIN_ENV = "RSC_SPIN"
+
+
+def spin(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
+    """Spin ``nodes`` (added to ``executor``) until a stop: with the fast path of
+    :class:`rsc_common.spin.FastSpin`, or rclpy's ``executor.spin()`` when
+    ``RSC_SPIN=executor``."""
+    if os.environ.get(SPIN_ENV, "fast") == "executor":
+        executor.spin()
+    else:
+        FastSpin(executor, nodes).spin()
 
 
 def _clean_up(node: Node | None) -> None:

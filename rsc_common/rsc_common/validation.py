@@ -17,6 +17,7 @@ oversized arrays, any string). The stamp policy of one stream is :class:`StampOr
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence, Sized
 from typing import Any
 
@@ -171,6 +172,12 @@ def check_range(values: Any, field: str, low: Any, high: Any, names: Sequence[st
     ``names`` name the elements in the reason (e.g. joint names), else their index.
     """
     arr = np.asarray(values, dtype=float).reshape(-1)
+    if arr.size and np.ndim(low) == 0 and np.ndim(high) == 0:
+        # Fast path (every message of a 1 kHz stream comes here): min and max carry a
+        # NaN if there is one; only a refusal needs the element-wise search below.
+        mn, mx = float(arr.min()), float(arr.max())
+        if math.isfinite(mn) and math.isfinite(mx) and low <= mn and mx <= high:
+            return None
     lo = np.broadcast_to(np.asarray(low, dtype=float).reshape(-1) if np.ndim(low) else low, arr.shape)
     hi = np.broadcast_to(np.asarray(high, dtype=float).reshape(-1) if np.ndim(high) else high, arr.shape)
     with np.errstate(invalid="ignore"):

@@ -56,6 +56,25 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
+try:  # scipy's C core of sosfilt, without the ~50 us of argument handling per call
+    from scipy.signal._sosfilt import _sosfilt as _sosfilt_core
+except ImportError:  # pragma: no cover - another scipy layout: the public function
+    _sosfilt_core = None
+
+
+def sosfilt_columns(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.sosfilt(sos, x, axis=0, zi=zi)`` for ``x`` of shape (n, C) and ``zi``
+    of shape (sections, 2, C): the same numbers (tested equal), through scipy's C core
+    when it is there. A streaming chunk is ~10 samples, where the public function's
+    argument handling costs 15x the filtering (53 vs 3.3 us measured)."""
+    if _sosfilt_core is None:
+        return signal.sosfilt(sos, x, axis=0, zi=zi)
+    # Fresh writable copies: the core filters y and updates z in place.
+    y = np.array(x.T, dtype=np.float64, order="C")  # (C, n)
+    z = np.array(zi.transpose(2, 0, 1), dtype=np.float64, order="C")  # (C, sections, 2)
+    _sosfilt_core(np.ascontiguousarray(sos, dtype=np.float64), y, z)
+    return y.T, z.transpose(1, 2, 0)
+
 # Continuity codes, equal to the PzeFeatures.CONTINUITY_* constants of rsc_msgs.
 CONTINUITY_OK = 0
 CONTINUITY_GAP = 1
@@ -471,7 +490,7 @@ class PzeFeatureExtractor:
         if self._zi is None:
             self._zi = self._sos_zi[:, :, None] * x[0][None, None, :]
             self._run_start = first
-        y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+        y, self._zi = sosfilt_columns(self._sos, x, self._zi)
         self._raw_tail = np.concatenate([self._raw_tail, x])[-c.window_samples:]
 
         # Newest non-finite sample index up to each row, per channel.
@@ -559,7 +578,7 @@ class PzeFeatureExtractor:
         raw samples (see the module docstring); its outputs there are discarded.
         """
         fill = np.broadcast_to(self._raw_tail.mean(axis=0), (missing, self.config.num_channels))
-        _, self._zi = signal.sosfilt(self._sos, fill, axis=0, zi=self._zi)
+        _, self._zi = sosfilt_columns(self._sos, fill, self._zi)
         w = self.config.window_samples
         keep = min(missing, w - 1)
         self._hist = np.concatenate([self._hist, np.zeros((keep, self.config.num_channels))])[-(w - 1):]

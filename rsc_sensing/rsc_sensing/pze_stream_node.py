@@ -20,9 +20,11 @@ next good chunk is processed normally. See rsc_sensing/PZE_STREAM.md.
 
 from __future__ import annotations
 
+import array
 from collections import Counter
 from typing import Any
 
+import numpy as np
 from rclpy.node import Node
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
@@ -230,13 +232,21 @@ class PzeStreamNode(Node):
         out.num_channels = cfg.num_channels
         out.num_bands = cfg.num_bands
         out.channel_names = list(self.channel_names or [])
-        out.band_low_hz = cfg.band_low_hz.astype(float).tolist()
-        out.band_high_hz = cfg.band_high_hz.astype(float).tolist()
-        out.log_energy = f.log_energy.reshape(-1).astype(float).tolist()
+        # float32[] fields are array.array('f'): filled from the arrays' bytes, no
+        # per-element conversion (the message setter takes an array.array as it is).
+        out.band_low_hz = _f32(cfg.band_low_hz)
+        out.band_high_hz = _f32(cfg.band_high_hz)
+        out.log_energy = _f32(f.log_energy)
         out.channel_valid = f.channel_valid.tolist()
         out.continuity = int(f.continuity)
         out.status_message = f.status_message
         return out
+
+
+def _f32(values: Any) -> array.array:
+    out = array.array("f")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.float32).tobytes())
+    return out
 
 
 def main(args: list[str] | None = None) -> int:

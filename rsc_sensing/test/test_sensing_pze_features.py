@@ -202,3 +202,28 @@ def test_invalid_configurations_and_calls_raise_value_errors_that_name_the_probl
         PzeFeatureExtractor().push(0, np.zeros(10), 0.0, RATE)
     cfg = FeatureConfig(window_samples=128, hop_samples=20)
     assert FeatureConfig.from_dict(cfg.to_dict()) == cfg
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(min_value=1, max_value=40),
+    channels=st.integers(min_value=1, max_value=16),
+    order=st.integers(min_value=1, max_value=4),
+    seed=st.integers(min_value=0, max_value=2**31 - 1),
+)
+def test_the_fast_sosfilt_path_gives_scipys_numbers(n, channels, order, seed):
+    """The streaming filter goes through scipy's C core of sosfilt: the same outputs and
+    final state as ``scipy.signal.sosfilt(..., axis=0, zi=...)``, any chunk size."""
+    from scipy import signal
+
+    from rsc_sensing.pze_features import sosfilt_columns
+
+    rng = np.random.default_rng(seed)
+    sos = signal.butter(order, [30.0, 2500.0], btype="bandpass", fs=10000.0, output="sos")
+    x = rng.normal(size=(n, channels))
+    zi = rng.normal(size=(sos.shape[0], 2, channels))
+    y_ref, z_ref = signal.sosfilt(sos, x, axis=0, zi=zi)
+    y, z = sosfilt_columns(sos, x, zi)
+    assert y.shape == y_ref.shape and z.shape == z_ref.shape
+    np.testing.assert_array_equal(y, y_ref)
+    np.testing.assert_array_equal(z, z_ref)
