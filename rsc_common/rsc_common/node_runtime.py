@@ -98,15 +98,42 @@ def stop_signals_held() -> Iterator[None]:
     everything it interrupts is whole, so the caller's clean-up destroys whole nodes.
     """
     noted: list[int] = []
-    saved = {sig: signal.signal(sig, lambda signum, _frame: noted.append(signum)) for sig in STOP_SIGNALS}
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, lambda signum, _frame: noted.append(signum))
     try:
         yield
     finally:
-        for sig, handler in saved.items():
-            signal.signal(sig, handler)
+        # Then the stop-noting handler, under rclpy's (the previous ones are not restored).
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, _note_stop)
         install_signal_handlers(SignalHandlerOptions.ALL)
     if noted:
         raise KeyboardInterrupt(f"stopped by signal {signal.Signals(noted[0]).name} during start-up")
+
+
+#: The stop signals received since start-up (see :func:`_note_stop`).
+_stops: list[int] = []
+
+
+def _note_stop(signum: int, _frame: object) -> None:
+    """The Python handler under rclpy's, once start-up is whole: note the stop, ignore
+    any further stop signal, raise nothing.
+
+    rclpy's own handler runs first (it triggers the executors' signal guard conditions,
+    which ends the spin's wait, and shuts the context down). A ``KeyboardInterrupt``
+    raised here would land at any bytecode, inside a callback or a ``__del__`` (where
+    Python prints it as "Exception ignored": a traceback at shutdown); instead the spin
+    loop stops at its next safe point, between two callbacks. A second SIGINT (terminal
+    and ``ros2 launch`` both send one) is then ignored.
+    """
+    _stops.append(signum)
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+
+
+def stop_requested() -> bool:
+    """A stop signal arrived since start-up."""
+    return bool(_stops)
 
 
 def start_rclpy(args: list[str] | None = None) -> SingleThreadedExecutor:
@@ -126,9 +153,11 @@ def spin(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
     :class:`rsc_common.spin.FastSpin`, or rclpy's ``executor.spin()`` when
     ``RSC_SPIN=executor``."""
     if os.environ.get(SPIN_ENV, "fast") == "executor":
-        executor.spin()
+        while not stop_requested():
+            executor.spin_once(timeout_sec=0.1)  # a stop signal ends the wait at once
     else:
-        FastSpin(executor, nodes).spin()
+        FastSpin(executor, nodes, stop=stop_requested).spin()
+    raise KeyboardInterrupt(f"stopped by signal {signal.Signals(_stops[0]).name}")
 
 
 def _clean_up(node: Node | None) -> None:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import inspect
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from rclpy.exceptions import InvalidHandle
@@ -48,7 +48,10 @@ def _fast(sub: Subscription) -> bool:
 class FastSpin:
     """Spin ``nodes`` (already added to ``executor``) with the subscription fast path."""
 
-    def __init__(self, executor: Executor, nodes: Sequence[Node], catch_all: float = CATCH_ALL_S) -> None:
+    def __init__(self, executor: Executor, nodes: Sequence[Node], catch_all: float = CATCH_ALL_S,
+                 stop: Callable[[], bool] | None = None) -> None:
+        #: Polled between callbacks: :meth:`spin` returns once it says True.
+        self.stop = stop or (lambda: False)
         self.executor = executor
         self.nodes = list(nodes)
         self.catch_all = catch_all
@@ -97,26 +100,12 @@ class FastSpin:
                 except InvalidHandle:
                     continue
                 handles.append(e.handle)
-            ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), len(clients), len(services), 0,
-                                self.context.handle)
-            ws.clear_entities()
-            live = {id(h) for h in handles}
-            for s in subs:
-                if id(s.handle) in live:
-                    ws.add_subscription(s.handle)
-            for t in timers:
-                if id(t.handle) in live:
-                    ws.add_timer(t.handle)
-            for sv in services:
-                if id(sv.handle) in live:
-                    ws.add_service(sv.handle)
-            for c in clients:
-                if id(c.handle) in live:
-                    ws.add_client(c.handle)
-            for g in guards:
-                if id(g.handle) in live:
-                    ws.add_guard_condition(g.handle)
-            ws.wait(max(0, int(wait_s * 1e9)))
+            try:
+                ws = self._wait(subs, timers, services, clients, guards, {id(h) for h in handles}, wait_s)
+            except _rclpy.RCLError:
+                if not self.context.ok():  # shut down (a stop signal) since the check above
+                    raise ExternalShutdownException() from None
+                raise
             ready_subs = ws.get_ready_entities("subscription")
             other = (ws.get_ready_entities("timer") or ws.get_ready_entities("service")
                      or ws.get_ready_entities("client"))
@@ -126,6 +115,8 @@ class FastSpin:
                 h.__exit__(None, None, None)
         if not self.context.ok():
             raise ExternalShutdownException()
+        if self.stop():
+            return
         node_guards = {g.handle.pointer for g in guards[len(self._executor_guards):]}
         if other or any(p in node_guards for p in guard_ready):
             self.delegated += 1
@@ -133,6 +124,28 @@ class FastSpin:
         for s in subs:
             if s.handle.pointer in ready_subs:
                 self._serve(s)
+
+    def _wait(self, subs: list[Any], timers: list[Any], services: list[Any], clients: list[Any],
+              guards: list[Any], live: set[int], wait_s: float) -> Any:
+        ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), len(clients), len(services), 0, self.context.handle)
+        ws.clear_entities()
+        for s in subs:
+            if id(s.handle) in live:
+                ws.add_subscription(s.handle)
+        for t in timers:
+            if id(t.handle) in live:
+                ws.add_timer(t.handle)
+        for sv in services:
+            if id(sv.handle) in live:
+                ws.add_service(sv.handle)
+        for c in clients:
+            if id(c.handle) in live:
+                ws.add_client(c.handle)
+        for g in guards:
+            if id(g.handle) in live:
+                ws.add_guard_condition(g.handle)
+        ws.wait(max(0, int(wait_s * 1e9)))
+        return ws
 
     def _serve(self, sub: Subscription) -> None:
         try:
@@ -149,7 +162,7 @@ class FastSpin:
             sub.callback(*taken)
 
     def spin(self) -> None:
-        """Serve until rclpy shuts down (ExternalShutdownException) or a stop signal
-        (KeyboardInterrupt) arrives."""
-        while True:
+        """Serve until ``stop()`` says so (return), rclpy shuts down
+        (ExternalShutdownException) or a KeyboardInterrupt arrives."""
+        while not self.stop():
             self.spin_once(None)
