@@ -41,10 +41,6 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     stderr and gives exit code 2; SIGINT and an external shutdown give 0. Other exceptions
     propagate (non-zero exit, traceback), as a bug should.
     """
-    # A node started from a non-interactive shell's background job inherits SIGINT
-    # ignored (POSIX); its supervisor's SIGINT must still stop it.
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
     node: Node | None = None
     try:
         refused: BaseException | None = None
@@ -81,6 +77,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
 STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
+#: The stop signals received since start-up (see :func:`_note_stop`).
+_stops: list[int] = []
+
+
 @contextmanager
 def stop_signals_held() -> Iterator[None]:
     """Hold the stop signals back while rclpy, the executor and the nodes are built.
@@ -98,6 +98,9 @@ def stop_signals_held() -> Iterator[None]:
     everything it interrupts is whole, so the caller's clean-up destroys whole nodes.
     """
     noted: list[int] = []
+    _stops.clear()  # a new start-up (in-process callers may run several)
+    # Also what stops a node started from a non-interactive shell's background job, which
+    # inherits SIGINT ignored (POSIX).
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda signum, _frame: noted.append(signum))
     try:
@@ -109,10 +112,6 @@ def stop_signals_held() -> Iterator[None]:
         install_signal_handlers(SignalHandlerOptions.ALL)
     if noted:
         raise KeyboardInterrupt(f"stopped by signal {signal.Signals(noted[0]).name} during start-up")
-
-
-#: The stop signals received since start-up (see :func:`_note_stop`).
-_stops: list[int] = []
 
 
 def _note_stop(signum: int, _frame: object) -> None:

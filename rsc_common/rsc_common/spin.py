@@ -9,8 +9,9 @@ overhead alone was about half of the graph's CPU at x1 real time (issue 11).
 :class:`FastSpin` waits on one rcl wait set that holds every subscription, timer,
 service, client and guard condition of its nodes, plus the executor's signal and wake
 guard conditions (so SIGINT and ``rclpy.shutdown()`` end a wait at once). A ready
-subscription is served here: one message taken (the executor's own call) and handed to
-its callback, one per ready subscription per wait, as the executor does. Anything else
+subscription is served here: one message taken (:func:`~rsc_common.subscriptions.take_pending`,
+the executor's own call) and handed to its callback, one per ready subscription per wait,
+as the executor does. Anything else
 that is ready (a timer, a service request, a client's answer, a guard condition) is
 handed to the executor's ``spin_once``, which serves it exactly as it always has, timers
 first. Waitables (QoS event handlers) are not in the lean wait set; the executor looks at
@@ -26,6 +27,7 @@ from __future__ import annotations
 import inspect
 import time
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from typing import Any
 
 from rclpy.exceptions import InvalidHandle
@@ -34,11 +36,24 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
-from rsc_common.subscriptions import Polled
+from rsc_common.subscriptions import Polled, take_pending
 
 #: [s] the longest the executor goes without a look at the entities the lean wait set
 #: leaves out (waitables: QoS event handlers).
 CATCH_ALL_S = 0.1
+
+
+#: The entity counts of ``_rclpy.WaitSet(...)``, in its argument order.
+_WAIT_SET_ORDER = ("subscription", "guard_condition", "timer", "client", "service")
+
+
+def _enter(stack: ExitStack, entity: Any) -> bool:
+    """Hold ``entity``'s handle in use until ``stack`` closes; False if destroyed."""
+    try:
+        stack.enter_context(entity.handle)
+    except InvalidHandle:
+        return False
+    return True
 
 
 def _fast(sub: Subscription) -> bool:
@@ -64,19 +79,17 @@ class FastSpin:
         self._executor_guards = [g for g in (getattr(executor, "_sigint_gc", None), getattr(executor, "_guard", None))
                                  if g is not None]
 
-    def _entities(self) -> tuple[list[Subscription], list[Any], list[Any], list[Any], list[Any]]:
-        subs: list[Subscription] = []
-        timers: list[Any] = []
-        services: list[Any] = []
-        clients: list[Any] = []
-        guards: list[Any] = list(self._executor_guards)
+    def _entities(self) -> dict[str, list[Any]]:
+        """Every entity of the lean wait set, by the wait set's name for its kind."""
+        out: dict[str, list[Any]] = {"subscription": [], "timer": [], "service": [], "client": [],
+                                     "guard_condition": list(self._executor_guards)}
         for node in self.nodes:
-            subs.extend(s for s in node.subscriptions if _fast(s))
-            timers.extend(node.timers)
-            services.extend(node.services)
-            clients.extend(node.clients)
-            guards.extend(node.guards)
-        return subs, timers, services, clients, guards
+            out["subscription"].extend(s for s in node.subscriptions if _fast(s))
+            out["timer"].extend(node.timers)
+            out["service"].extend(node.services)
+            out["client"].extend(node.clients)
+            out["guard_condition"].extend(node.guards)
+        return out
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         """Wait up to ``timeout_sec`` (None: until something is ready) and serve what is."""
@@ -91,75 +104,32 @@ class FastSpin:
         wait_s = self._next_catch_all - now
         if timeout_sec is not None:
             wait_s = min(wait_s, timeout_sec)
-        subs, timers, services, clients, guards = self._entities()
-        handles: list[Any] = []
-        try:
-            for e in (*subs, *timers, *services, *clients, *guards):
-                try:
-                    e.handle.__enter__()
-                except InvalidHandle:
-                    continue
-                handles.append(e.handle)
+        with ExitStack() as in_use:  # no entity is destroyed while the wait set holds it
+            live = {kind: [e for e in es if _enter(in_use, e)] for kind, es in self._entities().items()}
             try:
-                ws = self._wait(subs, timers, services, clients, guards, {id(h) for h in handles}, wait_s)
+                ws = _rclpy.WaitSet(*(len(live[k]) for k in _WAIT_SET_ORDER), 0, self.context.handle)
+                ws.clear_entities()
+                for kind, es in live.items():
+                    add = getattr(ws, f"add_{kind}")
+                    for e in es:
+                        add(e.handle)
+                ws.wait(max(0, int(wait_s * 1e9)))
             except _rclpy.RCLError:
                 if not self.context.ok():  # shut down (a stop signal) since the check above
                     raise ExternalShutdownException() from None
                 raise
-            ready_subs = ws.get_ready_entities("subscription")
-            other = (ws.get_ready_entities("timer") or ws.get_ready_entities("service")
-                     or ws.get_ready_entities("client"))
-            guard_ready = ws.get_ready_entities("guard_condition")
-        finally:
-            for h in reversed(handles):
-                h.__exit__(None, None, None)
+            ready = {kind: set(ws.get_ready_entities(kind)) for kind in live}
         if not self.context.ok():
             raise ExternalShutdownException()
         if self.stop():
             return
-        node_guards = {g.handle.pointer for g in guards[len(self._executor_guards):]}
-        if other or any(p in node_guards for p in guard_ready):
+        node_guards = {g.handle.pointer for g in live["guard_condition"][len(self._executor_guards):]}
+        if ready["timer"] or ready["service"] or ready["client"] or ready["guard_condition"] & node_guards:
             self.delegated += 1
             self.executor.spin_once(timeout_sec=0)
-        for s in subs:
-            if s.handle.pointer in ready_subs:
-                self._serve(s)
-
-    def _wait(self, subs: list[Any], timers: list[Any], services: list[Any], clients: list[Any],
-              guards: list[Any], live: set[int], wait_s: float) -> Any:
-        ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), len(clients), len(services), 0, self.context.handle)
-        ws.clear_entities()
-        for s in subs:
-            if id(s.handle) in live:
-                ws.add_subscription(s.handle)
-        for t in timers:
-            if id(t.handle) in live:
-                ws.add_timer(t.handle)
-        for sv in services:
-            if id(sv.handle) in live:
-                ws.add_service(sv.handle)
-        for c in clients:
-            if id(c.handle) in live:
-                ws.add_client(c.handle)
-        for g in guards:
-            if id(g.handle) in live:
-                ws.add_guard_condition(g.handle)
-        ws.wait(max(0, int(wait_s * 1e9)))
-        return ws
-
-    def _serve(self, sub: Subscription) -> None:
-        try:
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-        except InvalidHandle:  # destroyed meanwhile
-            return
-        if taken is None:
-            return
-        self.served += 1
-        if sub._callback_type is Subscription.CallbackType.MessageOnly:
-            sub.callback(taken[0])
-        else:
-            sub.callback(*taken)
+        for sub in live["subscription"]:
+            if sub.handle.pointer in ready["subscription"]:
+                self.served += take_pending(sub, limit=1)
 
     def spin(self) -> None:
         """Serve until ``stop()`` says so (return), rclpy shuts down

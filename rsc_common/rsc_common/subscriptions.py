@@ -19,11 +19,15 @@ from rclpy.subscription import Subscription
 
 
 def take_pending(sub: Subscription, callback: Callable[[Any], None] | None = None, limit: int = 10_000) -> int:
-    """Run ``callback`` (default: the subscription's) on each message already received.
+    """Run ``callback`` (default: the subscription's, with the message info if it takes
+    one) on each message already received.
 
     Returns the number taken (at most ``limit``). A destroyed subscription takes none.
     """
     cb = callback or sub.callback
+    # The subscription's own callback gets what the executor would give it: the message,
+    # or the message and its info.
+    with_info = callback is None and sub._callback_type is Subscription.CallbackType.WithMessageInfo
     n = 0
     while n < limit:
         try:
@@ -33,7 +37,10 @@ def take_pending(sub: Subscription, callback: Callable[[Any], None] | None = Non
             break
         if taken is None:
             break
-        cb(taken[0])
+        if with_info:
+            cb(*taken)
+        else:
+            cb(taken[0])
         n += 1
     return n
 

@@ -11,6 +11,16 @@ from rclpy.executors import SingleThreadedExecutor
 from rsc_common import node_runtime
 
 
+def _run_node_keeping_signal_handlers(factory) -> int:
+    """run_node, with this process's stop-signal handlers restored afterwards."""
+    previous = {s: signal.getsignal(s) for s in node_runtime.STOP_SIGNALS}
+    try:
+        return node_runtime.run_node(factory, args=["test_node"])
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_stop_signal_inside_the_executor_constructor_is_a_clean_stop(monkeypatch, capfd, sig):
     """The CI failure of session 4: SIGINT inside ``Executor.__init__`` left a half-built
@@ -39,12 +49,7 @@ def test_a_stop_signal_inside_the_executor_constructor_is_a_clean_stop(monkeypat
         return Probe("runtime_probe_executor")
 
     monkeypatch.setattr(SingleThreadedExecutor, "__init__", init_with_a_signal)
-    previous = {s: signal.getsignal(s) for s in node_runtime.STOP_SIGNALS}
-    try:
-        code = node_runtime.run_node(factory, args=["test_node"])
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    code = _run_node_keeping_signal_handlers(factory)
     built_ok = [e._sigint_gc is not None for e in built]  # what the half-built one lacked
     built.clear()
     gc.collect()
@@ -77,12 +82,7 @@ def test_a_stop_signal_inside_a_node_constructor_is_a_clean_stop(capfd, sig):
             events.append("destroyed")
             return super().destroy_node()
 
-    previous = {s: signal.getsignal(s) for s in node_runtime.STOP_SIGNALS}
-    try:
-        code = node_runtime.run_node(Probe, args=["test_node"])
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    code = _run_node_keeping_signal_handlers(Probe)
     err = capfd.readouterr().err
     assert code == 0
     assert events == ["built", "destroyed"]
