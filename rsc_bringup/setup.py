@@ -24,7 +24,6 @@ setup(
     entry_points={
         "console_scripts": [
             "latency_emulator = rsc_bringup.latency_emulator_node:main",
-            "recorder = rsc_bringup.recorder_node:main",
             "grasp_viz = rsc_bringup.grasp_viz_node:main",
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
@@ -34,8 +33,6 @@ setup(
             "graph.list = rsc_bringup.graph_cli:list_graphs",
             "graph.show = rsc_bringup.graph_cli:show",
             "graph.run = rsc_bringup.graph_cli:run",
-            "experiment = rsc_bringup.experiment_cli:experiment",
-            "demo = rsc_bringup.experiment_cli:demo",
             "bench.graph = rsc_bringup.bench_graph:main",
             "bench.spin = rsc_bringup.bench_spin:main",
         ],

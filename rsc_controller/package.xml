@@ -13,8 +13,15 @@
   <exec_depend>rsc_grasp_model</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>proxsuite</exec_depend>
+  <exec_depend>cvxpy</exec_depend>  <!-- pip (no rosdep key) -->
+  <exec_depend>osqp</exec_depend>  <!-- pip (no rosdep key) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>geometry_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -16,10 +16,10 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <!-- ./rsc eval contacts and its test run the simulator's ROS-free core. -->
-  <test_depend>rsc_sim_bridge</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -24,7 +24,6 @@ setup(
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
         "rsc.commands": [
             "bench.contacts = rsc_sensing.contact_bench:main",
-            "eval.contacts = rsc_sensing.contact_eval:main",
         ],
     },
 )

@@ -20,9 +20,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
   <!-- training and evaluation simulate their trials (the node never imports it) -->
-  <test_depend>rsc_sim_bridge</test_depend>
+  <exec_depend>mcap</exec_depend>  <!-- pip (no rosdep key) -->
+  <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip (no rosdep key) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <export>

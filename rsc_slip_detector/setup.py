@@ -12,9 +12,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
         (f"share/{package_name}/models", sorted(glob("models/*.pt") + glob("models/*.json"))),
-        (f"share/{package_name}/families", sorted(glob(f"{package_name}/families/*.yaml"))),
     ],
-    package_data={package_name: ["families/*.yaml"]},
     install_requires=["setuptools"],
     zip_safe=True,
     maintainer="RSC maintainers",
@@ -27,9 +25,6 @@ setup(
         ],
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
         "rsc.commands": [
-            "train-detector = rsc_slip_detector.cli:train_detector",
-            "eval.detector = rsc_slip_detector.cli:eval_detector",
-            "eval.tradeoff = rsc_slip_detector.cli:eval_tradeoff",
             "bench.detector = rsc_slip_detector.cli:bench_detector",
             "replay = rsc_slip_detector.cli:replay",
         ],

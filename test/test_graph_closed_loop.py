@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 import pytest
+from rsc_experiments.experiment import run_trial_graph
 
-from rsc_bringup.experiment import run_trial_graph
 from rsc_description import default_hand
 
 SCENARIO = "tri_asym_10N"

@@ -9,8 +9,8 @@ README "What falls short").
 from __future__ import annotations
 
 import numpy as np
+from rsc_experiments.experiment import run_trial_graph
 
-from rsc_bringup.experiment import run_trial_graph
 from rsc_common.testing import cpu_hog
 
 SCENARIO = "tri_asym_10N"

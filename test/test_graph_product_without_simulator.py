@@ -11,13 +11,13 @@ import sys
 import textwrap
 
 PRODUCT = ["rsc_common", "rsc_msgs", "rsc_description", "rsc_sensing", "rsc_slip_detector", "rsc_grasp_model",
-           "rsc_controller"]
+           "rsc_controller", "rsc_bag"]
 SCRIPT = textwrap.dedent("""
     import importlib, json, pkgutil, sys
 
     class Block:
         def find_spec(self, name, path=None, target=None):
-            if name.split(".")[0] in ("pybullet", "pybullet_data", "rsc_sim_bridge"):
+            if name.split(".")[0] in ("pybullet", "pybullet_data", "rsc_sim_bridge", "rsc_experiments"):
                 raise ImportError(f"{name} is blocked: the product must not need the simulator")
 
     sys.meta_path.insert(0, Block())

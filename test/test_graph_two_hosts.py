@@ -21,7 +21,7 @@ HOST_A = ("sim_bridge", "pze_stream", "contact_estimator")  # the hand's compute
 DRIVER = textwrap.dedent("""
     import json, sys
     from pathlib import Path
-    from rsc_bringup.experiment import run_trial_graph
+    from rsc_experiments.experiment import run_trial_graph
     work, prefix = Path(sys.argv[1]), sys.argv[2]
     nodes = sys.argv[3].split(",")
     r = run_trial_graph("tri_asym_10N", 0, "integrated", work, prefixes={n: prefix for n in nodes})

@@ -63,7 +63,7 @@ def resolve(graph_name: str, args: dict[str, str]) -> GraphSpec:
     if args.get("use_sim_time"):
         g.use_sim_time = args["use_sim_time"].strip().lower() == "true"
     if args.get("record"):
-        g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder",
+        g.nodes.append(NodeSpec("rsc_bag", "recorder", "recorder",
                                 parameters={"output": args["record"], "use_sim_time": False}))
     if args.get("viz", "").strip().lower() == "true":
         g.nodes.append(NodeSpec("rsc_bringup", "grasp_viz", "grasp_viz"))

@@ -174,8 +174,9 @@ def render(shapes: list[Shape], path: str, title: str = "") -> None:
 def frame_from_bag(bag: str, at: float, friction: float = 0.4) -> tuple[list[Shape], str]:
     """The markers of a recorded closed-loop bag at sim time ``at`` [s] (the newest grasp
     model, controller status and bench state stamped at or before it)."""
+    from rsc_bag.reader import read_bag_rosbags
+
     from rsc_common.conversions import stamp_to_sec
-    from rsc_sim_bridge.recording import read_bag_rosbags
 
     msgs = read_bag_rosbags(bag)
 

@@ -2,7 +2,7 @@
 classes (the node) and rosbags dataclasses (bag recording without ROS).
 
 ROS-free: the back-end is passed in (:class:`RclpyTypes` lives in the node module,
-:class:`rsc_sim_bridge.recording.RosbagsTypes` in the recorder). Every constructor gets
+:class:`rsc_bag.types.RosbagsTypes` in the recorder). Every constructor gets
 every field, as rosbags dataclasses require.
 """
 

@@ -327,7 +327,7 @@ class SimBridgeNode(Node):
         self.busy = 0.0  # wall time spent stepping and publishing [s]
         self.recorder = None
         if p["record_dir"]:
-            from rsc_sim_bridge.recording import BagWriter
+            from rsc_bag.writer import BagWriter
 
             try:
                 self.recorder = BagWriter(p["record_dir"], M.TOPICS)

@@ -307,14 +307,11 @@ def test_rsc_sim_refuses_a_missing_urdf_in_one_line(monkeypatch, capsys):
 
 if __name__ == "__main__" and "--regenerate" in sys.argv:
     # Only when a scenario file or a default changes on purpose (then the trials change).
-    from rsc_slip_detector.sim_trials import domain_overrides
-
+    # The override cases are the slip detector's domain randomization of a few seeds
+    # (rsc_experiments.sim_trials.domain_overrides), stored in the file: kept, re-simulated.
+    old = json.loads(SNAPSHOTS.read_text())
     seeds = {f"{n}/{s}": snapshot(n, s) for n in list_scenarios() for s in (0, 3, 11)}
-    overrides = []
-    for n in (SYM2, "manipulation_no_slip"):
-        for s in range(4):
-            ov = domain_overrides(n, s)
-            overrides.append({"scenario": n, "seed": s, "overrides": ov, "snapshot": snapshot_with_overrides(n, s, ov)})
-    about = json.loads(SNAPSHOTS.read_text())["_about"]
-    SNAPSHOTS.write_text(json.dumps({"_about": about, "seeds": seeds, "overrides": overrides},
+    overrides = [{**c, "snapshot": snapshot_with_overrides(c["scenario"], c["seed"], c["overrides"])}
+                 for c in old["overrides"]]
+    SNAPSHOTS.write_text(json.dumps({"_about": old["_about"], "seeds": seeds, "overrides": overrides},
                                     sort_keys=True, separators=(",", ":")) + "\n")

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from rsc_bag.reader import read_bag_mcap, read_bag_rosbags
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import stamp_to_sec
@@ -15,7 +16,6 @@ from rsc_common.qos import RELIABLE, SENSOR
 from rsc_common.testing import probe_node, start_node, stop_process, wait_for
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
-from rsc_sim_bridge.recording import read_bag_mcap, read_bag_rosbags
 from rsc_sim_bridge.sim_bridge_node import check_command
 
 

@@ -11,10 +11,11 @@ import time
 
 import numpy as np
 import yaml
+from rsc_bag.reader import read_bag_mcap, read_bag_rosbags
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_sim_bridge import messages as M
-from rsc_sim_bridge.recording import SimRecorder, read_bag_mcap, read_bag_rosbags
+from rsc_sim_bridge.recording import SimRecorder
 from rsc_sim_bridge.sim import Simulation
 
 

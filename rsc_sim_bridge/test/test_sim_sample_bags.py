@@ -7,8 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
-from rsc_sim_bridge.recording import read_bag_mcap, read_bag_rosbags
+from rsc_bag.reader import read_bag_mcap, read_bag_rosbags
 
 BAGS = Path(__file__).resolve().parents[2] / "bags"
 NAMES = ["sym2_intermediate_20N_seed1", "distal2_2to6N_seed1", "tri_asym_10N_seed1", "manipulation_no_slip_seed1"]

@@ -1,7 +1,7 @@
 """Detection scores per factor of the trial generator, and the targets they are held to.
 
 Every generated trial carries the value of each factor it was drawn with
-(``trial.info["factors"]``, :mod:`rsc_slip_detector.generator`). :func:`per_factor` groups
+(``trial.info["factors"]``, :mod:`rsc_experiments.generator`). :func:`per_factor` groups
 the trials by each factor (categories as they are; numbers in tertiles of the values
 present) and scores every group with the same definitions as the whole set
 (:mod:`rsc_slip_detector.metrics`), so a weakness on one condition (a creeping load, a

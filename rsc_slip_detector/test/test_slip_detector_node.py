@@ -4,6 +4,7 @@ is logged, counted and survived; a gap resets the state and the detector recover
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,14 +17,35 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig
 from rsc_slip_detector.evaluation import make_detector
-from rsc_slip_detector.sim_trials import sim_trial
-from rsc_slip_detector.trials import frame_dataset
+from rsc_slip_detector.replay import read_bag
+from rsc_slip_detector.trials import Trial, frame_dataset
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 RELIABLE_ARGS = []
 for topic, kind in (("/tactile/pze/features", "subscription"), ("/joint_states", "subscription")):
     RELIABLE_ARGS += ["-p", f"qos_overrides.{topic}.{kind}.reliability:=reliable",
                       "-p", f"qos_overrides.{topic}.{kind}.depth:=1000"]
+
+
+#: A shipped open-loop bag (rsc sim, tri_asym_10N seed 1): slips from 1.04 s.
+BAG = Path(__file__).resolve().parents[2] / "bags" / "tri_asym_10N_seed1"
+
+
+def bag_trial(path: Path) -> Trial:
+    """The PzE samples and joint efforts of a recorded bag as a :class:`Trial` (no truth:
+    this test compares the node with the core, not with the ground truth)."""
+    data = read_bag(path)
+    chunks = [m for kind, _t, _raw, m in data.stream if kind == "pze"]
+    joints = [(t, m) for kind, t, _raw, m in data.stream if kind == "joints"]
+    c = int(chunks[0].num_channels)
+    pze = np.concatenate([np.asarray(m.data, np.float32).reshape(-1, c) for m in chunks])
+    assert pze.shape[0] == int(chunks[-1].first_sample_index) + int(chunks[-1].num_samples) - int(chunks[0].first_sample_index)
+    order = [list(joints[0][1].name).index(n) for n in JOINT_NAMES]
+    effort = np.array([[m.effort[i] for i in order] for _t, m in joints])
+    effort_t = np.array([t for t, _m in joints])
+    t0 = chunks[0].header.stamp.sec + chunks[0].header.stamp.nanosec * 1e-9
+    return Trial(pze=pze, pze_t0=t0, sample_rate=float(chunks[0].sample_rate), effort_t=effort_t, effort=effort,
+                 truth_t=effort_t[:1], slip_speed=np.zeros((1, c)), first_sample_index=int(chunks[0].first_sample_index))
 
 
 @pytest.fixture
@@ -56,7 +78,7 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
     must not depend on it (efforts are paired by stamp, rsc_slip_detector.pairing)."""
     node, ex = probe
     cfg = FeatureConfig()
-    fs = frame_dataset(sim_trial("tri_asym_10N", 1, randomize=False), cfg)  # slips from 1.04 s
+    fs = frame_dataset(bag_trial(BAG), cfg)
     frames = [dataclasses.replace(f, stamp=round((f.stamp + 100.0) * 1e9) / 1e9) for f in fs.frames]
     gap_at = 300
     frames[gap_at] = dataclasses.replace(frames[gap_at], continuity=CONTINUITY_GAP, status_message="gap of 5 samples")

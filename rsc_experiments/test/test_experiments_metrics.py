@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from rsc_bringup.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
+from rsc_experiments.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
 
 
 def _trace(onset=0.5, stop=0.8, speed=0.02, react=0.52, det=(0.505, 0.82), dt=0.001, T=1.5):
@@ -60,7 +59,7 @@ def test_summarize_ignores_nan():
 
 
 def test_reaction_is_the_growth_that_answers_the_onset() -> None:
-    from rsc_bringup.metrics import reaction_index
+    from rsc_experiments.metrics import reaction_index
 
     t = np.arange(0.0, 2.0, 0.002)
     alpha = np.zeros_like(t)

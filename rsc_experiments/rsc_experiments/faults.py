@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.experiment import run_trial_graph
+from rsc_experiments.experiment import run_trial_graph
 
 #: The nodes a fault is injected into (the simulator is the hand: not killed).
 FAULT_NODES = ("pze_stream", "slip_detector", "contact_estimator", "grasp_model", "internal_force_controller")

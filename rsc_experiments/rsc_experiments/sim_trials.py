@@ -78,9 +78,9 @@ def sim_trial(scenario: str, seed: int, duration: float | None = None, randomize
 
 
 def generated_trial(split: str, seed: int) -> Trial:
-    """A whole trial drawn by :func:`rsc_slip_detector.generator.draw` for ``split``, simulated
+    """A whole trial drawn by :func:`rsc_experiments.generator.draw` for ``split``, simulated
     (upstream torques only) and labelled; its drawn factors are in ``info["factors"]``."""
-    from rsc_slip_detector.generator import draw, run
+    from rsc_experiments.generator import draw, run
 
     d = draw(seed, split)
     rec = run(d)

@@ -8,10 +8,10 @@ import subprocess
 from pathlib import Path
 
 import torch
+from rsc_experiments.training_run import RunPlan, run_training
 
 from rsc_slip_detector.gru import GruSlipDetector
 from rsc_slip_detector.train import TrainConfig
-from rsc_slip_detector.training_run import RunPlan, run_training
 
 ROOT = Path(os.environ.get("RSC_ROOT", Path(__file__).resolve().parents[2]))
 TINY = RunPlan(n_train=6, n_val=4, n_test=4, train=TrainConfig(epochs=1, hidden_size=16, num_layers=1))

@@ -3,10 +3,10 @@
 import dataclasses
 
 import pytest
+from rsc_experiments.generated import scenario_file
+from rsc_experiments.generator import draw
 
-from rsc_bringup.generated import scenario_file
 from rsc_sim_bridge.scenarios import load_scenario
-from rsc_slip_detector.generator import draw
 
 
 @pytest.mark.parametrize(("split", "seed"), [("test", 0), ("test", 7), ("ood", 1), ("ood", 4)])

@@ -1,6 +1,6 @@
 """``./rsc train-detector``: data generation, training, tuning, held-out evaluation, report.
 
-Trials (source ``gen``, :mod:`rsc_slip_detector.generator`): ``train`` and ``val`` from the
+Trials (source ``gen``, :mod:`rsc_experiments.generator`): ``train`` and ``val`` from the
 training distribution, plus shipped-scenario trials (source ``sim``); three evaluation sets, never trained or tuned on: ``test`` (the
 training distribution, new seeds), ``ood`` (families and factor ranges the training never
 drew, one held-out factor per trial) and ``shipped`` (the five shipped scenarios with their
@@ -28,9 +28,9 @@ import numpy as np
 import torch
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_experiments.dataset import generate, specs
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import BaselineSlipDetector, save_baseline
-from rsc_slip_detector.dataset import generate, specs
 from rsc_slip_detector.evaluation import detection_timeline, evaluate, tune_baseline
 from rsc_slip_detector.gru import GruSlipDetector, save_model
 from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
@@ -106,7 +106,7 @@ def build_sets(
 
 def _generator_digest() -> str:
     """Hash of the generator and its grasp families (generated trials change with them)."""
-    import rsc_slip_detector.generator as gen
+    import rsc_experiments.generator as gen
 
     h = hashlib.sha256(Path(gen.__file__).read_bytes())
     for f in sorted(gen.family_dir().glob("*.yaml")):
@@ -202,7 +202,7 @@ def run_training(
 
     never_shown: list[str] = []
     if source == "gen":
-        from rsc_slip_detector.generator import describe
+        from rsc_experiments.generator import describe
 
         never_shown = describe()
     report = {

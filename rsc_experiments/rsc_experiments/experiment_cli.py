@@ -12,8 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup import report
-from rsc_bringup.experiment import (
+from rsc_bringup.graph_cli import refusal_in
+from rsc_common.errors import exits_on_config_error
+from rsc_experiments import report
+from rsc_experiments.experiment import (
     CONFIGS,
     ONLINE_SCENARIOS,
     TIME_MODES,
@@ -23,8 +25,6 @@ from rsc_bringup.experiment import (
     run_trial_graph,
     timing_summary,
 )
-from rsc_bringup.graph_cli import refusal_in
-from rsc_common.errors import exits_on_config_error
 
 
 def _clean(x: Any) -> Any:
@@ -104,7 +104,7 @@ def experiment(argv: list[str]) -> int:
     seeds = list(range(a.seed, a.seed + n))
     t0 = time.monotonic()
     if a.name == "faults":
-        from rsc_bringup.faults import FAULT_NODES, run_faults
+        from rsc_experiments.faults import FAULT_NODES, run_faults
 
         try:
             data = run_faults(a.work_dir / "faults", tuple(a.nodes or FAULT_NODES), seed=a.seed, kill_at=a.kill_at,
@@ -114,7 +114,7 @@ def experiment(argv: list[str]) -> int:
     elif a.name == "controlled_trials":
         data = controlled_trials(seeds, a.detector)
     elif a.name == "generated":
-        from rsc_bringup.generated import run_generated
+        from rsc_experiments.generated import run_generated
 
         data, _ = run_generated(a.split, seeds, a.work_dir / "generated", config=(a.configs or ["integrated"])[0],
                                 overrides=graph_overrides)

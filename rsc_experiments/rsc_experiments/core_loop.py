@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.metrics import SCORE_START, TrialTrace, object_motion, reaction_index, trial_metrics, truth_onset
 from rsc_controller.controller import GraspModelView, InternalForceController
 from rsc_controller.intensity import IntensityParams
 from rsc_controller.qp import QPStatus
 from rsc_description import JOINT_NAMES, PAD_NAMES
+from rsc_experiments.metrics import SCORE_START, TrialTrace, object_motion, reaction_index, trial_metrics, truth_onset
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 
 #: Configurations the oracle loop runs (the paper prototype's chunked delivery is graph-only).
@@ -120,7 +120,7 @@ def model_view(r: GraspModelResult, version: int) -> GraspModelView:
 
 def run_oracle_trial(scenario: str, seed: int = 0, config: OracleConfig | None = None,
                      overrides: dict[str, Any] | None = None) -> OracleTrial:
-    """One trial of the oracle loop; metrics as :func:`rsc_bringup.metrics.trial_metrics`."""
+    """One trial of the oracle loop; metrics as :func:`rsc_experiments.metrics.trial_metrics`."""
     from rsc_sim_bridge.sim import Simulation
 
     cfg = config or OracleConfig()

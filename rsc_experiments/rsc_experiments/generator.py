@@ -46,7 +46,7 @@ _FAMILY_DIR = Path(__file__).resolve().parent / "families"
 
 def family_dir() -> Path:
     """Folder of the grasp templates (installed share folder or source tree)."""
-    return shipped_path("rsc_slip_detector", "families", _FAMILY_DIR.parent)
+    return shipped_path("rsc_experiments", "families", _FAMILY_DIR.parent)
 
 
 # ----------------------------------------------------------------------------- families
@@ -509,7 +509,7 @@ def draw(seed: int, split: str) -> Draw:
         ov["fixture.rehold"] = []
 
     # -- the reactive grip
-    from rsc_slip_detector.sim_trials import _REFLEX_RANGES
+    from rsc_experiments.sim_trials import _REFLEX_RANGES
 
     reflex = rng.chance(_REFLEX_PROBABILITY)
     if reflex:

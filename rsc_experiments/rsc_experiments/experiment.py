@@ -4,7 +4,7 @@ A closed-loop trial starts the ``closed_loop`` graph (one process per node, reso
 ``ros2 run`` does) with the scenario, seed and controller configuration of the trial,
 watches it from a probe node (:class:`GraphCollector`), waits for the simulator to end
 the scenario, stops every node and checks the exit codes, and scores the trial with
-:func:`rsc_bringup.metrics.trial_metrics`.
+:func:`rsc_experiments.metrics.trial_metrics`.
 
 Configurations (the issue's and the paper's):
 
@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.collector import GraphCollector
 from rsc_bringup.graph import GraphSpec, NodeSpec, load_graph
-from rsc_bringup.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
 from rsc_bringup.runner import GraphRunner
+from rsc_experiments.collector import GraphCollector
+from rsc_experiments.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
 
 ONLINE_SCENARIOS = ("sym2_intermediate_20N", "distal2_2to6N", "tri_asym_10N")
 CONFIGS: dict[str, dict[str, Any]] = {
@@ -56,7 +56,7 @@ class TrialResult:
     exit_codes: dict[str, int]
     wall_s: float
     bag: Path | None = None
-    collector: Any = None  # the raw observations (rsc_bringup.collector.Collected)
+    collector: Any = None  # the raw observations (rsc_experiments.collector.Collected)
     timing: dict[str, Any] | None = None  # clock, real-time factor, delivery, watchdog, wall latency
     log_dir: Path | None = None  # the node logs and the parameter file of the trial
 
@@ -117,7 +117,7 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         g.node("sim_bridge").parameters["observers"] = 2  # the probe and the recorder
         # Log times on the wall clock, as `ros2 bag record` does by default: sim time is 0
         # until the first /clock, which would reorder the bag's first messages.
-        g.nodes.append(NodeSpec("rsc_bringup", "recorder", "recorder",
+        g.nodes.append(NodeSpec("rsc_bag", "recorder", "recorder",
                                 parameters={"output": str(record), "use_sim_time": False}))
     if time_mode == "realtime":
         g = as_streamed(g)
@@ -152,7 +152,7 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
         col = runner.start(before_launch=GraphCollector)
         runner.wait_connected(120.0)
         if record is not None:
-            from rsc_bringup.recorder_node import GRAPH_TOPICS
+            from rsc_bag.recorder_node import GRAPH_TOPICS
 
             runner.wait_subscribed("recorder", [t for t, _, _ in GRAPH_TOPICS])
         if kill is not None:
@@ -305,10 +305,10 @@ def online_summary(scenario: str, seeds: list[int], results: dict[str, list[Any]
 
 def run_online_oracle(scenario: str, configs: list[str], seeds: list[int],
                       progress: bool = True) -> tuple[dict[str, Any], dict[str, list[Any]]]:
-    """The same trials in the oracle loop (:mod:`rsc_bringup.core_loop`)."""
+    """The same trials in the oracle loop (:mod:`rsc_experiments.core_loop`)."""
     from tqdm import tqdm
 
-    from rsc_bringup.core_loop import ORACLE_CONFIGS, OracleConfig, run_oracle_trial
+    from rsc_experiments.core_loop import ORACLE_CONFIGS, OracleConfig, run_oracle_trial
 
     bad = [c for c in configs if c not in ORACLE_CONFIGS]
     if bad:
@@ -332,10 +332,10 @@ def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = 
     """
     from tqdm import tqdm
 
+    from rsc_experiments.sim_trials import trial_from_record
     from rsc_sim_bridge.scenarios import load_scenario
     from rsc_sim_bridge.sim import run_trial
     from rsc_slip_detector.evaluation import make_detector, run_detector
-    from rsc_slip_detector.sim_trials import trial_from_record
     from rsc_slip_detector.trials import frame_dataset
 
     det = make_detector(detector)

@@ -17,10 +17,10 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from rsc_bringup.metrics import TrialTrace, object_motion, reaction_index, truth_onset
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.qos import SENSOR
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
+from rsc_experiments.metrics import TrialTrace, object_motion, reaction_index, truth_onset
 from rsc_msgs.msg import BenchState, ControllerStatus, PzeChunk, PzeFeatures, SlipState, TorqueCommand
 
 

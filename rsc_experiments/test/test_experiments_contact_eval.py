@@ -5,8 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-
-from rsc_sensing.contact_eval import _transitions, main
+from rsc_experiments.contact_eval import _transitions, main
 
 
 def test_transition_delays_and_misses():

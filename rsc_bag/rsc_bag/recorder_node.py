@@ -2,7 +2,7 @@
 
 The stand-in for ``ros2 bag record`` on this pip-installed ROS (no rosbag2_py): raw
 (CDR) subscriptions, written as received with the node clock's time (sim time under
-``use_sim_time``) by the simulator's crash-safe ``BagWriter``, committed every
+``use_sim_time``) by the crash-safe :class:`rsc_bag.writer.BagWriter`, committed every
 ``commit_period`` wall seconds, so a killed run keeps what was committed.
 """
 
@@ -13,9 +13,9 @@ import time
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rsc_bag.writer import BagWriter
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
-from rsc_sim_bridge.recording import BagWriter
 
 #: Every topic of the closed-loop graph: (topic, type, qos kind).
 GRAPH_TOPICS: tuple[tuple[str, str, str], ...] = (

@@ -1,4 +1,4 @@
-"""The scenario generator (rsc_slip_detector.generator) and its grasp families.
+"""The scenario generator (rsc_experiments.generator) and its grasp families.
 
 Simulations are short and run without tactile synthesis (the truth does not depend on
 it): the whole file takes about a minute.
@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rsc_experiments.generator import FACTORS, FAMILIES, HELD_OUT_FAMILIES, HELD_OUT_RANGES, SPLITS, describe, draw
 
 from rsc_description.hand import PAD_NAMES
+from rsc_experiments import generator as gen
 from rsc_sim_bridge.scenarios import load_scenario
 from rsc_sim_bridge.sim import Simulation, run_trial
-from rsc_slip_detector import generator as gen
-from rsc_slip_detector.generator import FACTORS, FAMILIES, HELD_OUT_FAMILIES, HELD_OUT_RANGES, SPLITS, describe, draw
 
 SLIP = 1e-3  # [m/s] DESIGN.md slip threshold
 NEW_FAMILIES = ("tri_proximal", "quad_box", "sym2_wide_intermediate", "tri_thick_intermediate")

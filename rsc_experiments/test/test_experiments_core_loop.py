@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rsc_experiments.core_loop import OracleConfig, run_oracle_trial
 
-from rsc_bringup.core_loop import OracleConfig, run_oracle_trial
 from rsc_controller.intensity import IntensityParams
 
 ONLINE = ("sym2_intermediate_20N", "distal2_2to6N", "tri_asym_10N")

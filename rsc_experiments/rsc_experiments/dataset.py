@@ -1,9 +1,9 @@
 """Labelled trial sets for training and evaluation: simulator runs or synthetic signals.
 
-Sources: ``gen`` (whole trials drawn by :mod:`rsc_slip_detector.generator`: grasp family,
+Sources: ``gen`` (whole trials drawn by :mod:`rsc_experiments.generator`: grasp family,
 surface, sensor noise, load profile, confounders, reactive grip; the training source),
 ``sim`` (the five shipped scenarios with their own randomization plus
-:func:`rsc_slip_detector.sim_trials.domain_overrides`: the reference the model must not
+:func:`rsc_experiments.sim_trials.domain_overrides`: the reference the model must not
 get worse on) and ``synthetic`` (signal-level trials for tests).
 
 Seeds: trial ``k`` of split ``s`` uses seed ``base + SPLIT_OFFSET[s] + k``, so train,
@@ -62,10 +62,10 @@ def make_trial(spec: TrialSpec) -> Trial:
         return synthetic_trial(spec.seed, slip=spec.scenario != "synthetic_no_slip", **(
             {"duration": spec.duration} if spec.duration else {}))
     if spec.source == "gen":
-        from rsc_slip_detector.sim_trials import generated_trial
+        from rsc_experiments.sim_trials import generated_trial
 
         return generated_trial(spec.scenario, spec.seed)
-    from rsc_slip_detector.sim_trials import sim_trial
+    from rsc_experiments.sim_trials import sim_trial
 
     return sim_trial(spec.scenario, spec.seed, duration=spec.duration)
 

@@ -12,8 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rsc_bringup.metrics import TrialTrace
 from rsc_description import PAD_NAMES
+from rsc_experiments.metrics import TrialTrace
 
 MODE_COLORS = {"internal_force": "tab:blue", "uniform": "tab:orange", "off": "tab:gray", "prototype": "tab:red"}
 
@@ -88,7 +88,7 @@ def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
 
 
 def summary_of(values: list[float]) -> dict[str, float]:
-    from rsc_bringup.metrics import summarize
+    from rsc_experiments.metrics import summarize
 
     return summarize(values)
 

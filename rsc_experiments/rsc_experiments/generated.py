@@ -1,14 +1,14 @@
 """``rsc experiment generated``: the closed loop on trials drawn by the detector's generator.
 
 The shipped online scenarios are three grasps that the detector was tuned on. Here each
-trial is a draw of :mod:`rsc_slip_detector.generator` (grasp family, surface, noise and
+trial is a draw of :mod:`rsc_experiments.generator` (grasp family, surface, noise and
 hum, grip level, load profile, knocks, flicks, grip jumps), written out as a resolved
 scenario file and run through the whole graph (every node its own process, lockstep), so
 the closed-loop failure modes of a detector that does not generalize show (the draw's
 emulated reactive grip is left out: the controller reacts): alpha driven to
 its limit without a slip, an object squeezed far beyond its nominal grip
 (``over_squeeze``), a slip not stopped. Per trial: the closed-loop metrics of
-:mod:`rsc_bringup.metrics` and the draw's factors. ROS-free here; the trials run processes.
+:mod:`rsc_experiments.metrics` and the draw's factors. ROS-free here; the trials run processes.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rsc_bringup.experiment import TrialResult, run_trial_graph, summarize_config
+from rsc_experiments.experiment import TrialResult, run_trial_graph, summarize_config
 
 #: The metrics reported per trial (besides the draw's factors).
 TRIAL_KEYS = ("travel_mm", "arrested", "failure_reason", "over_squeeze", "nominal_grip_N", "peak_normal_force_N",
@@ -29,8 +29,8 @@ TRIAL_KEYS = ("travel_mm", "arrested", "failure_reason", "over_squeeze", "nomina
 
 def scenario_file(split: str, seed: int, folder: Path) -> tuple[Path, Any]:
     """The draw ``(seed, split)`` as a resolved scenario YAML in ``folder``; (path, draw)."""
+    from rsc_experiments.generator import draw
     from rsc_sim_bridge.scenarios import load_scenario
-    from rsc_slip_detector.generator import draw
 
     d = draw(seed, split)
     # The emulated reactive grip stands in for a controller when the detector is trained;

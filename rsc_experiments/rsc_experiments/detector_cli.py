@@ -1,0 +1,174 @@
+"""``./rsc`` commands that train and evaluate the slip detector on simulated trials:
+train-detector, eval detector, eval tradeoff."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+from rsc_common.errors import exits_on_config_error, report
+from rsc_slip_detector.cli import write_json
+
+
+def _root() -> Path:
+    return Path(os.environ.get("RSC_ROOT", Path.cwd()))
+
+
+@exits_on_config_error("rsc train-detector")
+def train_detector(argv: list[str]) -> int:
+    """Generate simulator trials, train the GRU slip detector, tune, evaluate, write model + report."""
+    ap = argparse.ArgumentParser(prog="rsc train-detector", description=train_detector.__doc__)
+    ap.add_argument("--quick", action="store_true", help="small run for CI (a few minutes on 2 cores)")
+    ap.add_argument("--out", help="output folder (default: the package's models/ for a full run, "
+                    "build/train-detector-quick for --quick)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
+                    help="trials: drawn by the generator (simulated), the shipped scenarios, or synthetic signals")
+    ap.add_argument("--workers", type=int, default=2, help="processes generating trials")
+    ap.add_argument("--cache", help="folder caching the generated trial features (reused when identical)")
+    args = ap.parse_args(argv)
+    from rsc_experiments.training_run import run_training
+
+    out = Path(args.out) if args.out else (
+        _root() / "build" / "train-detector-quick" if args.quick else _root() / "rsc_slip_detector" / "models"
+    )
+    t0 = time.perf_counter()
+    rep = run_training(out, quick=args.quick, seed=args.seed, source=args.source, workers=args.workers,
+                       cache=Path(args.cache) if args.cache else None)
+    summary = {
+        "out": str(out),
+        "wall_s": time.perf_counter() - t0,
+        **{f"{name}_{det}": ev[det].get("summary") for name, ev in rep.get("evaluations", {}).items()
+           for det in ("gru", "baseline")},
+        "model_bytes": rep["model"]["bytes"],
+    }
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+@exits_on_config_error("rsc eval detector")
+def eval_detector(argv: list[str]) -> int:
+    """Evaluate a slip detector (gru or baseline) on held-out simulated trials; JSON report."""
+    ap = argparse.ArgumentParser(prog="rsc eval detector", description=eval_detector.__doc__)
+    ap.add_argument("--json", help="write the report here")
+    ap.add_argument("--detector", choices=("gru", "baseline"), default="gru")
+    ap.add_argument("--model", help="GRU model file (default: the shipped one)")
+    ap.add_argument("--baseline", help="baseline JSON (default: the shipped one)")
+    ap.add_argument("--trials", type=int, default=60, help="held-out trials")
+    ap.add_argument("--seed", type=int, default=0, help="base seed (test split: seed + 2000000 + k, ood: + 3000000)")
+    ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
+                    help="generated trials (default), the shipped scenarios, or synthetic signals")
+    ap.add_argument("--split", choices=("test", "ood"), default="test",
+                    help="gen: the training distribution on new seeds, or the held-out families and ranges")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    from rsc_experiments.training_run import build_sets
+    from rsc_slip_detector.evaluation import evaluate, make_detector
+
+    try:
+        det = make_detector(args.detector, args.model, args.baseline)
+    except ValueError as exc:  # a missing or malformed model / baseline file (ModelError)
+        return report("rsc eval detector", exc)
+    if args.split == "ood" and args.source != "gen":
+        return report("rsc eval detector", ValueError("--split ood needs --source gen"))
+    sets = build_sets(args.source, args.split, args.trials, args.seed, det.feature_config, args.workers, True)
+    rep, _ = evaluate(det, sets, progress=True)
+    rep["source"] = args.source
+    rep["split"] = args.split
+    rep["seed"] = args.seed
+    write_json(args.json, rep)
+    return 0
+
+
+TRADEOFF_CONFIGS: tuple[tuple[int, int, tuple[float, ...]], ...] = (
+    (32, 8, (30.0, 400.0, 700.0, 1300.0, 2500.0)),  # 312 Hz bins: the 30-300 Hz band would be empty
+    (64, 8, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (64, 16, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (64, 32, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (128, 16, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (128, 32, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+    (256, 64, (30.0, 300.0, 600.0, 1200.0, 2500.0)),
+)
+
+
+@exits_on_config_error("rsc eval tradeoff")
+def eval_tradeoff(argv: list[str]) -> int:
+    """Measure onset/offset delay and false alarms versus FFT window and hop (baseline + small GRUs)."""
+    ap = argparse.ArgumentParser(prog="rsc eval tradeoff", description=eval_tradeoff.__doc__)
+    ap.add_argument("--json", help="write the result here")
+    ap.add_argument("--train-trials", type=int, default=60, help="GRU training trials per configuration")
+    ap.add_argument("--val-trials", type=int, default=20)
+    ap.add_argument("--test-trials", type=int, default=40)
+    ap.add_argument("--epochs", type=int, default=8)
+    ap.add_argument("--no-gru", action="store_true", help="baseline only")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--source", choices=("sim", "synthetic"), default="sim")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    import torch
+
+    from rsc_description.hand import JOINT_NAMES
+    from rsc_experiments.dataset import generate, specs
+    from rsc_sensing.pad_load import LOAD_FEATURES
+    from rsc_sensing.pze_features import FeatureConfig
+    from rsc_slip_detector.baseline import BaselineSlipDetector
+    from rsc_slip_detector.detector import DecisionConfig
+    from rsc_slip_detector.evaluation import evaluate, tune_baseline
+    from rsc_slip_detector.gru import GruSlipDetector
+    from rsc_slip_detector.pairing import PZR_LAG
+    from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
+    from rsc_slip_detector.trials import frame_dataset
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    raw = {split: generate(specs(args.source, split, n, args.seed), workers=args.workers, desc=f"{split} trials")
+           for split, n in (("train", 0 if args.no_gru else args.train_trials), ("val", args.val_trials),
+                            ("test", args.test_trials))}
+    rows = []
+    for window, hop, edges in TRADEOFF_CONFIGS:
+        cfg = FeatureConfig(window_samples=window, hop_samples=hop, band_edges_hz=edges)
+        sets = {k: [frame_dataset(tr, cfg) for tr in v] for k, v in raw.items()}
+        row: dict = {"window_samples": window, "hop_samples": hop, "window_ms": cfg.window_s * 1e3,
+                     "hop_ms": cfg.hop_s * 1e3, "band_edges_hz": list(edges)}
+        params, dec, _ = tune_baseline(cfg, sets["val"])
+        rep, _ = evaluate(BaselineSlipDetector(cfg, params, dec), sets["test"])
+        row["baseline"] = _brief(rep)
+        if not args.no_gru:
+            net, _hist = train_gru(sets["train"], sets["val"], cfg, len(JOINT_NAMES),
+                                  TrainConfig(epochs=args.epochs, seed=args.seed), progress=True)
+            p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in sets["val"]]
+            gdec, _ = tune_decision(p_val, sets["val"], "gru")
+            meta = {"feature_config": cfg.to_dict(), "channel_names": list(BaselineSlipDetector(cfg).channel_names),
+                    "joint_names": list(JOINT_NAMES),
+                    "architecture": {"input_size": net.gru.input_size, "hidden_size": net.gru.hidden_size,
+                                     "num_layers": net.gru.num_layers, "output_size": net.head.out_features},
+                    "decision": {k: getattr(gdec, k) for k in DecisionConfig.__dataclass_fields__},
+                    "pad_load": {"features": list(LOAD_FEATURES), "lag": PZR_LAG}}
+            rep, _ = evaluate(GruSlipDetector(net, meta), sets["test"])
+            row["gru"] = _brief(rep)
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    result = {"configs": rows, "source": args.source, "seed": args.seed,
+              "trials": {k: len(v) for k, v in raw.items()}, "gru_epochs": None if args.no_gru else args.epochs,
+              "wall_s": time.perf_counter() - t0,
+              "note": "baseline tuned and GRU trained per configuration on the train/val splits; scored on test"}
+    write_json(args.json, result)
+    return 0
+
+
+def _brief(rep: dict) -> dict:
+    return {
+        "onset_delay_ms": {k: rep["onset_delay_ms"][k] for k in ("median", "p95")},
+        "offset_delay_ms": {"median": rep["offset_delay_ms"]["median"]},
+        "recall": rep["recall"],
+        "false_alarms_per_min": rep["false_alarms_per_min"],
+        "compute_ms_per_frame": rep.get("compute_ms_per_frame", {}),
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(train_detector(sys.argv[1:]))

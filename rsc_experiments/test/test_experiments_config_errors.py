@@ -1,0 +1,37 @@
+"""Configuration errors at the experiment entry point: exit code 2 and one line that names
+the problem (the graph entry points: rsc_bringup/test/test_bringup_config_errors.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from rsc_common.errors import ConfigError
+
+
+def test_experiment_reports_a_refused_configuration_in_one_line(monkeypatch, capsys):
+    from rsc_bringup.runner import GraphError
+    from rsc_experiments import experiment_cli
+
+    def refused(*_a, **_k):
+        raise GraphError("sim_bridge exited during start-up (exit code 2); last log lines:\n"
+                         "pybullet build time: x\n[rsc] refused to start: parameter 'seed' = -1 is below its minimum 0")
+
+    monkeypatch.setattr(experiment_cli, "run_online", refused)
+    assert experiment_cli.experiment(["tri_asym_10N", "--trials", "1"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "rsc experiment: sim_bridge: parameter 'seed' = -1 is below its minimum 0"]
+
+    def bad_scenario(*_a, **_k):
+        raise ConfigError("controlled_trials.yaml: unknown key 'bench.dampnig' (did you mean 'damping'?)")
+
+    monkeypatch.setattr(experiment_cli, "controlled_trials", bad_scenario)
+    assert experiment_cli.experiment(["controlled_trials", "--trials", "1"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "rsc experiment: controlled_trials.yaml: unknown key 'bench.dampnig' (did you mean 'damping'?)"]
+
+    def broken(*_a, **_k):
+        raise GraphError("pze_stream failed (exit code -11); last log lines:\n(no log)")
+
+    monkeypatch.setattr(experiment_cli, "run_online", broken)
+    with pytest.raises(GraphError):  # not a configuration error: it stays a failure with its details
+        experiment_cli.experiment(["tri_asym_10N", "--trials", "1"])
