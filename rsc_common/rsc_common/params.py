@@ -17,7 +17,6 @@ and the parameters rclpy declares itself (``use_sim_time``, ...) are legitimate.
 from __future__ import annotations
 
 import array
-import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -33,6 +32,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from rsc_common.config import check_value, default_of, kind_of, settings_of
 from rsc_common.errors import ConfigError, did_you_mean
 
 _TYPES: dict[type, int] = {
@@ -64,6 +64,8 @@ class ParamSpec:
         Cannot be changed after start.
     list_type : type, optional
         Element type of an array parameter with an empty default.
+    size : int, optional
+        Fixed length of an array parameter.
     """
 
     name: str
@@ -74,6 +76,7 @@ class ParamSpec:
     choices: Sequence[str] | None = None
     read_only: bool = False
     list_type: type | None = None
+    size: int | None = None
 
     @property
     def ros_type(self) -> int:
@@ -108,33 +111,9 @@ class ParamSpec:
         return desc
 
     def check(self, value: Any) -> str | None:
-        """Return why ``value`` is not acceptable, or None."""
-        expected = self.ros_type
-        scalar_type = {v: k for k, v in _TYPES.items()}.get(expected)
-        if scalar_type is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if scalar_type is not None:
-            if type(value) is not scalar_type:
-                return (
-                    f"parameter '{self.name}' must be of type {scalar_type.__name__}, "
-                    f"got {type(value).__name__} {value!r}"
-                )
-            values: Iterable[Any] = [value]
-        else:
-            if not isinstance(value, (list, tuple)) and not hasattr(value, "__len__"):
-                return f"parameter '{self.name}' must be an array, got {value!r}"
-            values = list(value)
-        for v in values:
-            if isinstance(v, float) and not math.isfinite(v):
-                return f"parameter '{self.name}' must be finite, got {v!r}"
-            if self.low is not None and isinstance(v, (int, float)) and not isinstance(v, bool) and v < self.low:
-                return f"parameter '{self.name}' = {v!r} is below its minimum {self.low!r}"
-            if self.high is not None and isinstance(v, (int, float)) and not isinstance(v, bool) and v > self.high:
-                return f"parameter '{self.name}' = {v!r} is above its maximum {self.high!r}"
-            if self.choices is not None and v not in self.choices:
-                return f"parameter '{self.name}' = {v!r} is not one of {list(self.choices)}"
-        return None
-
+        """Return why ``value`` is not acceptable, or None (:func:`rsc_common.config.check_value`)."""
+        kind, is_array = kind_of(self.default, self.list_type)
+        return check_value(self.name, value, kind, is_array, self.low, self.high, self.choices, self.size)
 
     def coerce(self, value: Any) -> Any:
         """``value`` in this parameter's type where that is lossless (int -> float for
@@ -278,3 +257,31 @@ def declare_parameters(
     if refuse_unknown:
         refuse_unknown_overrides(node, [s.name for s in specs])
     return values
+
+
+def specs_of(cls: Any, only: Iterable[str] | None = None, exclude: Iterable[str] = ()) -> tuple[ParamSpec, ...]:
+    """The parameter table of a configuration dataclass: one :class:`ParamSpec` per field
+    with a :class:`rsc_common.config.Setting` (name, default, description with unit,
+    bounds, choices, size, read-only). ``only`` / ``exclude``: field names."""
+    keep = None if only is None else set(only)
+    out = []
+    for f, s in settings_of(cls):
+        if (keep is not None and f.name not in keep) or f.name in exclude:
+            continue
+        default = default_of(f)
+        kind, is_array = kind_of(default, s.element_type)
+        out.append(ParamSpec(s.param or f.name, list(default) if is_array else default, s.text(), low=s.low, high=s.high,
+                             choices=s.choices, read_only=s.read_only, list_type=kind if is_array else None, size=s.size))
+    return tuple(out)
+
+
+def config_from(cls: type, values: dict[str, Any], **extra: Any) -> Any:
+    """An instance of configuration dataclass ``cls`` from parameter values (by parameter
+    name; fields without a value keep their default). Raises what the core raises."""
+    kwargs = {}
+    for f, s in settings_of(cls):
+        name = s.param or f.name
+        if name in values:
+            v = values[name]
+            kwargs[f.name] = tuple(v) if isinstance(default_of(f), tuple) else list(v) if isinstance(default_of(f), list) else v
+    return cls(**kwargs, **extra)

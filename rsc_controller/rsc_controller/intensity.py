@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rsc_common.config import setting, validate
+
 
 def alpha_cap(tau_base: np.ndarray, direction: np.ndarray, tau_min: np.ndarray, tau_max: np.ndarray) -> float:
     """Largest alpha >= 0 with tau_min <= tau_base + alpha * direction <= tau_max.
@@ -61,25 +63,32 @@ def alpha_cap(tau_base: np.ndarray, direction: np.ndarray, tau_min: np.ndarray, 
 
 @dataclass
 class IntensityParams:
-    """Parameters of the alpha regulation (units in brackets)."""
+    """Parameters of the alpha regulation; each field is also the controller node's
+    parameter of the name given by ``param`` (one source: :mod:`rsc_common.config`)."""
 
-    rate: float = 200.0  # [N/s] growth at confidence 1
-    duration_gain: float = 0.0  # [1/s] extra growth per second of slip
-    hold_time: float = 0.2  # [s] hold after slip stops
-    decay_rate: float = 30.0  # [N/s] linear decay after the hold
-    alpha_limit: float = 40.0  # [N] absolute cap
-    single_step: bool = False  # the paper's one step per slip onset
-    step_size: float = 10.0  # [N] size of that step
-    max_dt: float = 0.05  # [s] longest integration step (gaps are not integrated)
-    stale_hold: float = 2.0  # [s] alpha held while an input is stale (a node restarting)
-    stale_decay_rate: float = 5.0  # [N/s] linear decay after the stale hold
+    rate: float = setting(200.0, "Growth rate of the force intensity while slipping, at confidence 1", unit="N/s",
+                          low=0.0, high=10000.0, param="alpha_rate")
+    duration_gain: float = setting(0.0, "Extra relative growth per second of ongoing slip", unit="1/s",
+                                   low=0.0, high=1000.0)
+    hold_time: float = setting(0.2, "Time alpha is held after slip stops", unit="s", low=0.0, high=60.0)
+    decay_rate: float = setting(30.0, "Linear decay of alpha after the hold", unit="N/s", low=0.0, high=10000.0)
+    alpha_limit: float = setting(40.0, "Absolute cap on the force intensity", unit="N", low=0.0, high=1000.0)
+    single_step: bool = setting(False, "The paper's prototype: one step of step_size per slip onset, held",
+                                unit="bool")
+    step_size: float = setting(10.0, "Intensity step per slip onset when single_step is true", unit="N",
+                               low=0.0, high=1000.0)
+    max_dt: float = setting(0.05, "Longest integration step of alpha (gaps are not integrated)", unit="s",
+                            low=0.0, high=1.0)
+    stale_hold: float = setting(
+        2.0, "Safe state of a broken graph: while the slip state or the grasp model is stale (watchdog), the "
+        "reinforcement is held this long (a node restarting), then decays at stale_decay_rate", unit="s",
+        low=0.0, high=60.0)
+    stale_decay_rate: float = setting(5.0, "Linear decay of alpha after the stale hold", unit="N/s",
+                                      low=0.0, high=10000.0)
 
     def validate(self) -> None:
-        for name in ("rate", "duration_gain", "hold_time", "decay_rate", "alpha_limit", "step_size", "max_dt",
-                     "stale_hold", "stale_decay_rate"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"intensity parameter {name} must be a finite number >= 0, got {v!r}")
+        """Raise ValueError naming the first field out of its type or range."""
+        validate(self)
 
 
 class IntensityRegulator:

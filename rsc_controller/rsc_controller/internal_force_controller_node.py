@@ -50,7 +50,7 @@ from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.health import ERROR, WARN
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
-from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import LATCHED, RELIABLE, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all, take_pending
 from rsc_common.validation import StampOrder, check_range, check_stamp, first_problem
@@ -76,19 +76,6 @@ PARAMS = (
         "default: the default watchdog_period) [s].",
         low=0.0005, high=1.0, read_only=True,
     ),
-    ParamSpec("alpha_rate", 200.0, "Growth rate of the force intensity while slipping, at confidence 1 [N/s].", low=0.0, high=10000.0),
-    ParamSpec("duration_gain", 0.0, "Extra relative growth per second of ongoing slip [1/s].", low=0.0, high=1000.0),
-    ParamSpec("hold_time", 0.2, "Time alpha is held after slip stops [s].", low=0.0, high=60.0),
-    ParamSpec("decay_rate", 30.0, "Linear decay of alpha after the hold [N/s].", low=0.0, high=10000.0),
-    ParamSpec("alpha_limit", 40.0, "Absolute cap on the force intensity [N].", low=0.0, high=1000.0),
-    ParamSpec("single_step", False, "The paper's prototype: one step of step_size per slip onset, held [bool]."),
-    ParamSpec("step_size", 10.0, "Intensity step per slip onset when single_step is true [N].", low=0.0, high=1000.0),
-    ParamSpec("stale_hold", 2.0,
-              "Safe state of a broken graph: while the slip state or the grasp model is stale (watchdog), the "
-              "reinforcement is held this long (a node restarting), then decays at stale_decay_rate [s].",
-              low=0.0, high=60.0),
-    ParamSpec("stale_decay_rate", 5.0, "Linear decay of alpha after the stale hold [N/s].", low=0.0, high=10000.0),
-    ParamSpec("max_dt", 0.05, "Longest integration step of alpha (gaps are not integrated) [s].", low=0.0, high=1.0),
     ParamSpec(
         "model_wait", 0.02,
         "Longest wall time a slip state waits for the grasp model that makes its stamp pairing final "
@@ -96,17 +83,11 @@ PARAMS = (
         low=0.0, high=60.0,
     ),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
+    *specs_of(IntensityParams),
 )
 
-_INTENSITY = {
-    "alpha_rate": "rate", "duration_gain": "duration_gain", "hold_time": "hold_time", "decay_rate": "decay_rate",
-    "alpha_limit": "alpha_limit", "single_step": "single_step", "step_size": "step_size", "max_dt": "max_dt",
-    "stale_hold": "stale_hold", "stale_decay_rate": "stale_decay_rate",
-}
-
-
 def intensity_params(values: dict[str, Any]) -> IntensityParams:
-    p = IntensityParams(**{dst: values[src] for src, dst in _INTENSITY.items()})
+    p = config_from(IntensityParams, values)
     p.validate()
     return p
 

@@ -184,7 +184,7 @@ def test_hand_limits_are_the_hands_a_model_only_tightens_them() -> None:
     """A grasp model that claims limits x1000 cannot make the command exceed the hand's
     own limits; one with tighter limits tightens them; a joint the hand lacks, or a model
     with no contacts or no joints, is refused or not controllable, never a crash."""
-    c = InternalForceController("internal_force", KIN.tau_min, KIN.tau_max, IntensityParams(rate=1e5, alpha_limit=1e3),
+    c = InternalForceController("internal_force", KIN.tau_min, KIN.tau_max, IntensityParams(rate=1e4, alpha_limit=1e3),
                                 joint_names=JOINT_NAMES)
     m = view(fx.asymmetric_three_finger_grasp(KIN))
     wide = replace(m, tau_min=m.tau_min * 1000.0, tau_max=m.tau_max * 1000.0)
@@ -271,13 +271,13 @@ def test_paper_claim_uniform_pushes_internal_force_does_not() -> None:
     seed=st.integers(0, 2**31 - 1),
     mode=st.sampled_from(["internal_force", "uniform", "off"]),
     base_scale=st.floats(0.0, 3.0),
-    rate=st.floats(0.0, 1e5),
+    rate=st.floats(0.0, 1e4),  # the whole range the controller accepts
     single=st.booleans(),
 )
 def test_torque_limits_never_exceeded(seed: int, mode: str, base_scale: float, rate: float, single: bool) -> None:
     rng = np.random.default_rng(seed)
     grasp = [fx.antipodal_grasp, fx.asymmetric_three_finger_grasp, fx.four_finger_grasp][seed % 3](KIN)
-    c = controller(mode, rate=rate, alpha_limit=1e4, single_step=single, step_size=1e3)
+    c = controller(mode, rate=rate, alpha_limit=1e3, single_step=single, step_size=1e3)
     c.set_model(view(grasp))
     t = 0.0
     for _ in range(20):

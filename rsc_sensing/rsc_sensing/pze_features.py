@@ -56,6 +56,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
+from rsc_common.config import setting, validate
+
 try:  # scipy's C core of sosfilt, without the ~50 us of argument handling per call
     from scipy.signal._sosfilt import _sosfilt as _sosfilt_core
 except ImportError:  # pragma: no cover - another scipy layout: the public function
@@ -135,27 +137,24 @@ class FeatureConfig:
         Butterworth order of each edge (the band-pass has 2 * order poles).
     """
 
-    sample_rate: float = 10_000.0
-    num_channels: int = 12
-    window_samples: int = 64
-    hop_samples: int = 16
-    band_edges_hz: tuple[float, ...] = DEFAULT_BAND_EDGES_HZ
-    filter_low_hz: float = 30.0
-    filter_high_hz: float = 2500.0
-    filter_order: int = 2
+    sample_rate: float = setting(10_000.0, "Expected PzE sampling rate; chunks at another rate are rejected", unit="Hz",
+                                 low=100.0, high=1e6, read_only=True)
+    num_channels: int = setting(12, "Expected PzE channel count; other chunks are rejected", unit="1", low=1, high=1024,
+                                read_only=True)
+    window_samples: int = setting(64, "FFT analysis window (Hann)", unit="samples", low=16, high=4096)
+    hop_samples: int = setting(16, "Samples between two feature frames", unit="samples", low=1, high=4096)
+    band_edges_hz: tuple[float, ...] = setting(
+        DEFAULT_BAND_EDGES_HZ, "Increasing band edges of the log band energies; each band must hold an FFT bin",
+        unit="Hz", low=0.0, high=5000.0)
+    filter_low_hz: float = setting(30.0, "Lower edge of the causal band-pass", unit="Hz", low=1.0, high=5000.0)
+    filter_high_hz: float = setting(2500.0, "Upper edge of the causal band-pass", unit="Hz", low=1.0, high=5000.0)
+    filter_order: int = setting(2, "Butterworth order per edge of the band-pass", unit="1", low=1, high=8,
+                                read_only=True)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "band_edges_hz", tuple(self.band_edges_hz))
+        validate(self)  # types and ranges, the pze_stream node's parameter bounds
         object.__setattr__(self, "band_edges_hz", tuple(float(e) for e in self.band_edges_hz))
-        if not (math.isfinite(self.sample_rate) and self.sample_rate > 0):
-            raise ValueError(f"sample_rate must be > 0 Hz, got {self.sample_rate!r}")
-        if self.num_channels < 1:
-            raise ValueError(f"num_channels must be >= 1, got {self.num_channels!r}")
-        if self.window_samples < 4:
-            raise ValueError(f"window_samples must be >= 4, got {self.window_samples!r}")
-        if self.hop_samples < 1:
-            raise ValueError(f"hop_samples must be >= 1, got {self.hop_samples!r}")
-        if self.filter_order < 1:
-            raise ValueError(f"filter_order must be >= 1, got {self.filter_order!r}")
         nyq = 0.5 * self.sample_rate
         if not 0.0 < self.filter_low_hz < self.filter_high_hz < nyq:
             raise ValueError(

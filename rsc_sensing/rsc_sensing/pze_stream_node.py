@@ -30,7 +30,7 @@ from rclpy.node import Node
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import SENSOR, SENSOR_STREAM, fresh, overridable
 from rsc_common.validation import Reason, StampOrder, check_int, check_names, check_size, check_stamp
 from rsc_common.warnings import ThrottledWarner
@@ -38,7 +38,6 @@ from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (
     CONTINUITY_BRIDGED,
     CONTINUITY_GAP,
-    DEFAULT_BAND_EDGES_HZ,
     MAX_SAMPLE_INDEX,
     FeatureConfig,
     FeatureFrame,
@@ -46,20 +45,7 @@ from rsc_sensing.pze_features import (
 )
 
 PARAMS = (
-    ParamSpec("window_samples", 64, "FFT analysis window (Hann) [samples].", low=16, high=4096),
-    ParamSpec("hop_samples", 16, "Samples between two feature frames [samples].", low=1, high=4096),
-    ParamSpec(
-        "band_edges_hz",
-        list(DEFAULT_BAND_EDGES_HZ),
-        "Increasing band edges of the log band energies [Hz]; each band must hold an FFT bin.",
-        low=0.0,
-        high=5000.0,
-    ),
-    ParamSpec("filter_low_hz", 30.0, "Lower edge of the causal band-pass [Hz].", low=1.0, high=5000.0),
-    ParamSpec("filter_high_hz", 2500.0, "Upper edge of the causal band-pass [Hz].", low=1.0, high=5000.0),
-    ParamSpec("filter_order", 2, "Butterworth order per edge of the band-pass [1].", low=1, high=8, read_only=True),
-    ParamSpec("sample_rate", 10000.0, "Expected PzE sampling rate [Hz]; chunks at another rate are rejected.", low=100.0, high=1e6, read_only=True),
-    ParamSpec("num_channels", 12, "Expected PzE channel count [1]; other chunks are rejected.", low=1, high=1024, read_only=True),
+    *specs_of(FeatureConfig),
     ParamSpec(
         "max_bridge_gap",
         0.02,
@@ -93,16 +79,7 @@ def reorder_samples_from(values: dict[str, Any]) -> int:
 
 def feature_config_from(values: dict[str, Any]) -> FeatureConfig:
     """FeatureConfig of a parameter set (raises ValueError with the reason)."""
-    return FeatureConfig(
-        sample_rate=float(values["sample_rate"]),
-        num_channels=int(values["num_channels"]),
-        window_samples=int(values["window_samples"]),
-        hop_samples=int(values["hop_samples"]),
-        band_edges_hz=tuple(float(e) for e in values["band_edges_hz"]),
-        filter_low_hz=float(values["filter_low_hz"]),
-        filter_high_hz=float(values["filter_high_hz"]),
-        filter_order=int(values["filter_order"]),
-    )
+    return config_from(FeatureConfig, values)
 
 
 class PzeStreamNode(Node):

@@ -197,7 +197,11 @@ def test_invalid_configurations_and_calls_raise_value_errors_that_name_the_probl
     with pytest.raises(ValueError, match="increasing"):
         FeatureConfig(band_edges_hz=(300, 100))
     with pytest.raises(ValueError, match="Nyquist"):
-        FeatureConfig(filter_high_hz=6000)
+        FeatureConfig(sample_rate=8000.0, filter_high_hz=4500.0, band_edges_hz=(30, 300, 600, 1200, 2500))
+    with pytest.raises(ValueError, match=r"parameter 'filter_high_hz' = 6000 is above its maximum 5000.0"):
+        FeatureConfig(filter_high_hz=6000)  # the pze_stream node's bound, checked by the core too
+    with pytest.raises(ValueError, match=r"parameter 'window_samples' must be of type int, got float 64.0"):
+        FeatureConfig(window_samples=64.0)
     with pytest.raises(ValueError, match=r"shape \(n, C\)"):
         PzeFeatureExtractor().push(0, np.zeros(10), 0.0, RATE)
     cfg = FeatureConfig(window_samples=128, hop_samples=20)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rsc_common.config import setting, validate
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_sensing.pad_load import PadLoad
 from rsc_sensing.pze_features import (
@@ -54,23 +55,21 @@ class DecisionConfig:
         Frames after a (re)start during which the flag is held false.
     """
 
-    on_threshold: float = 0.6
-    off_threshold: float = 0.4
-    min_on_frames: int = 1
-    min_off_frames: int = 2
-    warmup_frames: int = 3
+    on_threshold: float = setting(0.6, "Slip probability that raises the flag", unit="1", low=0.0, high=1.0)
+    off_threshold: float = setting(0.4, "Slip probability below which the flag falls", unit="1", low=0.0, high=1.0)
+    min_on_frames: int = setting(1, "Consecutive frames above on_threshold to raise the flag", unit="frames",
+                                 low=1, high=1000)
+    min_off_frames: int = setting(2, "Consecutive frames below off_threshold to lower the flag", unit="frames",
+                                  low=1, high=1000)
+    warmup_frames: int = setting(3, "Frames after a (re)start with the flag held false", unit="frames",
+                                 low=0, high=1000)
 
     def __post_init__(self) -> None:
+        validate(self)
         if not 0.0 <= self.off_threshold <= self.on_threshold <= 1.0:
             raise ValueError(
                 f"need 0 <= off_threshold <= on_threshold <= 1, got off={self.off_threshold!r}, on={self.on_threshold!r}"
             )
-        if self.min_on_frames < 1 or self.min_off_frames < 1:
-            raise ValueError(
-                f"min_on_frames and min_off_frames must be >= 1, got {self.min_on_frames!r}, {self.min_off_frames!r}"
-            )
-        if self.warmup_frames < 0:
-            raise ValueError(f"warmup_frames must be >= 0, got {self.warmup_frames!r}")
 
 
 @dataclass

@@ -45,7 +45,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR_STREAM, fresh, overridable
 from rsc_common.subscriptions import take_pending
 from rsc_common.validation import (
@@ -86,11 +86,7 @@ from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream,
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
     ParamSpec("model_path", "", "GRU model file; empty = the model shipped in the package share folder.", read_only=True),
-    ParamSpec("on_threshold", 0.6, "Slip probability that raises the flag [1].", low=0.0, high=1.0),
-    ParamSpec("off_threshold", 0.4, "Slip probability below which the flag falls [1].", low=0.0, high=1.0),
-    ParamSpec("min_on_frames", 1, "Consecutive frames above on_threshold to raise the flag [frames].", low=1, high=1000),
-    ParamSpec("min_off_frames", 2, "Consecutive frames below off_threshold to lower the flag [frames].", low=1, high=1000),
-    ParamSpec("warmup_frames", 3, "Frames after a (re)start with the flag held false [frames].", low=0, high=1000),
+    *specs_of(DecisionConfig),
     ParamSpec(
         "use_model_thresholds",
         True,
@@ -130,7 +126,7 @@ LOG_ENERGY_MAX = 100.0
 #: A measured joint torque beyond this multiple of the joint's torque limit is refused.
 EFFORT_BOUND_FACTOR = 10.0
 
-_DECISION_PARAMS = ("on_threshold", "off_threshold", "min_on_frames", "min_off_frames", "warmup_frames")
+_DECISION_PARAMS = tuple(s.name for s in specs_of(DecisionConfig))
 
 
 class ModelRefused(ParameterRefused):
@@ -279,7 +275,7 @@ class SlipDetectorNode(Node):
 
     @staticmethod
     def _decision(values: dict[str, Any]) -> DecisionConfig:
-        return DecisionConfig(**{k: values[k] for k in _DECISION_PARAMS})
+        return config_from(DecisionConfig, values)
 
     def _on_change(self, changes: dict[str, Any]) -> str | None:
         merged = {**self.params, **changes}

@@ -1,0 +1,23 @@
+"""The nodes declare their cores' settings as generated from the cores' dataclasses
+(rsc_common.config): a default, a unit or a bound lives in one place."""
+
+from __future__ import annotations
+
+from rsc_common.params import specs_of
+
+
+def test_the_nodes_declare_the_cores_settings_and_do_not_restate_them():
+    """Each node's table holds its core's generated specs unchanged (so a default, a unit or
+    a bound lives in the core's dataclass only)."""
+    from rsc_controller.intensity import IntensityParams
+    from rsc_controller.internal_force_controller_node import PARAMS as CONTROLLER
+    from rsc_sensing.pze_features import FeatureConfig
+    from rsc_sensing.pze_stream_node import PARAMS as PZE_STREAM
+    from rsc_slip_detector.detector import DecisionConfig
+    from rsc_slip_detector.slip_detector_node import PARAMS as DETECTOR
+
+    for table, core in ((CONTROLLER, IntensityParams), (PZE_STREAM, FeatureConfig), (DETECTOR, DecisionConfig)):
+        generated = specs_of(core)
+        assert all(g in table for g in generated), core.__name__
+        names = [s.name for s in table]
+        assert len(names) == len(set(names)), f"{core.__name__}: a parameter is declared twice"
