@@ -39,11 +39,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsc_controller.intensity import IntensityParams
-from rsc_slip_detector.metrics import TOLERANCE, score_trial, truth_events
+from rsc_slip_detector.metrics import SCORE_START, TOLERANCE, score_trial, truth_events
 
 SLIP_SPEED = 1e-3  # [m/s] DESIGN.md slip definition
 ARREST_HOLD = 0.1  # [s] slip must stay stopped this long to count as arrested
-SCORE_START = 0.2  # [s] the grasp has closed by then (as rsc_experiments.sim_trials)
 RELEASE_START = 0.3  # [s] default fixture.release_start of rsc_sim_bridge.scenario_config
 NOMINAL_WINDOW = 0.05  # [s] the nominal grip is measured over this window before the release
 ALPHA_LIMIT = IntensityParams().alpha_limit  # [N] default of the controller's alpha_limit

@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rsc_slip_detector.metrics import SCORE_START
 from rsc_slip_detector.trials import Trial
-
-#: [s] scoring / loss start: the fingers have closed on the fixture-held object by then.
-SCORE_START = 0.2
 
 # PzE model gains randomized per trial (PzeParams field -> (low, high) factor, log-uniform).
 _PZE_GAINS = {

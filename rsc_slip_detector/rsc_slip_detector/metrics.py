@@ -46,6 +46,9 @@ import numpy as np
 TOLERANCE = 0.050  # [s]
 MERGE_GAP = 0.050  # [s]
 SLIP_SPEED = 1e-3  # [m/s] a pad slips above this speed (DESIGN.md)
+#: [s] scoring (and training loss) start of a simulated trial: the fingers have closed on the
+#: fixture-held object by then. Flags raised before it are still reported (stuck_from_start).
+SCORE_START = 0.2
 
 
 def intervals(t: np.ndarray, flag: np.ndarray, merge_gap: float = 0.0) -> list[tuple[float, float]]:
