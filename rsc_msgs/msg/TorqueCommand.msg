@@ -8,8 +8,10 @@
 #   that runs the upstream controller itself (its own position hold at the joint-loop
 #   rate) may apply its fresh tau_base + delta_effort instead of effort, so that the
 #   upstream loop is not delayed by the round trip through RSC (rsc_sim_bridge:
-#   parameter command_mode = "add"). Empty when the command is not built on an
-#   upstream torque (then only effort is meaningful).
+#   parameter command_mode = "add"). The upstream torque itself (rsc_sim_bridge's
+#   hand/torque_base) carries zeros: it adds nothing on top of itself. A publisher whose
+#   command is not built on an upstream torque leaves it empty (then only effort is
+#   meaningful, and an "add" driver applies effort as it is).
 #
 # Invariants: len(joint_names) == len(effort); len(delta_effort) is 0 or len(effort).
 
