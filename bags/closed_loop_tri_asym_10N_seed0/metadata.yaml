@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 15084231039
+    nanoseconds: 31651527188
   starting_time:
-    nanoseconds_since_epoch: 1797296882734537241
-  message_count: 16347
+    nanoseconds_since_epoch: 1797867804196682445
+  message_count: 17494
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -159,7 +159,7 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_36986bc989dd9135f513ecd7d7eee70f3e8ddd4c9a600dd7cd8f9ff73bf34d19
+      type_description_hash: RIHS01_d0b5496244e8cf727b677fb1e9c9ed082299a5e7543cbfce11559b1383d47d04
     message_count: 200
   - topic_metadata:
       name: /slip/state
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c5b5db8d9cccc7797965be17a58dda4c01a3ac7d38e1e3dd29256e23747dfad1
-    message_count: 1240
+    message_count: 1245
   - topic_metadata:
       name: /hand/torque_base
       type: rsc_msgs/msg/TorqueCommand
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 2274
+    message_count: 2609
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 1493
+    message_count: 1807
   - topic_metadata:
       name: /controller/status
       type: rsc_msgs/msg/ControllerStatus
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
-    message_count: 1493
+    message_count: 1807
   - topic_metadata:
       name: /bench/state
       type: rsc_msgs/msg/BenchState
@@ -271,6 +271,50 @@ rosbag2_bagfile_information:
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_4c06eecfe8a8b058d9f1651bc8e88d9c10e641822996564ed95e33f4da07eea0
     message_count: 2000
+  - topic_metadata:
+      name: /viz/grasp
+      type: visualization_msgs/msg/MarkerArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
+    message_count: 0
+  - topic_metadata:
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 0
+          nsec: 0
+        lifespan:
+          sec: 0
+          nsec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 0
+          nsec: 0
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 179
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -278,10 +322,10 @@ rosbag2_bagfile_information:
   files:
   - path: closed_loop_tri_asym_10N_seed0_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797296882734537241
+      nanoseconds_since_epoch: 1797867804196682445
     duration:
-      nanoseconds: 15084231039
-    message_count: 16347
+      nanoseconds: 31651527188
+    message_count: 17494
   custom_data:
     writer: rsc_sim_bridge
   ros_distro: jazzy

@@ -113,19 +113,19 @@ def intensity_params(values: dict[str, Any]) -> IntensityParams:
 
 def model_view(msg: GraspModel) -> GraspModelView:
     """Core view of a GraspModel message (ValueError naming the inconsistent field)."""
-    n, m, k = int(msg.num_contacts), int(msg.num_joints), int(msg.null_space_dim)
+    n, m, k = int(msg.num_contacts), int(msg.num_joints), int(msg.controllable_dim)
     if len(msg.joint_names) != m:
         raise ValueError(f"joint_names has {len(msg.joint_names)} names, num_joints = {m}")
     if len(msg.contact_links) != n:
         raise ValueError(f"contact_links has {len(msg.contact_links)} entries, num_contacts = {n}")
     G = matrix_from(msg.grasp_matrix, 6, 3 * n, "grasp_matrix")
     J = matrix_from(msg.hand_jacobian, 3 * n, m, "hand_jacobian")
-    V = matrix_from(msg.null_space_basis, 3 * n, k, "null_space_basis")
+    V = matrix_from(msg.controllable_basis, 3 * n, k, "controllable_basis")
     lo = np.asarray(msg.tau_min, dtype=float)
     hi = np.asarray(msg.tau_max, dtype=float)
     if lo.shape != (m,) or hi.shape != (m,):
         raise ValueError(f"tau_min/tau_max: expected {m} values, got {lo.size}/{hi.size}")
-    for what, arr in (("grasp_matrix", G), ("hand_jacobian", J), ("null_space_basis", V), ("tau_min", lo), ("tau_max", hi)):
+    for what, arr in (("grasp_matrix", G), ("hand_jacobian", J), ("controllable_basis", V), ("tau_min", lo), ("tau_max", hi)):
         if not np.isfinite(arr).all():
             raise ValueError(f"{what} has non-finite entries")
     if np.any(lo > 0.0) or np.any(hi < 0.0):

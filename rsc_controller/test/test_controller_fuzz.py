@@ -113,10 +113,10 @@ def test_the_crash_cases_are_refused_and_the_hands_limits_hold(rig):
     # the QP), and one claiming limits x1000 (the controller clamped to them).
     empty = model(rig.stamp())
     empty.num_contacts, empty.contact_links, empty.grasp_matrix, empty.hand_jacobian = 0, [], [], []
-    empty.null_space_dim, empty.null_space_basis = 1, []
+    empty.controllable_dim, empty.controllable_basis = 1, []
     no_joints = model(rig.stamp())
     no_joints.num_joints, no_joints.joint_names, no_joints.tau_min, no_joints.tau_max = 0, [], [], []
-    no_joints.hand_jacobian, no_joints.null_space_dim, no_joints.null_space_basis = [], 1, [0.0] * (3 * RESULT.n)
+    no_joints.hand_jacobian, no_joints.controllable_dim, no_joints.controllable_basis = [], 1, [0.0] * (3 * RESULT.n)
     for m in (empty, no_joints):
         n0 = rig.node.counts["models"]
         rig.mpub.publish(m)
@@ -156,8 +156,8 @@ def test_the_crash_cases_are_refused_and_the_hands_limits_hold(rig):
 
 
 def _inputs(rig: Rig) -> st.SearchStrategy:
-    fields_model = ["num_contacts", "num_joints", "null_space_dim", "grasp_matrix", "hand_jacobian",
-                    "null_space_basis", "tau_min", "tau_max", "joint_names", "contact_links", "header.stamp.sec",
+    fields_model = ["num_contacts", "num_joints", "controllable_dim", "grasp_matrix", "hand_jacobian",
+                    "controllable_basis", "tau_min", "tau_max", "joint_names", "contact_links", "header.stamp.sec",
                     "header.stamp.nanosec", "contact_set_version", "graspable", "controllable"]
     return st.one_of(
         st.tuples(st.just("model"), mutations(lambda: model(rig.stamp()), fields_model, max_fields=3,

@@ -107,9 +107,9 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
     try:
         # 0. Malformed grasp models (wrong matrix size, NaN) are skipped, not fatal.
         pub_m = node.create_publisher(GraspModel, "grasp/model", LATCHED)
-        bad = GraspModel(num_contacts=2, num_joints=14, null_space_dim=1, joint_names=list(JOINT_NAMES),
+        bad = GraspModel(num_contacts=2, num_joints=14, controllable_dim=1, joint_names=list(JOINT_NAMES),
                          contact_links=["f1_distal", "f3_distal"], grasp_matrix=[0.0] * 5)
-        nan_model = GraspModel(num_contacts=0, num_joints=14, null_space_dim=0, joint_names=list(JOINT_NAMES),
+        nan_model = GraspModel(num_contacts=0, num_joints=14, controllable_dim=0, joint_names=list(JOINT_NAMES),
                                tau_min=[float("nan")] * 14, tau_max=[1.0] * 14)
         for _ in range(20):
             pub_m.publish(bad)

@@ -114,7 +114,7 @@ def model_message(result: GraspModelResult, header: Any, version: int) -> GraspM
     m = len(result.joint_names)
     msg.num_contacts = n
     msg.num_joints = m
-    msg.null_space_dim = result.V.shape[1] if n else 0
+    msg.controllable_dim = result.V.shape[1] if n else 0
     msg.uncontrollable_dim = result.uncontrollable_dim if n else 0
     msg.joint_names = list(result.joint_names)
     msg.contact_pads = list(result.pads) if n else []
@@ -123,7 +123,7 @@ def model_message(result: GraspModelResult, header: Any, version: int) -> GraspM
     msg.contact_frames = _f64(result.frames)
     msg.grasp_matrix = _f64(result.G)
     msg.hand_jacobian = _f64(result.J)
-    msg.null_space_basis = _f64(result.V) if n else []
+    msg.controllable_basis = _f64(result.V) if n else []
     msg.tau_min = _f64(result.tau_min)
     msg.tau_max = _f64(result.tau_max)
     msg.graspable = bool(result.graspable)

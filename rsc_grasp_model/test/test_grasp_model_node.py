@@ -79,14 +79,14 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
         msg = contact_set(2.0, grasp.positions, grasp.normals, grasp.pads)
         out = exchange(msg, want=lambda m: m.controllable)
         ref = GraspModeler(kin).update(grasp.positions, grasp.normals, grasp.pads, grasp.q)
-        n, m, k = out.num_contacts, out.num_joints, out.null_space_dim
+        n, m, k = out.num_contacts, out.num_joints, out.controllable_dim
         assert (n, m, k) == (4, 14, ref.k) and out.uncontrollable_dim == ref.uncontrollable_dim
         assert out.graspable and out.controllable and out.reason == ""
         assert out.header.frame_id == "palm" and list(out.joint_names) == list(JOINT_NAMES)
         assert list(out.contact_pads) == grasp.pads
         G = matrix_from(out.grasp_matrix, 6, 3 * n, "G")
         J = matrix_from(out.hand_jacobian, 3 * n, m, "J")
-        V = matrix_from(out.null_space_basis, 3 * n, k, "V")
+        V = matrix_from(out.controllable_basis, 3 * n, k, "V")
         np.testing.assert_allclose(G, ref.G, atol=1e-12)
         np.testing.assert_allclose(J, ref.J, atol=1e-12)
         np.testing.assert_allclose(V @ V.T, ref.V @ ref.V.T, atol=1e-10)
