@@ -11,15 +11,8 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 
-from rsc_common.testing import (
-    call_service,
-    executable_path,
-    list_executables,
-    probe_node,
-    start_node,
-    stop_process,
-    wait_for,
-)
+from rsc_common.processes import executable_path, list_executables, start_node, stop_process, wait_for
+from rsc_common.testing import call_service, probe_node
 
 # (package, executable, a parameter to override, its value on the command line, the value
 # the node must then report)

@@ -13,8 +13,9 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from rsc_common.processes import stop_process, wait_for
 from rsc_common.qos import RELIABLE
-from rsc_common.testing import fill_message, stop_process, wait_for
+from rsc_common.testing import fill_message
 
 MSG_TYPES = [
     "PzeChunk", "PzeFeatures", "TaxelPad", "PzrFrame", "Contact", "ContactSet", "SlipState",

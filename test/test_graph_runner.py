@@ -58,15 +58,17 @@ def test_composed_mode_runs_all_nodes_in_one_process(tmp_path):
     relay = dict(RELAY)
     relay["nodes"] = [dict(RELAY["nodes"][0]), {**RELAY["nodes"][1], "name": "latency_emulator"}]
     graph_file.write_text(yaml.safe_dump(relay))
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "rsc_bringup.cli", "graph", "run", str(graph_file), "--composed", "--log-dir", str(tmp_path)],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-    )
+    out_path = tmp_path / "composed.out"
+    with open(out_path, "wb") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "rsc_bringup.cli", "graph", "run", str(graph_file), "--composed", "--log-dir", str(tmp_path)],
+            stdout=out, stderr=subprocess.STDOUT,
+        )
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
 
-    from rsc_common.testing import stop_process, wait_for
+    from rsc_common.processes import stop_process, wait_for
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -81,7 +83,7 @@ def test_composed_mode_runs_all_nodes_in_one_process(tmp_path):
         code = stop_process(proc)
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    assert code == 0, proc.stdout.read().decode() if proc.stdout else ""
+    assert code == 0, out_path.read_text()
 
 
 def test_a_dead_node_is_respawned_up_to_its_limit_and_rejoins_the_graph(tmp_path):
@@ -111,7 +113,7 @@ def test_a_dead_node_is_respawned_up_to_its_limit_and_rejoins_the_graph(tmp_path
         assert proc.proc.pid != first_pid and proc.respawns_left == 0 and proc.exits == [-9]
         # Back in the graph: a subscription endpoint the killed process did not have (the
         # killed one may linger in discovery until its lease ends).
-        from rsc_common.testing import wait_for
+        from rsc_common.processes import wait_for
 
         assert wait_for(lambda: bool(endpoints() - old), 60.0, spin=lambda: runner.spin_once(0.05))
         assert runner.run(timeout=0.3) == "timeout"  # no failure reported for the respawned node

@@ -486,7 +486,7 @@ def run_once(mode: str, rate: float, rec: Recording, graph: GraphSpec, log_dir: 
     from rclpy.node import Node
 
     from rsc_bringup.runner import GraphRunner
-    from rsc_common.testing import stop_process
+    from rsc_common.processes import stop_process
 
     log_dir.mkdir(parents=True, exist_ok=True)
     n_feat = expected_features(rec.pze_samples)

@@ -8,7 +8,7 @@ import sys
 
 from ament_index_python.packages import get_packages_with_prefixes
 
-from rsc_common.testing import executable_path, list_executables
+from rsc_common.processes import executable_path, list_executables
 
 
 def run(argv: list[str]) -> int:

@@ -27,7 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from rsc_bringup.graph import GraphSpec
-from rsc_common.testing import executable_path, stop_process
+from rsc_common.processes import executable_path, stop_process
 
 
 class GraphError(RuntimeError):

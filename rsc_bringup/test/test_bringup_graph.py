@@ -8,7 +8,7 @@ from rsc_bringup.graph import graphs_dir, load_graph, parse_graph
 
 
 def test_shipped_graphs_load_and_name_installed_executables():
-    from rsc_common.testing import executable_path
+    from rsc_common.processes import executable_path
 
     names = sorted(p.stem for p in graphs_dir().glob("*.yaml"))
     assert "closed_loop" in names and "detection" in names

@@ -1,7 +1,7 @@
-"""Test helpers shared by the packages' ROS tests and the whole-graph tests.
+"""Test helpers shared by the packages' ROS tests and the whole-graph tests: a service
+call that retries, seeded message filling, a probe node in a private context, a CPU hog.
 
-Processes are started the way ``ros2 run`` starts them: the package prefix from the
-ament index, then ``lib/<package>/<executable>``.
+Starting and stopping the executables is :mod:`rsc_common.processes`.
 """
 
 from __future__ import annotations
@@ -9,75 +9,16 @@ from __future__ import annotations
 import contextlib
 import os
 import random
-import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Iterator
 from typing import Any
 
 import rclpy
-from ament_index_python.packages import get_package_prefix
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-
-
-def executable_path(package: str, executable: str) -> Path:
-    """Resolve an executable exactly as ``ros2 run`` does."""
-    path = Path(get_package_prefix(package)) / "lib" / package / executable
-    if not (path.is_file() and os.access(path, os.X_OK)):
-        raise FileNotFoundError(f"no executable {executable!r} in package {package!r} (looked at {path})")
-    return path
-
-
-def list_executables(package: str) -> list[str]:
-    libdir = Path(get_package_prefix(package)) / "lib" / package
-    if not libdir.is_dir():
-        return []
-    return sorted(p.name for p in libdir.iterdir() if p.is_file() and os.access(p, os.X_OK))
-
-
-def start_node(
-    package: str,
-    executable: str,
-    ros_args: list[str] | None = None,
-    env: dict[str, str] | None = None,
-    log_path: Path | None = None,
-) -> subprocess.Popen:
-    """Start ``package/executable`` as its own process with ``--ros-args`` appended."""
-    cmd = [str(executable_path(package, executable))]
-    if ros_args:
-        cmd += ["--ros-args", *ros_args]
-    out = open(log_path, "wb") if log_path is not None else subprocess.PIPE  # noqa: SIM115
-    return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env or os.environ.copy())
-
-
-def stop_process(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    """SIGINT, wait up to ``timeout`` seconds, then SIGKILL; return the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-            return -9
-    return proc.returncode
-
-
-def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[], None] | None = None) -> bool:
-    """Poll ``condition`` (spinning ``spin`` between polls) until true or ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        if spin is not None:
-            spin()
-        else:
-            time.sleep(0.02)
-    return condition()
 
 
 def call_service(ex: SingleThreadedExecutor, client: Any, request: Any, timeout: float = 20.0) -> Any:

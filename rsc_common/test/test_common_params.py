@@ -22,7 +22,8 @@ from rclpy.parameter import Parameter
 
 from rsc_common.errors import ConfigError
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters, refuse_unknown_overrides
-from rsc_common.testing import call_service, executable_path, probe_node, start_node, stop_process, wait_for
+from rsc_common.processes import executable_path, start_node, stop_process, wait_for
+from rsc_common.testing import call_service, probe_node
 
 SPECS = (
     ParamSpec("rate", 200.0, "A rate [N/s].", low=0.0, high=1000.0),

@@ -16,8 +16,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_ns
+from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR
-from rsc_common.testing import start_node, stop_process, wait_for
 from rsc_controller.qp import ProfileQP, QPStatus
 from rsc_description import JOINT_NAMES
 from rsc_grasp_model import fixtures as fx

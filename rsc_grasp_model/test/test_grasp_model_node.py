@@ -13,8 +13,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import matrix_from, sec_to_stamp, stamp_to_ns
+from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR
-from rsc_common.testing import start_node, stop_process, wait_for
 from rsc_description import JOINT_NAMES
 from rsc_grasp_model import fixtures as fx
 from rsc_grasp_model.kinematics import HandKinematics
@@ -40,8 +40,9 @@ def joint_state(t: float, q: np.ndarray) -> JointState:
     return msg
 
 
-def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
-    proc = start_node("rsc_grasp_model", "grasp_model", ["-p", "publish_rate:=20.0"])
+def test_grasp_model_node_publishes_models_and_survives_bad_sets(tmp_path) -> None:
+    log_path = tmp_path / "grasp_model.log"
+    proc = start_node("rsc_grasp_model", "grasp_model", ["-p", "publish_rate:=20.0"], log_path=log_path)
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("grasp_model_test", context=ctx)
@@ -153,6 +154,6 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
         code = stop_process(proc)
-    log = proc.stdout.read().decode() if proc.stdout else ""
+    log = log_path.read_text()
     assert code == 0, log
     assert "joint state skipped: len(position) = 3: expected 14 (one per name)" in log

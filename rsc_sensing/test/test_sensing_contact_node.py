@@ -13,8 +13,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_ns
+from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.qos import RELIABLE, SENSOR
-from rsc_common.testing import start_node, stop_process, wait_for
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand, urdf_path
 from rsc_msgs.msg import ContactSet, PzrFrame, TaxelPad
 from rsc_sensing.contact_synthetic import SyntheticContact, render_pad
@@ -51,8 +51,9 @@ def joints(t: float, q: np.ndarray = Q, names: tuple[str, ...] = JOINT_NAMES) ->
     return msg
 
 
-def test_node_publishes_expected_contact_set_and_reports_bad_inputs():
-    proc = start_node("rsc_sensing", "contact_estimator", ["-p", "max_joint_state_age:=0.05"])
+def test_node_publishes_expected_contact_set_and_reports_bad_inputs(tmp_path):
+    log_path = tmp_path / "contact_estimator.log"
+    proc = start_node("rsc_sensing", "contact_estimator", ["-p", "max_joint_state_age:=0.05"], log_path=log_path)
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("contact_estimator_test", context=ctx)
@@ -146,18 +147,20 @@ def test_node_publishes_expected_contact_set_and_reports_bad_inputs():
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    log = proc.stdout.read().decode() if proc.stdout else ""
+    log = log_path.read_text()
     assert code == 0, log
     assert "dropped" in log and "joint state skipped: len(position) = 3: expected 14 (one per name)" in log
 
 
-def test_node_refuses_off_threshold_above_on_threshold():
-    proc = start_node("rsc_sensing", "contact_estimator", ["-p", "on_threshold_kpa:=2.0", "-p", "off_threshold_kpa:=3.0"])
+def test_node_refuses_off_threshold_above_on_threshold(tmp_path):
+    log_path = tmp_path / "contact_estimator.log"
+    proc = start_node("rsc_sensing", "contact_estimator", ["-p", "on_threshold_kpa:=2.0", "-p", "off_threshold_kpa:=3.0"],
+                      log_path=log_path)
     try:
         code = proc.wait(timeout=30)
     finally:
         stop_process(proc)
-    log = proc.stdout.read().decode() if proc.stdout else ""
+    log = log_path.read_text()
     assert code == 2, log
     assert "off_threshold_kpa <= on_threshold_kpa" in log
 

@@ -8,7 +8,8 @@ import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
-from rsc_common.testing import probe_node, start_node, stop_process, wait_for
+from rsc_common.processes import start_node, stop_process, wait_for
+from rsc_common.testing import probe_node
 from rsc_description.hand import PAD_NAMES
 from rsc_msgs.msg import PzeChunk, PzeFeatures
 from rsc_sensing.pze_features import (

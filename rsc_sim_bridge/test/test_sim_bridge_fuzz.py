@@ -54,7 +54,7 @@ def steps(node: SimBridgeNode, n: int) -> None:
 
 def test_a_far_future_or_negative_stamp_cannot_open_the_gate(bridge):
     node, _ = bridge
-    from rsc_common.testing import wait_for
+    from rsc_common.processes import wait_for
 
     # Started (nobody listens: it starts after start_timeout) and parked at a boundary.
     assert wait_for(lambda: node._started and node.sim.k >= node.gate.start_step, 10.0, spin=node.tick)
@@ -86,7 +86,7 @@ def _commands() -> st.SearchStrategy:
 
 def test_sim_bridge_survives_generated_commands_within_the_hands_limits(bridge):
     node, applied = bridge
-    from rsc_common.testing import wait_for
+    from rsc_common.processes import wait_for
 
     assert wait_for(lambda: node._started, 10.0, spin=node.tick)
 

@@ -11,8 +11,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import stamp_to_sec
+from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.qos import RELIABLE, SENSOR
-from rsc_common.testing import probe_node, start_node, stop_process, wait_for
+from rsc_common.testing import probe_node
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import BenchState, PzeChunk, PzrFrame, TorqueCommand
 from rsc_sim_bridge.recording import read_bag_mcap, read_bag_rosbags

@@ -189,7 +189,7 @@ class ReplaySession:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from rsc_common.testing import start_node, wait_for
+        from rsc_common.processes import start_node, wait_for
         from rsc_msgs.msg import PzeChunk, PzrFrame, SlipState
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -248,7 +248,7 @@ class ReplaySession:
         from sensor_msgs.msg import JointState
 
         from rsc_common.conversions import sec_to_stamp
-        from rsc_common.testing import wait_for
+        from rsc_common.processes import wait_for
         from rsc_msgs.msg import PzeChunk
 
         config, got = self.config, self.got
@@ -303,7 +303,7 @@ class ReplaySession:
 
     def play(self, data: BagData, rate: float | None = None, max_ahead: int = 40) -> tuple[list[tuple[int, bool, float]], dict]:
         """Play ``data`` (``rate`` x bag time, or echo-paced when None); (stamp ns, slip, max p) per slip state."""
-        from rsc_common.testing import wait_for
+        from rsc_common.processes import wait_for
 
         got = self.got
         info: dict = {"lost_frames": 0, "timeouts": 0, "priming_attempts": self._prime(data)}
@@ -344,7 +344,7 @@ class ReplaySession:
         return out, info
 
     def __exit__(self, *exc: object) -> None:
-        from rsc_common.testing import stop_process, wait_for
+        from rsc_common.processes import stop_process, wait_for
 
         if getattr(self, "ex", None) is not None and self.procs and all(p.poll() is None for p in self.procs):
             wait_for(lambda: False, 0.5, self.spin)  # idle before SIGINT (see test_slip_detector_node)

@@ -7,7 +7,7 @@ import io
 import pytest
 import torch
 
-from rsc_common.testing import start_node, stop_process
+from rsc_common.processes import start_node, stop_process
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import default_baseline_path, load_baseline

@@ -11,7 +11,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp
-from rsc_common.testing import probe_node, start_node, stop_process, wait_for
+from rsc_common.processes import start_node, stop_process, wait_for
+from rsc_common.testing import probe_node
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig
