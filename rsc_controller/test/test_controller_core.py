@@ -280,18 +280,26 @@ def test_torque_limits_never_exceeded(seed: int, mode: str, base_scale: float, r
     c = controller(mode, rate=rate, alpha_limit=1e4, single_step=single, step_size=1e3)
     c.set_model(view(grasp))
     t = 0.0
+    capped = 0
     for _ in range(20):
         t += rng.uniform(0.0, 0.02)
         # tau_base anywhere, including beyond the limits.
         tb = rng.uniform(-1.0, 1.0, 14) * KIN.tau_max * base_scale
         out = c.step(t, bool(rng.random() < 0.7), rng.uniform(0, 1), rng.uniform(0, 1), tb,
                      stale=bool(rng.random() < 0.1))
+        # The final clip guarantees the limits whatever alpha is; what can fail is the cap:
+        # alpha never exceeds it, and within limits the cap alone keeps the command
+        # feasible (the clip changes nothing).
+        assert out.alpha <= out.alpha_max
         assert np.all(out.tau_cmd <= KIN.tau_max) and np.all(out.tau_cmd >= KIN.tau_min)
         inside = np.all(tb <= KIN.tau_max) and np.all(tb >= KIN.tau_min)
         if inside:
-            # Within limits the cap alone keeps the command feasible: no clipping needed.
             raw = tb + out.delta_tau
             assert np.all(raw <= KIN.tau_max + 1e-9) and np.all(raw >= KIN.tau_min - 1e-9)
+            np.testing.assert_allclose(out.tau_cmd, raw, rtol=0.0, atol=1e-9)
+            capped += bool(out.alpha > 0.0 and out.alpha == out.alpha_max)
+    if mode != "off" and rate > 1e4 and base_scale < 1.0:
+        assert capped, "the cap never bound: the property above was not exercised"
 
 
 def test_intensity_survives_a_transient_cap() -> None:
