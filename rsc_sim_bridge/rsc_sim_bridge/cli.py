@@ -133,12 +133,12 @@ def bench(argv: list[str]) -> int:
         res["node"] = bench_node(args.scenario, args.duration)
         res["realtime_factor"] = {
             "lockstep": res["node"]["lockstep"]["realtime_factor"],
-            "free_running": res["node"]["realtime"]["capacity_factor"],
+            "realtime_capacity": res["node"]["realtime"]["capacity_factor"],
         }
     else:
         res["realtime_factor"] = {
             "lockstep": res["core"]["realtime_factor"],
-            "free_running": res["core"]["realtime_factor"],
+            "realtime_capacity": res["core"]["realtime_factor"],
         }
     res["load_average_1min_after"] = os.getloadavg()[0]
     res["target"] = 3.0

@@ -46,7 +46,7 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class PadContact:
+class TruePadContact:
     """Ground truth of one pad touching the object (all vectors in the world frame).
 
     Attributes
@@ -151,7 +151,7 @@ class PhysicsState:
     object_orientation: np.ndarray  # (4,) quaternion x, y, z, w
     object_velocity: np.ndarray  # (3,) [m/s]
     object_angular_velocity: np.ndarray  # (3,) [rad/s]
-    contacts: list[PadContact]
+    contacts: list[TruePadContact]
     other_contact_force: float  # [N] normal force of object contacts not on a phalanx (palm, bases)
 
 
@@ -402,7 +402,7 @@ class HandPhysics:
                 other += cp[9]
                 continue
             groups.setdefault(pad, []).append(cp)
-        contacts: list[PadContact] = []
+        contacts: list[TruePadContact] = []
         if groups:
             pads = sorted(groups)
             st = self.link_frames([self.pad_link[k] for k in pads], velocity=True)
@@ -447,7 +447,7 @@ class HandPhysics:
                 d = fx * nx + fy * ny + fz * nz
                 fx, fy, fz = fx - d * nx, fy - d * ny, fz - d * nz
                 contacts.append(
-                    PadContact(
+                    TruePadContact(
                         pad,
                         np.array((cx, cy, cz)),
                         np.array((nx, ny, nz)),

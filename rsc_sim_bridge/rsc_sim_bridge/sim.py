@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
-from rsc_sim_bridge.physics import SLIP_SPEED_THRESHOLD, HandPhysics, PadContact, PhysicsState
+from rsc_sim_bridge.physics import SLIP_SPEED_THRESHOLD, HandPhysics, PhysicsState, TruePadContact
 from rsc_sim_bridge.pze import PzeSynth
 from rsc_sim_bridge.pzr import PzrSynth
 from rsc_sim_bridge.scenarios import Scenario, load_scenario
@@ -58,7 +58,7 @@ class StepOutput:
         [N] bench profile value and the force applied to the object along the axis.
     displacement : float
         [m] object travel along the traction axis since t = 0.
-    contacts : list of PadContact
+    contacts : list of TruePadContact
         Ground truth per pad touching the object.
     """
 
@@ -82,7 +82,7 @@ class StepOutput:
     traction_command: float
     traction_force: float
     displacement: float
-    contacts: list[PadContact] = field(default_factory=list)
+    contacts: list[TruePadContact] = field(default_factory=list)
 
     @property
     def slipping(self) -> bool:
