@@ -49,13 +49,16 @@ PUBLISHER = textwrap.dedent(
 )
 
 
-def test_message_module_imports():
-    mod = importlib.import_module("rsc_msgs.msg")
-    for name in MSG_TYPES:
-        assert hasattr(mod, name), name
+def test_the_roundtrip_covers_every_installed_message():
+    """A message added to rsc_msgs must be added to MSG_TYPES (what ament installed)."""
+    from ament_index_python.packages import get_resource
+
+    index, _ = get_resource("rosidl_interfaces", "rsc_msgs")
+    installed = {line.split("/")[1].removesuffix(".msg") for line in index.splitlines() if line.endswith(".msg")}
+    assert installed == set(MSG_TYPES)
 
 
-def test_every_type_roundtrips_between_processes():
+def test_every_type_roundtrips_between_processes(tmp_path):
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("msg_subscriber", context=ctx)
@@ -65,7 +68,9 @@ def test_every_type_roundtrips_between_processes():
     for name in MSG_TYPES:
         t = getattr(importlib.import_module("rsc_msgs.msg"), name)
         node.create_subscription(t, f"roundtrip/{name}", lambda m, n=name: received.setdefault(n, m), RELIABLE)
-    proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(SEED), *MSG_TYPES], stderr=subprocess.PIPE)
+    err_path = tmp_path / "publisher.err"
+    with open(err_path, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(SEED), *MSG_TYPES], stderr=err)
     try:
         ok = wait_for(lambda: len(received) == len(MSG_TYPES), 30.0, spin=lambda: ex.spin_once(timeout_sec=0.05))
         missing = sorted(set(MSG_TYPES) - set(received))
@@ -78,7 +83,7 @@ def test_every_type_roundtrips_between_processes():
         ex.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    assert code == 0, proc.stderr.read().decode() if proc.stderr else ""
+    assert code == 0, err_path.read_text()
 
 
 @pytest.mark.parametrize("name", MSG_TYPES)
