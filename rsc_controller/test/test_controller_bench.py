@@ -13,9 +13,15 @@ def test_bench_report_keys(tmp_path) -> None:
     assert set(report["results"]) == {"2", "3", "4", "8", "12"}
     for n, r in report["results"].items():
         assert r["n_contacts"] == int(n)
-        assert r["update_ms_median"] > 0.0
-        assert set(r["qp_ms_median"]) == {"proxsuite_warm", "proxsuite_cold", "osqp", "cvxpy_osqp"}
-        assert r["speedup_vs_cvxpy_osqp"] > 0.0
+        # Times are not asserted; what they are derived from is.
+        assert 0.0 < r["update_ms_median"] <= r["update_ms_p99"]
+        med = r["qp_ms_median"]
+        assert set(med) == {"proxsuite_warm", "proxsuite_cold", "osqp", "cvxpy_osqp"}
+        assert all(0.0 < med[s] <= r["qp_ms_p99"][s] for s in med)
+        assert r["speedup_vs_cvxpy_osqp"] == med["cvxpy_osqp"] / med["proxsuite_warm"]
+        assert r["speedup_vs_osqp"] == med["osqp"] / med["proxsuite_warm"]
+        rank_g = 5 if n == "2" else 6  # two contacts: no moment about their line
+        assert 1 <= r["controllable_dim"] <= r["null_space_dim"] == 3 * int(n) - rank_g
         assert r["solves"]["cvxpy_osqp"] == 5 and r["solves"]["proxsuite_warm"] == 30
         # Every stack found the same profile.
         assert max(r["max_profile_difference_to_proxsuite_warm"].values()) < 1e-4

@@ -92,7 +92,9 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets(tmp_path) -> No
         np.testing.assert_allclose(J, ref.J, atol=1e-12)
         np.testing.assert_allclose(V @ V.T, ref.V @ ref.V.T, atol=1e-10)
         np.testing.assert_allclose(out.tau_max, kin.tau_max)
-        assert out.compute_time_ms > 0.0
+        # [ms] of the update: no 4-contact update takes under a microsecond (a time in
+        # seconds would), nor a second.
+        assert 1e-3 < out.compute_time_ms < 1e3
         version = out.contact_set_version
 
         # 2. The same set again at a later stamp: republished, same version.
