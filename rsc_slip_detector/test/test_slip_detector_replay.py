@@ -30,15 +30,33 @@ def test_sample_bags_exist_with_slip_and_no_slip_cases():
     assert kinds == {True, False}, f"need slip and no-slip bags, got {[b.name for b in BAGS]}"
 
 
+#: (events, detected, false alarms, onset delay median [ms]) of the shipped model on each
+#: bag, as the README states them. The offline cores are deterministic: any change of the
+#: model, the features or the bags shows here (and the README must follow).
+EXPECTED = {
+    "sym2_intermediate_20N_seed1": (1, 1, 0, 4.3),
+    "distal2_2to6N_seed1": (1, 1, 0, 11.7),
+    "tri_asym_10N_seed1": (1, 1, 0, 14.1),
+    "manipulation_no_slip_seed1": (0, 0, 0, None),
+    "closed_loop_tri_asym_10N_seed0": (5, 3, 1, 6.1),
+}
+
+
+def test_every_bag_has_its_expected_result():
+    assert {b.name for b in BAGS} == set(EXPECTED)
+
+
 @pytest.mark.parametrize("bag", BAGS, ids=[b.name for b in BAGS])
 def test_shipped_model_detects_each_slip_and_no_alarm_without_slip(bag):
     data = read_bag(bag)
     rep = score(data, offline_decisions(data, make_detector("gru")), "gru")
-    if _has_slip(data):
-        assert rep["events"] >= 1 and rep["detected"] >= 1, rep
-        assert rep["onset_delay_ms"]["median"] is not None and rep["onset_delay_ms"]["median"] < 50.0, rep
+    events, detected, false_alarms, onset_ms = EXPECTED[bag.name]
+    assert (rep["events"], rep["detected"], rep["false_alarms"]) == (events, detected, false_alarms), rep
+    assert _has_slip(data) == (events > 0)
+    if onset_ms is None:
+        assert rep["onset_delay_ms"]["median"] is None, rep
     else:
-        assert rep["events"] == 0 and rep["false_alarms"] == 0, rep["detections"]
+        assert rep["onset_delay_ms"]["median"] == pytest.approx(onset_ms, abs=0.05), rep
 
 
 @pytest.mark.parametrize("hog", [False, True], ids=["idle", "cpu_hog"])
