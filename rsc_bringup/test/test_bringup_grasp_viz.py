@@ -31,8 +31,8 @@ def test_markers_of_a_model_and_a_status():
         bad = model_message(res, Header(frame_id="palm"), 1)
         bad.contact_frames = bad.contact_frames[:-1]
         mpub.publish(bad)
-        h.wait(lambda: False, timeout=0.3)
-        assert got == [] and h.node._warn.kinds["bad_model"] == 1
+        assert h.wait(lambda: h.node._warn.kinds["bad_model"] == 1, timeout=10.0)
+        assert got == []
         mpub.publish(model_message(res, Header(frame_id="palm"), 1))
         f0 = np.tile([1.0, 0.0, 0.0], res.n) / np.sqrt(res.n)
         spub.publish(ControllerStatus(num_contacts=res.n, f0_star=f0.tolist(), alpha=5.0))

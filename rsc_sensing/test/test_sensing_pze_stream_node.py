@@ -113,7 +113,6 @@ def test_pze_stream_node_survives_bad_input_and_matches_the_core(probe, tmp_path
             spin()
         assert wait_for(lambda: len(got) >= len(expected), 30.0, spin), (len(got), len(expected), log.read_text())
         assert proc.poll() is None, log.read_text()
-        wait_for(lambda: False, 0.3, spin)  # idle before SIGINT (see test_slip_detector_node)
         assert [f.last_sample_index for f in got] == [f.last_sample_index for f in expected]
         for g, e in zip(got, expected, strict=True):
             assert np.array_equal(np.asarray(g.log_energy, np.float32), e.log_energy.ravel())

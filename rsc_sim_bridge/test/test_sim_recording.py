@@ -7,11 +7,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import yaml
 
+from rsc_common.processes import wait_for
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_sim_bridge import messages as M
 from rsc_sim_bridge.recording import SimRecorder, read_bag_mcap, read_bag_rosbags
@@ -65,16 +65,14 @@ def test_sim_bag_of_a_killed_run_is_readable(tmp_path):
     )
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 60
         meta = bag / "metadata.yaml"
-        while time.monotonic() < deadline:
-            if meta.is_file():
-                info = yaml.safe_load(meta.read_text() or "{}") or {}
-                if info.get("rosbag2_bagfile_information", {}).get("message_count", 0) >= 2000:
-                    break
-            time.sleep(0.05)
-        else:
-            raise AssertionError("the recording run did not commit two chunks in 60 s")
+
+        def committed() -> int:
+            # metadata.yaml is replaced by a rename at each commit: never read half-written.
+            info = (yaml.safe_load(meta.read_text() or "{}") or {}) if meta.is_file() else {}
+            return info.get("rosbag2_bagfile_information", {}).get("message_count", 0)
+
+        assert wait_for(lambda: committed() >= 2000, 60.0), "the recording run did not commit two chunks in 60 s"
     finally:
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)

@@ -344,10 +344,10 @@ class ReplaySession:
         return out, info
 
     def __exit__(self, *exc: object) -> None:
-        from rsc_common.processes import stop_process, wait_for
+        from rsc_common.processes import stop_process
 
-        if getattr(self, "ex", None) is not None and self.procs and all(p.poll() is None for p in self.procs):
-            wait_for(lambda: False, 0.5, self.spin)  # idle before SIGINT (see test_slip_detector_node)
+        # No idle wait before SIGINT: a node notes a stop signal and stops between two
+        # callbacks (rsc_common.node_runtime), never inside one.
         self.info["exit_codes"] = [stop_process(p) for p in self.procs]
         if getattr(self, "ex", None) is not None:
             import rclpy

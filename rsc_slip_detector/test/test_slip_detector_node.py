@@ -133,11 +133,7 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
         jpub.publish(js)  # makes the last frame's pairing final
         assert wait_for(lambda: len(got) >= len(frames), 60.0, spin), (len(got), log.read_text())
         assert proc.poll() is None
-        # Let the node go idle: a SIGINT that lands inside rclpy's message conversion
-        # surfaces as a RuntimeError from take_message instead of a clean shutdown.
-        n = len(got)
-        wait_for(lambda: False, 0.3, spin)
-        assert len(got) == n
+        # SIGINT at once, mid-traffic: the node stops between two callbacks and exits 0.
     finally:
         code = stop_process(proc)
     text = log.read_text()
