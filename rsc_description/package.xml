@@ -7,6 +7,8 @@
   <maintainer email="maintainers@rsc-robotics.org">RSC maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -12,9 +12,9 @@ from rsc_bringup.grasp_viz_node import GraspVizNode
 from rsc_bringup.viz import FORCE_SCALE, frame_from_bag, render
 from rsc_common.fuzz import InProcess
 from rsc_common.qos import LATCHED
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
 from rsc_grasp_model.grasp_model_node import model_message
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
 from rsc_msgs.msg import ControllerStatus, GraspModel
 

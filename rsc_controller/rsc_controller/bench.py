@@ -220,7 +220,7 @@ def run(
     solves: int, seed: int, cvxpy_solves: int, eps_osqp: float, progress: bool = True, stage_reps: int = 2000
 ) -> dict[str, Any]:
     from rsc_controller.qp import ProfileQP, QPStatus
-    from rsc_grasp_model.kinematics import HandKinematics
+    from rsc_description.kinematics import HandKinematics
     from rsc_grasp_model.model import GraspModeler
 
     kin = HandKinematics()

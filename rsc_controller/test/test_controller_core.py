@@ -20,8 +20,8 @@ from rsc_controller.controller import (
 from rsc_controller.intensity import IntensityParams, IntensityRegulator, alpha_cap
 from rsc_controller.qp import QPStatus
 from rsc_description import JOINT_NAMES
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
 
 KIN = HandKinematics()

@@ -9,8 +9,8 @@ from rsc_controller.controller import GraspModelView, InternalForceController
 from rsc_controller.cycle import SLIP_STATE, TAU_BASE, WATCHDOG, ControllerCycle, SlipInput
 from rsc_controller.intensity import IntensityParams
 from rsc_description import JOINT_NAMES
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
 
 KIN = HandKinematics()

@@ -15,9 +15,9 @@ from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
 from rsc_common.fuzz import InProcess, messages, mutations, non_finite_fields
 from rsc_controller.internal_force_controller_node import InternalForceControllerNode
 from rsc_description import JOINT_NAMES, default_hand
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
 from rsc_grasp_model.grasp_model_node import model_message
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
 from rsc_msgs.msg import ControllerStatus, GraspModel, SlipState, TorqueCommand
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rsc_description import JOINT_NAMES, PAD_NAMES
-from rsc_grasp_model.kinematics import HandKinematics
+from rsc_description.kinematics import HandKinematics
 
 
 @dataclass

@@ -58,7 +58,7 @@ from rsc_common.validation import (
 )
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import default_hand
-from rsc_grasp_model.kinematics import HandKinematics
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
 

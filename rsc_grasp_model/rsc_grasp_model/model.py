@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rsc_grasp_model.kinematics import LEVI_CIVITA, HandKinematics, skew
+from rsc_description.kinematics import LEVI_CIVITA, HandKinematics, skew
 
 try:  # scipy is pinned in requirements.lock (cvxpy and osqp need it); numpy is the fallback.
     from scipy.linalg import lapack as _lapack

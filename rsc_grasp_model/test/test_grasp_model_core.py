@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 from rsc_description import JOINT_NAMES, default_hand
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import (
     GraspModeler,
     contact_frames,

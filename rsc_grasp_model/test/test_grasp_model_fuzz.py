@@ -24,9 +24,9 @@ from rsc_common.fuzz import (
 from rsc_common.subscriptions import take_all
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description import JOINT_NAMES, PAD_NAMES
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
 from rsc_grasp_model.grasp_model_node import GraspModelNode
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_msgs.msg import Contact, ContactSet, GraspModel
 
 PARAMS = {**reliable_overrides(("/contacts", "subscription"), ("/grasp/model", "publisher")),

@@ -16,8 +16,8 @@ from rsc_common.conversions import matrix_from, sec_to_stamp, stamp_to_ns
 from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR
 from rsc_description import JOINT_NAMES
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
 from rsc_msgs.msg import Contact, ContactSet, GraspModel
 

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rsc_description import JOINT_NAMES, PAD_NAMES
-from rsc_grasp_model.kinematics import HandKinematics
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler, contact_frames, controllable_part, grasp_matrix, null_space_basis
 
 KIN = HandKinematics()

@@ -30,7 +30,8 @@ Per pad and per frame:
    the object. Area = active taxels x pitch^2; pressure sum over active taxels [kPa];
    force estimate [N] = pressure sum x pitch^2 x 1e3.
 6. **Kinematics.** One const Pinocchio model of the gripper URDF and one preallocated
-   data: the pad frame ``<pad>_pad`` placement in the palm frame (URDF root) maps the
+   data (:class:`rsc_description.kinematics.HandKinematics`, shared with the grasp
+   model): the pad frame ``<pad>_pad`` placement in the palm frame (URDF root) maps the
    point and the normal to the palm frame.
 
 Bit sets: a pad's taxel set is a Python ``int`` whose bit ``r * cols + c`` is taxel
@@ -47,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, PadGeometry, default_hand, urdf_path
+from rsc_description.hand import PAD_NAMES, HandSpec, PadGeometry, default_hand
 
 #: Frame of every position and normal the estimator returns (the URDF root).
 PALM_FRAME = "palm"
@@ -459,93 +460,6 @@ class PadBlobFinder:
         return np.asarray(out, dtype=float)
 
 
-class PadKinematics:
-    """Placements of the pad frames in the palm frame, from one const Pinocchio model.
-
-    Parameters
-    ----------
-    urdf : str or Path, optional
-        Gripper URDF; :func:`rsc_description.urdf_path` by default.
-    pads : sequence of str
-        Pads whose frames ``<pad>_pad`` are needed.
-    """
-
-    def __init__(self, urdf: str | Path | None = None, pads: tuple[str, ...] = PAD_NAMES) -> None:
-        import pinocchio as pin
-
-        self._pin = pin
-        self.model = pin.buildModelFromUrdf(str(urdf or urdf_path()))
-        self.data = self.model.createData()
-        names = tuple(self.model.names[1:])
-        if names != JOINT_NAMES:
-            raise ValueError(f"URDF joint order {names} differs from JOINT_NAMES {JOINT_NAMES}")
-        self.frame_ids: dict[str, int] = {}
-        self._index: dict[str, int] = {}
-        lMp_all = []
-        for i, pad in enumerate(pads):
-            fid = self.model.getFrameId(f"{pad}_pad")
-            lid = self.model.getFrameId(pad)
-            if fid >= self.model.nframes or lid >= self.model.nframes:
-                raise ValueError(f"URDF has no frame {pad}_pad or link {pad}")
-            self.frame_ids[pad] = fid
-            self._index[pad] = i
-            lMp_all.append((self.model.frames[lid].placement.inverse() * self.model.frames[fid].placement).homogeneous)
-        #: link <- pad placements, homogeneous, shape (n_pads, 4, 4), in ``pads`` order.
-        self.link_M_pad = np.array(lMp_all)
-        self.nq = self.model.nq
-
-    def check_q(self, q: np.ndarray) -> np.ndarray:
-        """q as float array of shape (nq,); ValueError naming the bad shape or value."""
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,):
-            raise ValueError(f"q must have shape ({self.nq},) in JOINT_NAMES order, got {q.shape}")
-        if not np.isfinite(q).all():
-            raise ValueError(f"q has non-finite values: {q.tolist()}")
-        return q
-
-    def placements(self, q: np.ndarray, pads: list[str]) -> np.ndarray:
-        """palm <- pad placements of ``pads`` at joint positions q [rad].
-
-        Returns
-        -------
-        ndarray, shape (len(pads), 4, 4)
-            Homogeneous transforms (rotation, translation [m]); a pad may repeat.
-        """
-        pin = self._pin
-        model, data, fids = self.model, self.data, self.frame_ids
-        pin.forwardKinematics(model, data, self.check_q(q))
-        done: dict[str, np.ndarray] = {}
-        for pad in pads:
-            if pad not in done:
-                done[pad] = pin.updateFramePlacement(model, data, fids[pad]).homogeneous
-        return np.array([done[p] for p in pads]).reshape(len(pads), 4, 4)
-
-    def to_palm(
-        self, q: np.ndarray, pads: list[str], points: np.ndarray, normals: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Map pad-frame points and normals to the palm frame, and points to the link frame.
-
-        Parameters
-        ----------
-        q : ndarray, shape (nq,)
-            [rad] Joint positions, JOINT_NAMES order.
-        pads : list of str, length k
-            Pad of each point.
-        points, normals : ndarray, shape (k, 3)
-            [m] Points and unit normals in their pad frames ``<pad>_pad``.
-
-        Returns
-        -------
-        palm_points, palm_normals, link_points : ndarray, shape (k, 3)
-        """
-        H = self.placements(q, pads)
-        L = self.link_M_pad[[self._index[p] for p in pads]]
-        pp = np.einsum("kij,kj->ki", H[:, :3, :3], points) + H[:, :3, 3]
-        nn = np.einsum("kij,kj->ki", H[:, :3, :3], normals)
-        lp = np.einsum("kij,kj->ki", L[:, :3, :3], points) + L[:, :3, 3]
-        return pp, nn, lp
-
-
 @dataclass
 class _PadState:
     held: int = 0
@@ -579,7 +493,12 @@ class ContactEstimator:
         self.hand = hand or default_hand()
         self.config = config or ContactEstimatorConfig()
         self.finder = PadBlobFinder(self.hand.pad, self.config)
-        self.kin = PadKinematics(urdf)
+        # Imported here: the blob finder and the config do not need Pinocchio.
+        from rsc_description.kinematics import HandKinematics
+
+        self.kin = HandKinematics(urdf)
+        for pad in PAD_NAMES:
+            self.kin.pad_frame(pad)  # ValueError now for a URDF without a pad's frames
         self.pad_names: tuple[str, ...] = PAD_NAMES
         self._state: dict[str, _PadState] = {p: _PadState() for p in self.pad_names}
         self._last_t: float | None = None
@@ -746,7 +665,7 @@ class ContactEstimator:
         if not found:
             return []
         names_k = [c.pad_name for c in found]
-        pos, nrm, link_pos = self.kin.to_palm(qa, names_k, geo[0], geo[1])
+        pos, nrm, link_pos = self.kin.pad_points_to_palm(qa, names_k, geo[0], geo[1])
         return [
             ContactEstimate(c.pad_name, c.pad_name, pos[j], nrm[j], link_pos[j], c) for j, c in enumerate(found)
         ]
@@ -759,6 +678,5 @@ __all__ = [
     "ContactEstimatorConfig",
     "PadBlobFinder",
     "PadContact",
-    "PadKinematics",
     "blob_confidence",
 ]

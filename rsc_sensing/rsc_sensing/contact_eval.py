@@ -115,7 +115,7 @@ def evaluate_trial(
             raise RuntimeError(f"{scenario}/{seed} frame {m}: pads dropped {est.dropped}")
         touching = [k for k in range(len(PAD_NAMES)) if truth[m, k]]
         if touching:
-            H = est.kin.placements(rec.q[n], [PAD_NAMES[k] for k in touching])
+            H = est.kin.pad_placements(rec.q[n], [PAD_NAMES[k] for k in touching])
             for k, h in zip(touching, H, strict=True):
                 u, s = pad.surface_coords(h[:3, :3].T @ (rec.pad_position[n, k] - h[:3, 3]))
                 visible[m, k] = abs(float(u)) <= pad.half_length and abs(float(s)) <= pad.half_arc

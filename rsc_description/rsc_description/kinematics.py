@@ -1,4 +1,5 @@
-"""Hand kinematics from the gripper URDF with Pinocchio (ROS-free).
+"""Hand kinematics from the gripper URDF with Pinocchio (ROS-free): the one wrapper the
+grasp model (contact-point Jacobians) and the contact estimator (pad placements) share.
 
 One const model, one preallocated data. The URDF root link is the palm, so Pinocchio's
 world frame *is* the palm frame: every position, normal and Jacobian below is in the
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from rsc_description import JOINT_NAMES, urdf_path
+from rsc_description.hand import JOINT_NAMES, urdf_path
 
 #: Levi-Civita symbol: skew(v)[i] = [v_i]x = -(LEVI_CIVITA @ v_i).
 LEVI_CIVITA = np.zeros((3, 3, 3))
@@ -28,6 +29,9 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 class HandKinematics:
     """Contact-point Jacobians and pad frames of the gripper.
+
+    A pad ``<pad>`` is the link of that name; its surface frame is ``<pad>_pad`` (z axis
+    into a grasped object).
 
     Parameters
     ----------
@@ -77,6 +81,8 @@ class HandKinematics:
         self._link_joint: dict[str, int] = {}
         self._support: dict[str, np.ndarray] = {}
         self._masks: dict[tuple[str, ...], np.ndarray] = {}
+        #: pad -> (frame id of ``<pad>_pad``, link <- pad placement, homogeneous (4, 4))
+        self._pads: dict[str, tuple[int, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ helpers
     def link_joint(self, link: str) -> int:
@@ -90,7 +96,7 @@ class HandKinematics:
         return jid
 
     def _load(self, q: np.ndarray, checked: bool = False) -> None:
-        self._q[self._idx_q] = q if checked else self._check_q(q)
+        self._q[self._idx_q] = q if checked else self.check_q(q)
         # Forward kinematics + all joint Jacobians in one pass (world = palm frame).
         pin.computeJointJacobians(self.model, self.data, self._q)
 
@@ -151,7 +157,7 @@ class HandKinematics:
         """(R palm<-frame shape (3, 3), origin [m] shape (3,)) of a URDF frame at ``q``."""
         if not self.model.existFrame(frame):
             raise ValueError(f"frame {frame!r} is not in the gripper URDF")
-        self._q[self._idx_q] = self._check_q(q)
+        self._q[self._idx_q] = self.check_q(q)
         pin.forwardKinematics(self.model, self.data, self._q)
         fid = self.model.getFrameId(frame)
         oMf = pin.updateFramePlacement(self.model, self.data, fid)
@@ -171,10 +177,65 @@ class HandKinematics:
             nrm[i] = R[:, 2]
         return pos, nrm, list(pads)
 
-    def _check_q(self, q: np.ndarray) -> np.ndarray:
+    def pad_frame(self, pad: str) -> tuple[int, np.ndarray]:
+        """(frame id of ``<pad>_pad``, link <- pad placement (4, 4)); ValueError if unknown (cached)."""
+        got = self._pads.get(pad)
+        if got is None:
+            fid = self.model.getFrameId(f"{pad}_pad")
+            lid = self.model.getFrameId(pad)
+            if fid >= self.model.nframes or lid >= self.model.nframes:
+                raise ValueError(f"URDF has no frame {pad}_pad or link {pad}")
+            lMp = (self.model.frames[lid].placement.inverse() * self.model.frames[fid].placement).homogeneous
+            got = self._pads[pad] = (int(fid), np.array(lMp))
+        return got
+
+    def pad_placements(self, q: np.ndarray, pads: Sequence[str]) -> np.ndarray:
+        """palm <- pad placements of ``pads`` at joint positions q [rad].
+
+        Returns
+        -------
+        ndarray, shape (len(pads), 4, 4)
+            Homogeneous transforms (rotation, translation [m]); a pad may repeat.
+        """
+        model, data = self.model, self.data
+        self._q[self._idx_q] = self.check_q(q)
+        pin.forwardKinematics(model, data, self._q)
+        done: dict[str, np.ndarray] = {}
+        for pad in pads:
+            if pad not in done:
+                done[pad] = pin.updateFramePlacement(model, data, self.pad_frame(pad)[0]).homogeneous
+        return np.array([done[p] for p in pads]).reshape(len(pads), 4, 4)
+
+    def pad_points_to_palm(
+        self, q: np.ndarray, pads: Sequence[str], points: np.ndarray, normals: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Map pad-frame points and normals to the palm frame, and points to the link frame.
+
+        Parameters
+        ----------
+        q : ndarray, shape (m,)
+            [rad] Joint positions, ``joint_names`` order.
+        pads : sequence of str, length k
+            Pad of each point.
+        points, normals : ndarray, shape (k, 3)
+            [m] Points and unit normals in their pad frames ``<pad>_pad``.
+
+        Returns
+        -------
+        palm_points, palm_normals, link_points : ndarray, shape (k, 3)
+        """
+        H = self.pad_placements(q, pads)
+        L = np.array([self.pad_frame(p)[1] for p in pads]).reshape(len(pads), 4, 4)
+        pp = np.einsum("kij,kj->ki", H[:, :3, :3], points) + H[:, :3, 3]
+        nn = np.einsum("kij,kj->ki", H[:, :3, :3], normals)
+        lp = np.einsum("kij,kj->ki", L[:, :3, :3], points) + L[:, :3, 3]
+        return pp, nn, lp
+
+    def check_q(self, q: np.ndarray) -> np.ndarray:
+        """q as a float array of shape (m,); ValueError naming the bad shape or value."""
         q = np.asarray(q, dtype=float)
         if q.shape != (self.m,):
             raise ValueError(f"joint positions: expected shape ({self.m},), got {q.shape}")
         if not np.all(np.isfinite(q)):
-            raise ValueError(f"joint positions are not finite: {q}")
+            raise ValueError(f"joint positions have non-finite values: {q.tolist()}")
         return q
