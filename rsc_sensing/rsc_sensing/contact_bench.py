@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand
-from rsc_sensing.contact_estimation import ContactEstimator, ContactEstimatorConfig, PadBlobFinder
+from rsc_sensing.contact_config import ContactEstimatorConfig
+from rsc_sensing.contact_estimation import ContactEstimator
 from rsc_sensing.contact_synthetic import SyntheticContact, render_pad
+from rsc_sensing.pad_blobs import PadBlobFinder
 
 FOOTPRINTS = (("gaussian", 0.001), ("gaussian", 0.0015), ("gaussian", 0.0025), ("hertz", 0.002), ("hertz", 0.003))
 

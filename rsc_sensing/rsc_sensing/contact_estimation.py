@@ -34,9 +34,11 @@ Per pad and per frame:
    model): the pad frame ``<pad>_pad`` placement in the palm frame (URDF root) maps the
    point and the normal to the palm frame.
 
-Bit sets: a pad's taxel set is a Python ``int`` whose bit ``r * cols + c`` is taxel
-(r, c); connected components and dilations are then a handful of integer shifts, which
-keeps 12 pads well inside a fraction of a millisecond.
+Where each step lives: this module is the orchestration (:class:`ContactEstimator`:
+validation, response compensation, hysteresis state, kinematics); the thresholds are
+:mod:`rsc_sensing.contact_config`; steps 1-2 and 5 are :mod:`rsc_sensing.pad_blobs`
+(on the bit sets of :mod:`rsc_sensing.taxel_sets`); steps 3-4 and the confidence are
+:mod:`rsc_sensing.blob_fit`; step 6 is :class:`rsc_description.kinematics.HandKinematics`.
 """
 
 from __future__ import annotations
@@ -48,115 +50,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rsc_description.hand import PAD_NAMES, HandSpec, PadGeometry, default_hand
+from rsc_description.hand import PAD_NAMES, HandSpec, default_hand
+from rsc_sensing.contact_config import ContactEstimatorConfig
+from rsc_sensing.pad_blobs import NO_GEOMETRY, PadBlobFinder, PadContact
 
 #: Frame of every position and normal the estimator returns (the URDF root).
 PALM_FRAME = "palm"
-_EDGE_FACTOR = {"": 1.0, "corrected": 0.7, "uncorrected": 0.4}
-_NO_GEOMETRY = np.empty((2, 0, 3))
-_NO_GEOMETRY.flags.writeable = False
-
-
-@dataclass(frozen=True)
-class ContactEstimatorConfig:
-    """Thresholds and options of the contact estimator.
-
-    Parameters
-    ----------
-    on_threshold_kpa : float
-        [kPa] Peak taxel pressure that makes a new contact.
-    off_threshold_kpa : float
-        [kPa] Taxels at or above it belong to a blob; a held contact breaks when all its
-        taxels fall below it. ``0 < off <= on``.
-    min_taxels : int
-        Smallest blob (active taxels) reported as a contact.
-    reset_after : float
-        [s] A gap between two frames longer than this (or time going backwards) forgets
-        the hysteresis state: old contacts must be made again.
-    edge_correction : bool
-        Use the log-parabola location along axes where the border cuts the blob.
-    response_time : float
-        [s] Time constant of the taxels' first-order response (0: no compensation). When
-        > 0, each pad frame is deconvolved with the previous one of the same pad,
-        ``p = (y_k - b y_(k-1)) / (1 - b)``, ``b = exp(-dt / response_time)`` (the exact
-        inverse of a first-order sensor sampled at the frame times), so a contact that
-        breaks is seen in the first frame after it broke rather than after the reading
-        decays; white noise grows by ``sqrt(1 + b^2) / (1 - b)`` (1.17 at 5 ms and 100 Hz).
-    edge_ratio : float
-        A blob that reaches a border row / column counts as cut by it along that axis when
-        the border sample of its marginal pressure profile is at least this fraction of the
-        profile's maximum (below, the lost tail and the centroid's bias are small).
-    """
-
-    on_threshold_kpa: float = 6.0
-    off_threshold_kpa: float = 3.0
-    min_taxels: int = 1
-    reset_after: float = 0.5
-    edge_correction: bool = True
-    edge_ratio: float = 0.2
-    response_time: float = 0.0
-
-    def __post_init__(self) -> None:
-        on, off = self.on_threshold_kpa, self.off_threshold_kpa
-        if not (math.isfinite(on) and math.isfinite(off)):
-            raise ValueError(f"thresholds must be finite, got on={on!r} off={off!r} kPa")
-        if not 0.0 < off <= on:
-            raise ValueError(f"need 0 < off_threshold_kpa <= on_threshold_kpa, got off={off!r} on={on!r} kPa")
-        if self.min_taxels < 1:
-            raise ValueError(f"min_taxels must be >= 1, got {self.min_taxels!r}")
-        if not 0.0 <= self.edge_ratio <= 1.0:
-            raise ValueError(f"edge_ratio must be in [0, 1], got {self.edge_ratio!r}")
-        if not (math.isfinite(self.response_time) and self.response_time >= 0.0):
-            raise ValueError(f"response_time must be finite and >= 0 s, got {self.response_time!r}")
-        if not self.reset_after > 0.0:
-            raise ValueError(f"reset_after must be > 0 s, got {self.reset_after!r}")
-
-
-@dataclass(slots=True)
-class PadContact:
-    """One contact (blob) on one pad, in the pad's own terms.
-
-    Attributes
-    ----------
-    pad_name : str
-    u, s : float
-        [m] Surface coordinates of the contact point (along the phalanx, arc across).
-    position_pad : ndarray, shape (3,)
-        [m] Contact point on the curved surface, pad frame ``<pad>_pad``.
-    normal_pad : ndarray, shape (3,)
-        Outward unit surface normal there (into the object), pad frame.
-    area : float
-        [m^2] Active taxels x pitch^2.
-    pressure_sum : float
-        [kPa] Sum of the active taxels' pressures.
-    force_estimate : float
-        [N] ``pressure_sum * pitch**2 * 1e3``.
-    peak_kpa : float
-        [kPa] Highest taxel pressure of the blob.
-    n_taxels : int
-        Active taxels (>= off threshold).
-    confidence : float
-        [0..1] See :func:`blob_confidence`.
-    edge : str
-        ``""`` (interior), ``"corrected"`` (touches the border, log-parabola location) or
-        ``"uncorrected"`` (touches the border, centroid kept: biased toward the centre).
-    taxels : int
-        Bit set of the active taxels (bit ``r * cols + c``).
-    """
-
-    pad_name: str
-    u: float
-    s: float
-    position_pad: np.ndarray
-    normal_pad: np.ndarray
-    area: float
-    pressure_sum: float
-    force_estimate: float
-    peak_kpa: float
-    n_taxels: int
-    confidence: float
-    edge: str
-    taxels: int
 
 
 @dataclass(slots=True)
@@ -199,265 +98,6 @@ class ContactEstimate:
     @property
     def confidence(self) -> float:
         return self.pad.confidence
-
-
-def blob_confidence(peak_kpa: float, n_taxels: int, edge: str, config: ContactEstimatorConfig) -> float:
-    """Confidence [0..1] of a blob: amplitude x size x edge factors.
-
-    amplitude = clip((peak - off) / (4 on - off), 0, 1) (0 at the off threshold, 1 from
-    four times the on threshold); size = min(1, n_taxels / 4) (a blob of one taxel has
-    little sub-taxel information); edge = 1 interior, 0.7 corrected, 0.4 uncorrected.
-    """
-    on, off = config.on_threshold_kpa, config.off_threshold_kpa
-    amp = min(1.0, max(0.0, (peak_kpa - off) / max(4.0 * on - off, 1e-12)))
-    size = min(1.0, n_taxels / 4.0)
-    return amp * size * _EDGE_FACTOR[edge]
-
-
-class PadBlobFinder:
-    """Blob detection with per-blob hysteresis and sub-taxel location on one pad geometry.
-
-    Stateless: the caller keeps each pad's held taxel set (see :meth:`find`).
-
-    Parameters
-    ----------
-    pad : PadGeometry
-    config : ContactEstimatorConfig
-    """
-
-    def __init__(self, pad: PadGeometry, config: ContactEstimatorConfig) -> None:
-        if pad.rows < 3 or pad.cols < 3:
-            raise ValueError(f"pads need at least 3 x 3 taxels, got {pad.rows} x {pad.cols}")
-        self.pad = pad
-        self.config = config
-        rows, cols = pad.rows, pad.cols
-        self.n = rows * cols
-        self._full = (1 << self.n) - 1
-        col0 = sum(1 << (r * cols) for r in range(rows))
-        self._not_col0 = self._full & ~col0
-        self._not_col_last = self._full & ~(col0 << (cols - 1))
-        self._row_first = (1 << cols) - 1
-        self._row_last = self._row_first << ((rows - 1) * cols)
-        self._col_first = col0
-        self._col_last = col0 << (cols - 1)
-        u, s = pad.taxel_uv()
-        self._u = u.ravel()
-        self._s = s.ravel()
-        self._nbytes = (self.n + 7) // 8
-
-    # -- bit sets -------------------------------------------------------------------------
-    def dilate(self, b: int) -> int:
-        """8-neighbourhood dilation of a taxel bit set."""
-        h = b | ((b << 1) & self._not_col0) | ((b >> 1) & self._not_col_last)
-        return (h | (h << self.pad.cols) | (h >> self.pad.cols)) & self._full
-
-    def components(self, m: int) -> list[int]:
-        """8-connected components of bit set ``m``, lowest taxel first."""
-        out: list[int] = []
-        while m:
-            f = m & -m
-            while True:
-                g = self.dilate(f) & m
-                if g == f:
-                    break
-                f = g
-            out.append(f)
-            m &= ~f
-        return out
-
-    def to_bits(self, mask: np.ndarray) -> int:
-        """Bit set of a boolean array of shape (rows, cols) or (rows * cols,)."""
-        return int.from_bytes(np.packbits(mask.ravel(), bitorder="little").tobytes(), "little")
-
-    def to_mask(self, b: int) -> np.ndarray:
-        """Boolean array, shape (rows * cols,), of bit set ``b``."""
-        raw = np.frombuffer(b.to_bytes(self._nbytes, "little"), dtype=np.uint8)
-        return np.unpackbits(raw, bitorder="little", count=self.n).astype(bool)
-
-    def to_masks(self, bits: list[int]) -> np.ndarray:
-        """Boolean array, shape (len(bits), rows * cols), of several bit sets at once."""
-        raw = b"".join(b.to_bytes(self._nbytes, "little") for b in bits)
-        arr = np.frombuffer(raw, dtype=np.uint8).reshape(len(bits), self._nbytes)
-        return np.unpackbits(arr, axis=1, bitorder="little", count=self.n).astype(bool)
-
-    # -- detection ------------------------------------------------------------------------
-    def find(self, p: np.ndarray, held: int, pad_name: str = "") -> tuple[list[PadContact], int]:
-        """Contacts on one pad frame (see :meth:`find_all`).
-
-        Parameters
-        ----------
-        p : ndarray, shape (rows, cols) or (rows * cols,)
-            [kPa] Finite taxel pressures, row-major.
-        held : int
-            Bit set of the taxels of this pad's contacts in the previous frame.
-        pad_name : str
-            Copied into the results.
-
-        Returns
-        -------
-        contacts : list of PadContact
-        held : int
-            The new held bit set.
-        """
-        contacts, new_held = self.find_all(np.asarray(p, dtype=float).reshape(1, self.n), [held], [pad_name])
-        return contacts, new_held[0]
-
-    def find_all(
-        self, P: np.ndarray, held: list[int], names: list[str]
-    ) -> tuple[list[PadContact], list[int]]:
-        """Contacts on several pads of this geometry, vectorized over the blobs.
-
-        Parameters
-        ----------
-        P : ndarray, shape (k, rows * cols)
-            [kPa] Finite taxel pressures of k pads, row-major.
-        held : list of int, length k
-            Each pad's held bit set from the previous frame (0: no contact).
-        names : list of str, length k
-            Pad names, copied into the results.
-
-        Returns
-        -------
-        contacts : list of PadContact
-            Pad order, then lowest taxel first.
-        held : list of int, length k
-            The new held bit sets (union of each pad's contacts' active taxels).
-        """
-        contacts, new_held, _ = self._find_all(P, held, names)
-        return contacts, new_held
-
-    def _find_all(
-        self, P: np.ndarray, held: list[int], names: list[str]
-    ) -> tuple[list[PadContact], list[int], np.ndarray]:
-        """:meth:`find_all`, plus the contacts' points and normals, shape (2, n_contacts, 3)."""
-        cfg = self.config
-        k = P.shape[0]
-        new_held = [0] * k
-        cand_mask = np.greater_equal(P, cfg.off_threshold_kpa)
-        active_pads = np.flatnonzero(cand_mask.any(axis=1))
-        if active_pads.size == 0:
-            return [], new_held, _NO_GEOMETRY
-        packed = np.packbits(cand_mask[active_pads], axis=1, bitorder="little")
-        comps: list[int] = []
-        comp_pad: list[int] = []
-        cand_of: dict[int, int] = {}
-        for i, row in zip(active_pads.tolist(), packed, strict=True):
-            cand = int.from_bytes(row.tobytes(), "little")
-            cand_of[i] = cand
-            for c in self.components(cand):
-                comps.append(c)
-                comp_pad.append(i)
-        # Blob and its centroid region (blob + one-taxel ring, minus other candidates' taxels),
-        # unpacked for every candidate in one call.
-        regions = [self.dilate(c) & ~(cand_of[i] & ~c) for c, i in zip(comps, comp_pad, strict=True)]
-        nc = len(comps)
-        both = self.to_masks(comps + regions)
-        Pc = P[comp_pad]
-        # Pressures on a blob are >= off > 0, so a product with the mask keeps the maximum.
-        peaks_l = (both[:nc] * Pc).max(axis=1).tolist()
-        on = cfg.on_threshold_kpa
-        keep = [
-            j
-            for j, (c, i) in enumerate(zip(comps, comp_pad, strict=True))
-            if (peaks_l[j] >= on or c & held[i]) and c.bit_count() >= cfg.min_taxels
-        ]
-        if not keep:
-            return [], new_held, _NO_GEOMETRY
-        kept = [comps[j] for j in keep]
-        kpad = [comp_pad[j] for j in keep]
-        Pk = Pc[keep]
-        M = both[keep]
-        W = both[[nc + j for j in keep]] * np.maximum(Pk, 0.0)
-        wsum = W.sum(axis=1)
-        u = ((W @ self._u) / wsum).tolist()
-        s = ((W @ self._s) / wsum).tolist()
-        psum = (M * Pk).sum(axis=1).tolist()
-        peak_l = [peaks_l[j] for j in keep]
-        border_r = self._row_first | self._row_last
-        border_c = self._col_first | self._col_last
-        edge = [""] * len(kept)
-        touch_r = [j for j, c in enumerate(kept) if c & border_r]
-        touch_c = [j for j, c in enumerate(kept) if c & border_c]
-        rows, cols, pitch = self.pad.rows, self.pad.cols, self.pad.pitch
-        for touch, axis, coord, n_ax in ((touch_r, 2, u, rows), (touch_c, 1, s, cols)):
-            if not touch:
-                continue
-            marg = W[touch].reshape(len(touch), rows, cols).sum(axis=axis)
-            # Cut by the border: the border sample of the marginal profile is a sizeable
-            # fraction of its peak (else the lost tail, and the centroid's bias, is small).
-            cut = (np.maximum(marg[:, 0], marg[:, -1]) >= cfg.edge_ratio * marg.max(axis=1)).tolist()
-            if cfg.edge_correction and any(cut):
-                pos = self.log_parabola_peaks(marg).tolist()
-            else:
-                pos = [math.nan] * len(touch)
-            for j, x, is_cut in zip(touch, pos, cut, strict=True):
-                if not is_cut:
-                    continue
-                if math.isnan(x):
-                    edge[j] = "uncorrected"
-                else:
-                    coord[j] = (x - (n_ax - 1) / 2) * pitch
-                    if not edge[j]:
-                        edge[j] = "corrected"
-        radius = self.pad.radius
-        cell = pitch * pitch
-        # The pad surface of PadGeometry.surface_point / surface_normal, for all blobs at once.
-        nk = len(kept)
-        geo = np.empty((2, nk, 3))
-        phi = np.asarray(s) / radius
-        sin, cos = np.sin(phi), np.cos(phi)
-        geo[0, :, 0], geo[0, :, 1], geo[0, :, 2] = u, radius * sin, radius * cos - radius
-        geo[1, :, 0], geo[1, :, 1], geo[1, :, 2] = 0.0, sin, cos
-        on, off = cfg.on_threshold_kpa, cfg.off_threshold_kpa
-        amp_den = max(4.0 * on - off, 1e-12)
-        out: list[PadContact] = []
-        for j, c in enumerate(kept):
-            n_tax = c.bit_count()
-            pk = peak_l[j]
-            # blob_confidence(), inlined (it is called for every contact of every frame).
-            conf = min(1.0, max(0.0, (pk - off) / amp_den)) * min(1.0, n_tax / 4.0) * _EDGE_FACTOR[edge[j]]
-            out.append(
-                PadContact(
-                    names[kpad[j]], u[j], s[j], geo[0, j], geo[1, j], n_tax * cell, psum[j],
-                    psum[j] * cell * 1e3, pk, n_tax, conf, edge[j], c,
-                )
-            )
-            new_held[kpad[j]] |= c
-        return out, new_held, geo
-
-    @staticmethod
-    def log_parabola_peaks(m: np.ndarray) -> np.ndarray:
-        """Sub-taxel peak indices of marginal profiles; NaN where no fit is possible.
-
-        Parameters
-        ----------
-        m : ndarray, shape (b, n)
-            Non-negative profiles (pressure summed across the other axis), n >= 3.
-
-        Returns
-        -------
-        ndarray, shape (b,)
-            Vertex of the parabola through the logs of three consecutive samples around
-            each profile's maximum (the three border-most if the maximum is on the
-            border), clamped to the pad's extent [-0.5, n - 0.5] in taxel index units.
-            NaN if a sample of the three is ~0 or the log-profile is not concave.
-        """
-        n = m.shape[1]
-        out: list[float] = []
-        # Plain Python: b is a handful of blobs, numpy's per-call cost would dominate.
-        for row in m.tolist():
-            k = min(max(row.index(max(row)), 1), n - 2)
-            a, c, e = row[k - 1], row[k], row[k + 1]
-            if min(a, c, e) <= 1e-9 * max(a, c, e):
-                out.append(math.nan)
-                continue
-            la, lc, le = math.log(a), math.log(c), math.log(e)
-            curv = la - 2.0 * lc + le
-            if curv >= -1e-12:
-                out.append(math.nan)
-                continue
-            out.append(min(max(k + 0.5 * (la - le) / curv, -0.5), n - 0.5))
-        return np.asarray(out, dtype=float)
 
 
 @dataclass
@@ -633,7 +273,7 @@ class ContactEstimator:
             else:
                 P = P.reshape(len(names), n)
         found: list[PadContact] = []
-        geo = _NO_GEOMETRY
+        geo = NO_GEOMETRY
         if names and P is not None:
             finite = np.isfinite(P).all(axis=1)
             if not finite.all():
@@ -671,12 +311,11 @@ class ContactEstimator:
         ]
 
 
+# ContactEstimatorConfig is defined in rsc_sensing.contact_config; it is named here too
+# because this module is the documented entry point (README: Core API).
 __all__ = [
     "PALM_FRAME",
     "ContactEstimate",
     "ContactEstimator",
     "ContactEstimatorConfig",
-    "PadBlobFinder",
-    "PadContact",
-    "blob_confidence",
 ]

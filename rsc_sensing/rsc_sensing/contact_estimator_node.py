@@ -54,7 +54,8 @@ from rsc_common.validation import (
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
 from rsc_msgs.msg import Contact, ContactSet, PzrFrame
-from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator, ContactEstimatorConfig
+from rsc_sensing.contact_config import ContactEstimatorConfig
+from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator
 from rsc_sensing.pad_load import read_pads
 
 PARAMS = (

@@ -4,7 +4,7 @@ The slip detector fuses this with the PzE vibration features (issue 12, "hybrid 
 
 - **Contact.** A pad touches when one of its taxels reads at or above ``on_kpa``; it stops
   touching when none reads at or above ``off_kpa`` (hysteresis, the thresholds of
-  :class:`rsc_sensing.contact_estimation.ContactEstimatorConfig`). A pad that touches
+  :class:`rsc_sensing.contact_config.ContactEstimatorConfig`). A pad that touches
   nothing cannot slip: the detector's probability on it is gated to 0. ``recent`` keeps a
   pad counted as touching for ``hold`` after it lets go, so a pad that slides off its
   object (losing contact while it slips) is still watched for that long.
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from rsc_sensing.contact_estimation import ContactEstimatorConfig
+from rsc_sensing.contact_config import ContactEstimatorConfig
 
 #: The per-pad features the detector model reads, in this order (see :meth:`PadLoad.features`).
 LOAD_FEATURES = ("log_force", "rate", "recent_contact")

@@ -12,13 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rsc_description import JOINT_NAMES, PAD_NAMES, default_hand, urdf_path
-from rsc_sensing.contact_estimation import (
-    ContactEstimator,
-    ContactEstimatorConfig,
-    PadBlobFinder,
-    blob_confidence,
-)
+from rsc_sensing.blob_fit import blob_confidence, log_parabola_peaks
+from rsc_sensing.contact_config import ContactEstimatorConfig
+from rsc_sensing.contact_estimation import ContactEstimator
 from rsc_sensing.contact_synthetic import SyntheticContact, render_pad
+from rsc_sensing.pad_blobs import PadBlobFinder
 
 HAND = default_hand()
 PAD = HAND.pad
@@ -180,9 +178,9 @@ def test_edge_fit_impossible_keeps_centroid_flagged_uncorrected():
 def test_log_parabola_recovers_gaussian_peak_beyond_last_sample():
     x = np.arange(8.0)
     m = np.exp(-0.5 * ((x - 7.3) / 1.1) ** 2)[None, :]
-    assert PadBlobFinder.log_parabola_peaks(m)[0] == pytest.approx(7.3)
+    assert log_parabola_peaks(m)[0] == pytest.approx(7.3)
     flat = np.ones((1, 8))
-    assert np.isnan(PadBlobFinder.log_parabola_peaks(flat)[0])
+    assert np.isnan(log_parabola_peaks(flat)[0])
 
 
 # -- hysteresis -------------------------------------------------------------------------------
