@@ -484,6 +484,13 @@ class TrialRecord:
 Controller = Callable[[StepOutput], "np.ndarray | None"]
 
 
+#: TrialRecord fields recorded per step, each from the StepOutput attribute of that name.
+_STEP_COLUMNS = (
+    "t", "q", "qd", "effort", "tau_base", "tau_applied", "object_position", "object_orientation",
+    "object_velocity", "object_angular_velocity", "traction_command", "traction_force", "displacement", "slipping",
+)
+
+
 def run_trial(
     scenario: str | Path | Scenario,
     seed: int = 0,
@@ -511,26 +518,9 @@ def run_trial(
         n = round((duration if duration is not None else sim.duration) / sim.dt)
         if n <= 0:
             raise ValueError(f"duration must be > 0, got {duration!r}")
-        cols: dict[str, list] = {
-            k: []
-            for k in (
-                "t",
-                "q",
-                "qd",
-                "effort",
-                "tau_base",
-                "tau_applied",
-                "pze",
-                "op",
-                "oo",
-                "ov",
-                "ow",
-                "tc",
-                "tf",
-                "d",
-                "slip",
-            )
-        }
+        # One list per TrialRecord field, filled from the StepOutput attribute of the same name.
+        cols: dict[str, list] = {k: [] for k in _STEP_COLUMNS}
+        pze: list[np.ndarray] = []
         pad: dict[str, list] = {
             k: []
             for k in (
@@ -549,21 +539,9 @@ def run_trial(
         tau_cmd = None
         for _ in range(n):
             out = sim.step(tau_cmd)
-            cols["t"].append(out.t)
-            cols["q"].append(out.q)
-            cols["qd"].append(out.qd)
-            cols["effort"].append(out.effort)
-            cols["tau_base"].append(out.tau_base)
-            cols["tau_applied"].append(out.tau_applied)
-            cols["pze"].append(out.pze)
-            cols["op"].append(out.object_position)
-            cols["oo"].append(out.object_orientation)
-            cols["ov"].append(out.object_velocity)
-            cols["ow"].append(out.object_angular_velocity)
-            cols["tc"].append(out.traction_command)
-            cols["tf"].append(out.traction_force)
-            cols["d"].append(out.displacement)
-            cols["slip"].append(out.slipping)
+            for k, column in cols.items():
+                column.append(getattr(out, k))
+            pze.append(out.pze)
             for k in pad:
                 pad[k].append(out.pad_array(k))
             if out.pzr is not None:
@@ -572,34 +550,15 @@ def run_trial(
             tau_cmd = controller(out) if controller is not None else None
         spp = sim.pze.n
         fs = sim.pze_params.sample_rate
-        pze = np.concatenate(cols["pze"], axis=0)
+        slipping = cols.pop("slipping")
         return TrialRecord(
-            t=np.array(cols["t"]),
-            q=np.array(cols["q"]),
-            qd=np.array(cols["qd"]),
-            effort=np.array(cols["effort"]),
-            tau_base=np.array(cols["tau_base"]),
-            tau_applied=np.array(cols["tau_applied"]),
-            pze=pze,
+            **{k: np.array(v) for k, v in cols.items()},
+            slipping=np.array(slipping, dtype=bool),
+            pze=np.concatenate(pze, axis=0),
             pze_t=np.arange(n * spp) / fs,
             pzr_t=np.array(pzr_t),
             pzr=np.array(pzr, dtype=np.float32).reshape(-1, N_PADS, sim.hand.pad.rows, sim.hand.pad.cols),
-            object_position=np.array(cols["op"]),
-            object_orientation=np.array(cols["oo"]),
-            object_velocity=np.array(cols["ov"]),
-            object_angular_velocity=np.array(cols["ow"]),
-            traction_command=np.array(cols["tc"]),
-            traction_force=np.array(cols["tf"]),
-            displacement=np.array(cols["d"]),
-            slipping=np.array(cols["slip"], dtype=bool),
-            pad_in_contact=np.array(pad["in_contact"]),
-            pad_slipping=np.array(pad["slipping"]),
-            pad_normal_force=np.array(pad["normal_force"]),
-            pad_slip_speed=np.array(pad["slip_speed"]),
-            pad_position=np.array(pad["position"]),
-            pad_normal=np.array(pad["normal"]),
-            pad_tangential_force=np.array(pad["tangential_force"]),
-            pad_slip_velocity=np.array(pad["slip_velocity"]),
+            **{f"pad_{k}": np.array(v) for k, v in pad.items()},
             scenario=sim.scenario.name,
             seed=sim.seed,
             variables=dict(sim.scenario.variables),
