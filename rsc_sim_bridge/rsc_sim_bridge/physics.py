@@ -27,6 +27,17 @@ CONTACT_FORCE_MIN = 1e-3
 #: DESIGN.md slip definition: relative speed at the contact above 1 mm/s.
 SLIP_SPEED_THRESHOLD = 1e-3
 
+# Fields of pybullet's result tuples (pybullet quickstart guide), by name.
+#: getContactPoints: one contact point.
+CP_LINK_A, CP_POSITION_ON_A, CP_NORMAL_ON_B, CP_NORMAL_FORCE = 3, 5, 7, 9
+CP_FRICTION_1, CP_FRICTION_DIR_1, CP_FRICTION_2, CP_FRICTION_DIR_2 = 10, 11, 12, 13
+#: getLinkState(s): centre of mass position, URDF link frame pose, world velocities.
+LS_COM_POSITION, LS_FRAME_POSITION, LS_FRAME_ORIENTATION, LS_LINEAR_VELOCITY, LS_ANGULAR_VELOCITY = 0, 4, 5, 6, 7
+#: getJointState(s): position, velocity.
+JS_POSITION, JS_VELOCITY = 0, 1
+#: getJointInfo: joint name, child link name (bytes).
+JI_JOINT_NAME, JI_LINK_NAME = 1, 12
+
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices of quaternions (x, y, z, w), shape (..., 4) -> (..., 3, 3)."""
@@ -226,8 +237,8 @@ class HandPhysics:
         link_by_name: dict[str, int] = {}
         for j in range(pb.getNumJoints(self.body, physicsClientId=c)):
             info = pb.getJointInfo(self.body, j, physicsClientId=c)
-            by_name[info[1].decode()] = j
-            link_by_name[info[12].decode()] = j
+            by_name[info[JI_JOINT_NAME].decode()] = j
+            link_by_name[info[JI_LINK_NAME].decode()] = j
         self.joint_index = [by_name[n] for n in JOINT_NAMES]
         self.pad_link = [link_by_name[n] for n in PAD_NAMES]
         self._link_to_pad = {li: k for k, li in enumerate(self.pad_link)}
@@ -361,10 +372,10 @@ class HandPhysics:
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         js = pb.getJointStates(self.body, self.joint_index, physicsClientId=self.cid)
-        return np.array([s[0] for s in js]), np.array([s[1] for s in js])
+        return np.array([s[JS_POSITION] for s in js]), np.array([s[JS_VELOCITY] for s in js])
 
     def link_frames(self, links: list[int], velocity: bool = False) -> list[tuple]:
-        """pybullet link states (URDF frame pose at [4], [5]; COM at [0]; velocities at [6], [7])."""
+        """pybullet link states (fields ``LS_*``: URDF frame pose, COM position, velocities)."""
         return pb.getLinkStates(
             self.body, links, computeLinkVelocity=int(velocity), computeForwardKinematics=1, physicsClientId=self.cid
         )
@@ -372,8 +383,8 @@ class HandPhysics:
     def joint_frames(self) -> tuple[np.ndarray, np.ndarray]:
         """World origin (14, 3) [m] and unit axis (14, 3) of every actuated joint."""
         st = self.link_frames(self.joint_index)
-        o = np.array([s[4] for s in st])
-        r = quat_to_matrix(np.array([s[5] for s in st]))
+        o = np.array([s[LS_FRAME_POSITION] for s in st])
+        r = quat_to_matrix(np.array([s[LS_FRAME_ORIENTATION] for s in st]))
         return o, np.einsum("nij,nj->ni", r, self.joint_axis_local)
 
     def pad_frames(self, pads: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -381,8 +392,8 @@ class HandPhysics:
         if not pads:
             return np.zeros((0, 3)), np.zeros((0, 3, 3))
         st = self.link_frames([self.pad_link[k] for k in pads])
-        o = np.array([s[4] for s in st])
-        r = quat_to_matrix(np.array([s[5] for s in st]))
+        o = np.array([s[LS_FRAME_POSITION] for s in st])
+        r = quat_to_matrix(np.array([s[LS_FRAME_ORIENTATION] for s in st]))
         ro = r @ self.pad_rot_in_link
         oo = o + np.einsum("nij,nj->ni", r, self.pad_origin_in_link[pads])
         return oo, ro
@@ -397,9 +408,9 @@ class HandPhysics:
         groups: dict[int, list[tuple]] = {}
         other = 0.0
         for cp in pts:
-            pad = self._link_to_pad.get(cp[3])
+            pad = self._link_to_pad.get(cp[CP_LINK_A])
             if pad is None:
-                other += cp[9]
+                other += cp[CP_NORMAL_FORCE]
                 continue
             groups.setdefault(pad, []).append(cp)
         contacts: list[TruePadContact] = []
@@ -415,8 +426,9 @@ class HandPhysics:
                 total = 0.0
                 sx = sy = sz = nx = ny = nz = fx = fy = fz = 0.0
                 for cp in cps:
-                    f = cp[9]
-                    a, nb, f1, d1, f2, d2 = cp[5], cp[7], cp[10], cp[11], cp[12], cp[13]
+                    f = cp[CP_NORMAL_FORCE]
+                    a, nb = cp[CP_POSITION_ON_A], cp[CP_NORMAL_ON_B]
+                    f1, d1, f2, d2 = cp[CP_FRICTION_1], cp[CP_FRICTION_DIR_1], cp[CP_FRICTION_2], cp[CP_FRICTION_DIR_2]
                     total += f
                     sx += f * a[0]
                     sy += f * a[1]
@@ -435,7 +447,7 @@ class HandPhysics:
                 cx, cy, cz = sx / total, sy / total, sz / total
                 nn = math.sqrt(nx * nx + ny * ny + nz * nz)
                 nx, ny, nz = nx / nn, ny / nn, nz / nn
-                (ox, oy, oz), (vx, vy, vz), (ax, ay, az) = s[0], s[6], s[7]
+                (ox, oy, oz), (vx, vy, vz), (ax, ay, az) = s[LS_COM_POSITION], s[LS_LINEAR_VELOCITY], s[LS_ANGULAR_VELOCITY]
                 rx, ry, rz = cx - ox, cy - oy, cz - oz
                 vpx, vpy, vpz = vx + ay * rz - az * ry, vy + az * rx - ax * rz, vz + ax * ry - ay * rx
                 rx, ry, rz = cx - px, cy - py, cz - pz
@@ -454,8 +466,8 @@ class HandPhysics:
                         float(total),
                         np.array((fx, fy, fz)),
                         np.array((ux, uy, uz)),
-                        np.array([cp[5] for cp in cps]),
-                        np.array([cp[9] for cp in cps]),
+                        np.array([cp[CP_POSITION_ON_A] for cp in cps]),
+                        np.array([cp[CP_NORMAL_FORCE] for cp in cps]),
                         np.array((vpx, vpy, vpz)),
                     )
                 )
