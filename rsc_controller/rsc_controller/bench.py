@@ -133,14 +133,9 @@ def stage_profile(kin: Any, n: int, reps: int) -> dict[str, float]:
     """Median [us] of each stage of one update and one warm QP solve (12 contacts: where the time goes)."""
     from rsc_controller.qp import ProfileQP, _full_column_rank, qp_matrices, validate_problem
     from rsc_grasp_model import fixtures as fx
-    from rsc_grasp_model.model import (
-        GraspModeler,
-        centroid_row_space,
-        contact_frames,
-        controllable_basis,
-        grasp_matrix,
-        validate_contacts,
-    )
+    from rsc_grasp_model.contacts import contact_frames, grasp_matrix, validate_contacts
+    from rsc_grasp_model.model import GraspModeler
+    from rsc_grasp_model.subspaces import centroid_row_space, controllable_basis
 
     g = fx.all_pads_grasp(kin, n)
     gm = GraspModeler(kin)

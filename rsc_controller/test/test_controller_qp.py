@@ -13,7 +13,9 @@ from hypothesis import strategies as st
 from rsc_controller.qp import ProfileQP, QPStatus, profile_objective, qp_matrices
 from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.model import GraspModeler, GraspModelResult, contact_frames, grasp_matrix, null_space_basis
+from rsc_grasp_model.contacts import contact_frames, grasp_matrix
+from rsc_grasp_model.model import GraspModeler, GraspModelResult
+from rsc_grasp_model.subspaces import null_space_basis
 
 KIN = HandKinematics()
 

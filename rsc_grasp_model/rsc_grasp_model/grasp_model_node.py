@@ -59,14 +59,11 @@ from rsc_common.validation import (
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import default_hand
 from rsc_description.kinematics import HandKinematics
+from rsc_grasp_model.contacts import MAX_CONTACT_DISTANCE  # [m] beyond: not on the hand (refused)
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
 
 PALM_FRAME = "palm"
-
-#: [m] A contact farther than this from the palm origin is not on the hand (the fingers
-#: reach ~0.2 m); such a set is refused (graspable = false) instead of overflowing G.
-MAX_CONTACT_DISTANCE = 1.0
 
 PARAMS = (
     ParamSpec("publish_rate", 50.0, "Rate of model republication [Hz] (also on every contact-set change).", low=0.1, high=1000.0),

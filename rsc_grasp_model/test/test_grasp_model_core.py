@@ -9,14 +9,9 @@ import pytest
 from rsc_description import JOINT_NAMES, default_hand
 from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.model import (
-    GraspModeler,
-    contact_frames,
-    controllable_part,
-    grasp_matrix,
-    null_space_basis,
-    validate_contacts,
-)
+from rsc_grasp_model.contacts import contact_frames, grasp_matrix, validate_contacts
+from rsc_grasp_model.model import GraspModeler
+from rsc_grasp_model.subspaces import controllable_part, null_space_basis
 
 
 @pytest.fixture(scope="module")

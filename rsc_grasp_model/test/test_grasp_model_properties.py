@@ -8,7 +8,9 @@ from hypothesis import strategies as st
 
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_description.kinematics import HandKinematics
-from rsc_grasp_model.model import GraspModeler, contact_frames, controllable_part, grasp_matrix, null_space_basis
+from rsc_grasp_model.contacts import contact_frames, grasp_matrix
+from rsc_grasp_model.model import GraspModeler
+from rsc_grasp_model.subspaces import controllable_part, null_space_basis
 
 KIN = HandKinematics()
 
@@ -83,7 +85,7 @@ def test_controllable_part_random_matrices() -> None:
 def test_controllable_basis_matches_controllable_part() -> None:
     """The fast path (row space + P J) spans what the SVD path spans, including
     ill-conditioned Jacobians that need the re-orthonormalization."""
-    from rsc_grasp_model.model import controllable_basis, row_space_basis
+    from rsc_grasp_model.subspaces import controllable_basis, row_space_basis
 
     rng = np.random.default_rng(21)
     for trial in range(40):
