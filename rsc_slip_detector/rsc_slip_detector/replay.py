@@ -307,28 +307,8 @@ class ReplaySession:
 
         got = self.got
         info: dict = {"lost_frames": 0, "timeouts": 0, "priming_attempts": self._prime(data)}
-        counts = _frames_per_chunk(data, self.config)
-        expected = 0
-        sent: list[int] = []  # frames expected after each message sent
-        # Bag order: the detector pairs a frame with its effort by stamp and waits for the
-        # joint state that makes the pairing final, whichever of the two arrives first.
-        t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
-        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
-            if rate:
-                lag = (stamp - t_bag0) / rate - (time.perf_counter() - t_wall0)
-                if lag > 0:
-                    wait_for(lambda: False, lag, self.spin)
-            elif len(sent) > max_ahead:
-                # Echo pacing: at most max_ahead messages in flight (the detector keeps
-                # 4 s of joint states, so the efforts a frame needs are still there).
-                need = sent[-max_ahead - 1]
-                if len(got) < need and not wait_for(lambda n=need: len(got) >= n, self.timeout, self.spin):
-                    info["timeouts"] += 1
-                    self.alive()
-            {"pze": self.raw_pub, "joints": self.js_pub, "pzr": self.pzr_pub}[kind].publish(raw)
-            expected += n_frames
-            sent.append(expected)
-            self.ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
+        t_wall0 = time.perf_counter()
+        expected = self._send(data, rate, max_ahead, info)
         # The last frames wait for a joint state after them (their pairing is final only
         # then): the end of the bag is one, after effort_wait.
         wait_for(lambda: len(got) >= expected, self.timeout, self.spin)
@@ -342,6 +322,45 @@ class ReplaySession:
         self.last_states = list(got)  # the SlipState messages of this play (diagnostics)
         got.clear()
         return out, info
+
+    def _send(self, data: BagData, rate: float | None, max_ahead: int, info: dict) -> int:
+        """Publish the bag's messages, paced; the number of slip states they should give."""
+        counts = _frames_per_chunk(data, self.config)
+        pubs = {"pze": self.raw_pub, "joints": self.js_pub, "pzr": self.pzr_pub}
+        expected = 0
+        sent: list[int] = []  # frames expected after each message sent
+        # Bag order: the detector pairs a frame with its effort by stamp and waits for the
+        # joint state that makes the pairing final, whichever of the two arrives first.
+        t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
+        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
+            if rate:
+                self._pace_rate((stamp - t_bag0) / rate - (time.perf_counter() - t_wall0))
+            elif len(sent) > max_ahead and not self._pace_echo(sent[-max_ahead - 1]):
+                info["timeouts"] += 1
+            pubs[kind].publish(raw)
+            expected += n_frames
+            sent.append(expected)
+            self.ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
+        return expected
+
+    def _pace_rate(self, lag: float) -> None:
+        """Wall-clock pacing: the next message is due in ``lag`` s (spinning meanwhile)."""
+        from rsc_common.processes import wait_for
+
+        if lag > 0:
+            wait_for(lambda: False, lag, self.spin)  # the wait is the pace itself, not a dodge
+
+    def _pace_echo(self, need: int) -> bool:
+        """Echo pacing: at most max_ahead messages in flight (the detector keeps 4 s of
+        joint states, so the efforts a frame needs are still there). Wait until ``need``
+        slip states came back; False after ``timeout`` (the nodes are checked alive)."""
+        from rsc_common.processes import wait_for
+
+        got = self.got
+        if len(got) >= need or wait_for(lambda: len(got) >= need, self.timeout, self.spin):
+            return True
+        self.alive()
+        return False
 
     def __exit__(self, *exc: object) -> None:
         from rsc_common.processes import stop_process
