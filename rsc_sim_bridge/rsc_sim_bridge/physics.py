@@ -15,17 +15,16 @@ import math
 import os
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, default_hand, urdf_path
+from rsc_sim_bridge.ground_truth import PhysicsState, TruePadContact
+from rsc_sim_bridge.object_spec import ObjectSpec
 
 #: A pad counts as touching when its total normal force exceeds this [N].
 CONTACT_FORCE_MIN = 1e-3
-#: DESIGN.md slip definition: relative speed at the contact above 1 mm/s.
-SLIP_SPEED_THRESHOLD = 1e-3
 
 # Fields of pybullet's result tuples (pybullet quickstart guide), by name.
 #: getContactPoints: one contact point.
@@ -54,116 +53,6 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     r[..., 2, 1] = 2 * (y * z + x * w)
     r[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return r
-
-
-@dataclass
-class TruePadContact:
-    """Ground truth of one pad touching the object (all vectors in the world frame).
-
-    Attributes
-    ----------
-    pad : int
-        Index in PAD_NAMES.
-    position : ndarray, shape (3,)
-        [m] normal-force-weighted mean of the contact points, on the pad surface.
-    normal : ndarray, shape (3,)
-        Unit normal pointing into the object.
-    normal_force : float
-        [N] total normal force.
-    tangential_force : ndarray, shape (3,)
-        [N] friction force exerted by the pad on the object.
-    slip_velocity : ndarray, shape (3,)
-        [m/s] velocity of the object's material point relative to the pad's material point
-        at ``position``, tangential part.
-    points, point_forces : ndarray, shapes (k, 3) and (k,)
-        Individual contact points [m] and their normal forces [N] (for the PzR footprint).
-    """
-
-    pad: int
-    position: np.ndarray
-    normal: np.ndarray
-    normal_force: float
-    tangential_force: np.ndarray
-    slip_velocity: np.ndarray
-    points: np.ndarray
-    point_forces: np.ndarray
-    pad_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-    @property
-    def pad_name(self) -> str:
-        return PAD_NAMES[self.pad]
-
-    @property
-    def slip_speed(self) -> float:
-        v = self.slip_velocity
-        return float(np.sqrt(v @ v))
-
-    @property
-    def slipping(self) -> bool:
-        return self.slip_speed > SLIP_SPEED_THRESHOLD
-
-
-@dataclass
-class ObjectSpec:
-    """Grasped object: a cylinder (``radius``, ``length``) or a box (``size``)."""
-
-    shape: str = "cylinder"
-    radius: float = 0.029
-    length: float = 0.14
-    size: tuple[float, float, float] = (0.05, 0.05, 0.05)
-    mass: float = 0.15
-    friction: float = 0.8
-    position: tuple[float, float, float] = (0.0, 0.0, 0.08)
-    #: axis of the cylinder (or box z) in the world frame: "x", "y" or "z"
-    axis: str = "y"
-    spinning_friction: float = 0.002
-    rolling_friction: float = 0.0
-
-    def validate(self) -> None:
-        if self.shape not in ("cylinder", "box"):
-            raise ValueError(f"object.shape must be 'cylinder' or 'box', got {self.shape!r}")
-        if self.axis not in ("x", "y", "z"):
-            raise ValueError(f"object.axis must be 'x', 'y' or 'z', got {self.axis!r}")
-        for name in ("radius", "length", "mass"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"object.{name} must be > 0, got {getattr(self, name)!r}")
-        if not (self.friction >= 0):
-            raise ValueError(f"object.friction must be >= 0, got {self.friction!r}")
-        if len(self.size) != 3 or min(self.size) <= 0:
-            raise ValueError(f"object.size must be 3 positive lengths [m], got {self.size!r}")
-
-    def orientation(self) -> tuple[float, float, float, float]:
-        """Quaternion (x, y, z, w) turning the shape's local z onto ``axis``."""
-        h = float(np.sqrt(0.5))
-        return {"z": (0.0, 0.0, 0.0, 1.0), "y": (-h, 0.0, 0.0, h), "x": (0.0, h, 0.0, h)}[self.axis]
-
-    def inertia(self) -> tuple[float, float, float]:
-        m = self.mass
-        if self.shape == "cylinder":
-            ia = 0.5 * m * self.radius**2
-            it = m * (3 * self.radius**2 + self.length**2) / 12
-            return (it, it, ia)
-        sx, sy, sz = self.size
-        return (m * (sy**2 + sz**2) / 12, m * (sx**2 + sz**2) / 12, m * (sx**2 + sy**2) / 12)
-
-    @property
-    def curvature_radius(self) -> float:
-        """[m] radius of curvature the pads meet (inf for a box face)."""
-        return self.radius if self.shape == "cylinder" else float("inf")
-
-
-@dataclass
-class PhysicsState:
-    """State after one physics step (world frame)."""
-
-    q: np.ndarray  # (14,) [rad]
-    qd: np.ndarray  # (14,) [rad/s]
-    object_position: np.ndarray  # (3,) [m] centre of mass
-    object_orientation: np.ndarray  # (4,) quaternion x, y, z, w
-    object_velocity: np.ndarray  # (3,) [m/s]
-    object_angular_velocity: np.ndarray  # (3,) [rad/s]
-    contacts: list[TruePadContact]
-    other_contact_force: float  # [N] normal force of object contacts not on a phalanx (palm, bases)
 
 
 class HandPhysics:

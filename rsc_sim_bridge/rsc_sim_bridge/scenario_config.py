@@ -32,7 +32,7 @@ from typing import Any
 
 from rsc_common.errors import ConfigError, did_you_mean
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
-from rsc_sim_bridge.physics import ObjectSpec
+from rsc_sim_bridge.object_spec import ObjectSpec
 from rsc_sim_bridge.pze import PzeParams
 from rsc_sim_bridge.pzr import PzrParams
 from rsc_sim_bridge.upstream import ReflexParams

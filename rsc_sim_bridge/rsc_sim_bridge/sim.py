@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
-from rsc_sim_bridge.physics import SLIP_SPEED_THRESHOLD, HandPhysics, PhysicsState, TruePadContact
+from rsc_sim_bridge.ground_truth import SLIP_SPEED_THRESHOLD, PhysicsState, TruePadContact
+from rsc_sim_bridge.physics import HandPhysics
 from rsc_sim_bridge.pze import PzeSynth
 from rsc_sim_bridge.pzr import PzrSynth
 from rsc_sim_bridge.scenarios import Scenario, load_scenario
