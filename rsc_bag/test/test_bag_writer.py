@@ -123,7 +123,8 @@ def test_a_killed_writer_leaves_a_readable_bag(tmp_path):
 def test_the_recorder_node_records_what_it_receives_and_closes_the_bag_on_sigint(tmp_path):
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from rsc_common.testing import probe_node, start_node, stop_process, wait_for
+    from rsc_common.processes import start_node, stop_process, wait_for
+    from rsc_common.testing import probe_node
     from rsc_msgs.msg import SlipState
 
     path = tmp_path / "recorded"
@@ -156,7 +157,7 @@ def test_the_recorder_node_records_what_it_receives_and_closes_the_bag_on_sigint
 
 
 def test_the_recorder_refuses_an_unknown_topic_with_the_reason(tmp_path):
-    from rsc_common.testing import start_node
+    from rsc_common.processes import start_node
 
     log = tmp_path / "recorder.log"
     proc = start_node("rsc_bag", "recorder", ["-p", f"output:={tmp_path / 'x'}", "-p", "topics:=['/nope']"], log_path=log)

@@ -58,15 +58,12 @@ from rsc_common.validation import (
 )
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import default_hand
-from rsc_grasp_model.kinematics import HandKinematics
+from rsc_description.kinematics import HandKinematics
+from rsc_grasp_model.contacts import MAX_CONTACT_DISTANCE  # [m] beyond: not on the hand (refused)
 from rsc_grasp_model.model import GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
 
 PALM_FRAME = "palm"
-
-#: [m] A contact farther than this from the palm origin is not on the hand (the fingers
-#: reach ~0.2 m); such a set is refused (graspable = false) instead of overflowing G.
-MAX_CONTACT_DISTANCE = 1.0
 
 PARAMS = (
     ParamSpec("publish_rate", 50.0, "Rate of model republication [Hz] (also on every contact-set change).", low=0.1, high=1000.0),
@@ -114,7 +111,7 @@ def model_message(result: GraspModelResult, header: Any, version: int) -> GraspM
     m = len(result.joint_names)
     msg.num_contacts = n
     msg.num_joints = m
-    msg.null_space_dim = result.V.shape[1] if n else 0
+    msg.controllable_dim = result.V.shape[1] if n else 0
     msg.uncontrollable_dim = result.uncontrollable_dim if n else 0
     msg.joint_names = list(result.joint_names)
     msg.contact_pads = list(result.pads) if n else []
@@ -123,7 +120,7 @@ def model_message(result: GraspModelResult, header: Any, version: int) -> GraspM
     msg.contact_frames = _f64(result.frames)
     msg.grasp_matrix = _f64(result.G)
     msg.hand_jacobian = _f64(result.J)
-    msg.null_space_basis = _f64(result.V) if n else []
+    msg.controllable_basis = _f64(result.V) if n else []
     msg.tau_min = _f64(result.tau_min)
     msg.tau_max = _f64(result.tau_max)
     msg.graspable = bool(result.graspable)

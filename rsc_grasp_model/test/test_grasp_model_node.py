@@ -13,11 +13,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import matrix_from, sec_to_stamp, stamp_to_ns
+from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR
-from rsc_common.testing import start_node, stop_process, wait_for
 from rsc_description import JOINT_NAMES
+from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model import fixtures as fx
-from rsc_grasp_model.kinematics import HandKinematics
 from rsc_grasp_model.model import GraspModeler
 from rsc_msgs.msg import Contact, ContactSet, GraspModel
 
@@ -40,8 +40,9 @@ def joint_state(t: float, q: np.ndarray) -> JointState:
     return msg
 
 
-def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
-    proc = start_node("rsc_grasp_model", "grasp_model", ["-p", "publish_rate:=20.0"])
+def test_grasp_model_node_publishes_models_and_survives_bad_sets(tmp_path) -> None:
+    log_path = tmp_path / "grasp_model.log"
+    proc = start_node("rsc_grasp_model", "grasp_model", ["-p", "publish_rate:=20.0"], log_path=log_path)
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("grasp_model_test", context=ctx)
@@ -79,19 +80,21 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
         msg = contact_set(2.0, grasp.positions, grasp.normals, grasp.pads)
         out = exchange(msg, want=lambda m: m.controllable)
         ref = GraspModeler(kin).update(grasp.positions, grasp.normals, grasp.pads, grasp.q)
-        n, m, k = out.num_contacts, out.num_joints, out.null_space_dim
+        n, m, k = out.num_contacts, out.num_joints, out.controllable_dim
         assert (n, m, k) == (4, 14, ref.k) and out.uncontrollable_dim == ref.uncontrollable_dim
         assert out.graspable and out.controllable and out.reason == ""
         assert out.header.frame_id == "palm" and list(out.joint_names) == list(JOINT_NAMES)
         assert list(out.contact_pads) == grasp.pads
         G = matrix_from(out.grasp_matrix, 6, 3 * n, "G")
         J = matrix_from(out.hand_jacobian, 3 * n, m, "J")
-        V = matrix_from(out.null_space_basis, 3 * n, k, "V")
+        V = matrix_from(out.controllable_basis, 3 * n, k, "V")
         np.testing.assert_allclose(G, ref.G, atol=1e-12)
         np.testing.assert_allclose(J, ref.J, atol=1e-12)
         np.testing.assert_allclose(V @ V.T, ref.V @ ref.V.T, atol=1e-10)
         np.testing.assert_allclose(out.tau_max, kin.tau_max)
-        assert out.compute_time_ms > 0.0
+        # [ms] of the update: no 4-contact update takes under a microsecond (a time in
+        # seconds would), nor a second.
+        assert 1e-3 < out.compute_time_ms < 1e3
         version = out.contact_set_version
 
         # 2. The same set again at a later stamp: republished, same version.
@@ -153,6 +156,6 @@ def test_grasp_model_node_publishes_models_and_survives_bad_sets() -> None:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
         code = stop_process(proc)
-    log = proc.stdout.read().decode() if proc.stdout else ""
+    log = log_path.read_text()
     assert code == 0, log
     assert "joint state skipped: len(position) = 3: expected 14 (one per name)" in log

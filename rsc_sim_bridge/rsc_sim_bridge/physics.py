@@ -15,17 +15,27 @@ import math
 import os
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, default_hand, urdf_path
+from rsc_sim_bridge.ground_truth import PhysicsState, TruePadContact
+from rsc_sim_bridge.object_spec import ObjectSpec
 
 #: A pad counts as touching when its total normal force exceeds this [N].
 CONTACT_FORCE_MIN = 1e-3
-#: DESIGN.md slip definition: relative speed at the contact above 1 mm/s.
-SLIP_SPEED_THRESHOLD = 1e-3
+
+# Fields of pybullet's result tuples (pybullet quickstart guide), by name.
+#: getContactPoints: one contact point.
+CP_LINK_A, CP_POSITION_ON_A, CP_NORMAL_ON_B, CP_NORMAL_FORCE = 3, 5, 7, 9
+CP_FRICTION_1, CP_FRICTION_DIR_1, CP_FRICTION_2, CP_FRICTION_DIR_2 = 10, 11, 12, 13
+#: getLinkState(s): centre of mass position, URDF link frame pose, world velocities.
+LS_COM_POSITION, LS_FRAME_POSITION, LS_FRAME_ORIENTATION, LS_LINEAR_VELOCITY, LS_ANGULAR_VELOCITY = 0, 4, 5, 6, 7
+#: getJointState(s): position, velocity.
+JS_POSITION, JS_VELOCITY = 0, 1
+#: getJointInfo: joint name, child link name (bytes).
+JI_JOINT_NAME, JI_LINK_NAME = 1, 12
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -43,116 +53,6 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     r[..., 2, 1] = 2 * (y * z + x * w)
     r[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return r
-
-
-@dataclass
-class PadContact:
-    """Ground truth of one pad touching the object (all vectors in the world frame).
-
-    Attributes
-    ----------
-    pad : int
-        Index in PAD_NAMES.
-    position : ndarray, shape (3,)
-        [m] normal-force-weighted mean of the contact points, on the pad surface.
-    normal : ndarray, shape (3,)
-        Unit normal pointing into the object.
-    normal_force : float
-        [N] total normal force.
-    tangential_force : ndarray, shape (3,)
-        [N] friction force exerted by the pad on the object.
-    slip_velocity : ndarray, shape (3,)
-        [m/s] velocity of the object's material point relative to the pad's material point
-        at ``position``, tangential part.
-    points, point_forces : ndarray, shapes (k, 3) and (k,)
-        Individual contact points [m] and their normal forces [N] (for the PzR footprint).
-    """
-
-    pad: int
-    position: np.ndarray
-    normal: np.ndarray
-    normal_force: float
-    tangential_force: np.ndarray
-    slip_velocity: np.ndarray
-    points: np.ndarray
-    point_forces: np.ndarray
-    pad_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-    @property
-    def pad_name(self) -> str:
-        return PAD_NAMES[self.pad]
-
-    @property
-    def slip_speed(self) -> float:
-        v = self.slip_velocity
-        return float(np.sqrt(v @ v))
-
-    @property
-    def slipping(self) -> bool:
-        return self.slip_speed > SLIP_SPEED_THRESHOLD
-
-
-@dataclass
-class ObjectSpec:
-    """Grasped object: a cylinder (``radius``, ``length``) or a box (``size``)."""
-
-    shape: str = "cylinder"
-    radius: float = 0.029
-    length: float = 0.14
-    size: tuple[float, float, float] = (0.05, 0.05, 0.05)
-    mass: float = 0.15
-    friction: float = 0.8
-    position: tuple[float, float, float] = (0.0, 0.0, 0.08)
-    #: axis of the cylinder (or box z) in the world frame: "x", "y" or "z"
-    axis: str = "y"
-    spinning_friction: float = 0.002
-    rolling_friction: float = 0.0
-
-    def validate(self) -> None:
-        if self.shape not in ("cylinder", "box"):
-            raise ValueError(f"object.shape must be 'cylinder' or 'box', got {self.shape!r}")
-        if self.axis not in ("x", "y", "z"):
-            raise ValueError(f"object.axis must be 'x', 'y' or 'z', got {self.axis!r}")
-        for name in ("radius", "length", "mass"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"object.{name} must be > 0, got {getattr(self, name)!r}")
-        if not (self.friction >= 0):
-            raise ValueError(f"object.friction must be >= 0, got {self.friction!r}")
-        if len(self.size) != 3 or min(self.size) <= 0:
-            raise ValueError(f"object.size must be 3 positive lengths [m], got {self.size!r}")
-
-    def orientation(self) -> tuple[float, float, float, float]:
-        """Quaternion (x, y, z, w) turning the shape's local z onto ``axis``."""
-        h = float(np.sqrt(0.5))
-        return {"z": (0.0, 0.0, 0.0, 1.0), "y": (-h, 0.0, 0.0, h), "x": (0.0, h, 0.0, h)}[self.axis]
-
-    def inertia(self) -> tuple[float, float, float]:
-        m = self.mass
-        if self.shape == "cylinder":
-            ia = 0.5 * m * self.radius**2
-            it = m * (3 * self.radius**2 + self.length**2) / 12
-            return (it, it, ia)
-        sx, sy, sz = self.size
-        return (m * (sy**2 + sz**2) / 12, m * (sx**2 + sz**2) / 12, m * (sx**2 + sy**2) / 12)
-
-    @property
-    def curvature_radius(self) -> float:
-        """[m] radius of curvature the pads meet (inf for a box face)."""
-        return self.radius if self.shape == "cylinder" else float("inf")
-
-
-@dataclass
-class PhysicsState:
-    """State after one physics step (world frame)."""
-
-    q: np.ndarray  # (14,) [rad]
-    qd: np.ndarray  # (14,) [rad/s]
-    object_position: np.ndarray  # (3,) [m] centre of mass
-    object_orientation: np.ndarray  # (4,) quaternion x, y, z, w
-    object_velocity: np.ndarray  # (3,) [m/s]
-    object_angular_velocity: np.ndarray  # (3,) [rad/s]
-    contacts: list[PadContact]
-    other_contact_force: float  # [N] normal force of object contacts not on a phalanx (palm, bases)
 
 
 class HandPhysics:
@@ -226,8 +126,8 @@ class HandPhysics:
         link_by_name: dict[str, int] = {}
         for j in range(pb.getNumJoints(self.body, physicsClientId=c)):
             info = pb.getJointInfo(self.body, j, physicsClientId=c)
-            by_name[info[1].decode()] = j
-            link_by_name[info[12].decode()] = j
+            by_name[info[JI_JOINT_NAME].decode()] = j
+            link_by_name[info[JI_LINK_NAME].decode()] = j
         self.joint_index = [by_name[n] for n in JOINT_NAMES]
         self.pad_link = [link_by_name[n] for n in PAD_NAMES]
         self._link_to_pad = {li: k for k, li in enumerate(self.pad_link)}
@@ -361,10 +261,10 @@ class HandPhysics:
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         js = pb.getJointStates(self.body, self.joint_index, physicsClientId=self.cid)
-        return np.array([s[0] for s in js]), np.array([s[1] for s in js])
+        return np.array([s[JS_POSITION] for s in js]), np.array([s[JS_VELOCITY] for s in js])
 
     def link_frames(self, links: list[int], velocity: bool = False) -> list[tuple]:
-        """pybullet link states (URDF frame pose at [4], [5]; COM at [0]; velocities at [6], [7])."""
+        """pybullet link states (fields ``LS_*``: URDF frame pose, COM position, velocities)."""
         return pb.getLinkStates(
             self.body, links, computeLinkVelocity=int(velocity), computeForwardKinematics=1, physicsClientId=self.cid
         )
@@ -372,8 +272,8 @@ class HandPhysics:
     def joint_frames(self) -> tuple[np.ndarray, np.ndarray]:
         """World origin (14, 3) [m] and unit axis (14, 3) of every actuated joint."""
         st = self.link_frames(self.joint_index)
-        o = np.array([s[4] for s in st])
-        r = quat_to_matrix(np.array([s[5] for s in st]))
+        o = np.array([s[LS_FRAME_POSITION] for s in st])
+        r = quat_to_matrix(np.array([s[LS_FRAME_ORIENTATION] for s in st]))
         return o, np.einsum("nij,nj->ni", r, self.joint_axis_local)
 
     def pad_frames(self, pads: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -381,8 +281,8 @@ class HandPhysics:
         if not pads:
             return np.zeros((0, 3)), np.zeros((0, 3, 3))
         st = self.link_frames([self.pad_link[k] for k in pads])
-        o = np.array([s[4] for s in st])
-        r = quat_to_matrix(np.array([s[5] for s in st]))
+        o = np.array([s[LS_FRAME_POSITION] for s in st])
+        r = quat_to_matrix(np.array([s[LS_FRAME_ORIENTATION] for s in st]))
         ro = r @ self.pad_rot_in_link
         oo = o + np.einsum("nij,nj->ni", r, self.pad_origin_in_link[pads])
         return oo, ro
@@ -397,12 +297,12 @@ class HandPhysics:
         groups: dict[int, list[tuple]] = {}
         other = 0.0
         for cp in pts:
-            pad = self._link_to_pad.get(cp[3])
+            pad = self._link_to_pad.get(cp[CP_LINK_A])
             if pad is None:
-                other += cp[9]
+                other += cp[CP_NORMAL_FORCE]
                 continue
             groups.setdefault(pad, []).append(cp)
-        contacts: list[PadContact] = []
+        contacts: list[TruePadContact] = []
         if groups:
             pads = sorted(groups)
             st = self.link_frames([self.pad_link[k] for k in pads], velocity=True)
@@ -415,8 +315,9 @@ class HandPhysics:
                 total = 0.0
                 sx = sy = sz = nx = ny = nz = fx = fy = fz = 0.0
                 for cp in cps:
-                    f = cp[9]
-                    a, nb, f1, d1, f2, d2 = cp[5], cp[7], cp[10], cp[11], cp[12], cp[13]
+                    f = cp[CP_NORMAL_FORCE]
+                    a, nb = cp[CP_POSITION_ON_A], cp[CP_NORMAL_ON_B]
+                    f1, d1, f2, d2 = cp[CP_FRICTION_1], cp[CP_FRICTION_DIR_1], cp[CP_FRICTION_2], cp[CP_FRICTION_DIR_2]
                     total += f
                     sx += f * a[0]
                     sy += f * a[1]
@@ -435,7 +336,7 @@ class HandPhysics:
                 cx, cy, cz = sx / total, sy / total, sz / total
                 nn = math.sqrt(nx * nx + ny * ny + nz * nz)
                 nx, ny, nz = nx / nn, ny / nn, nz / nn
-                (ox, oy, oz), (vx, vy, vz), (ax, ay, az) = s[0], s[6], s[7]
+                (ox, oy, oz), (vx, vy, vz), (ax, ay, az) = s[LS_COM_POSITION], s[LS_LINEAR_VELOCITY], s[LS_ANGULAR_VELOCITY]
                 rx, ry, rz = cx - ox, cy - oy, cz - oz
                 vpx, vpy, vpz = vx + ay * rz - az * ry, vy + az * rx - ax * rz, vz + ax * ry - ay * rx
                 rx, ry, rz = cx - px, cy - py, cz - pz
@@ -447,15 +348,15 @@ class HandPhysics:
                 d = fx * nx + fy * ny + fz * nz
                 fx, fy, fz = fx - d * nx, fy - d * ny, fz - d * nz
                 contacts.append(
-                    PadContact(
+                    TruePadContact(
                         pad,
                         np.array((cx, cy, cz)),
                         np.array((nx, ny, nz)),
                         float(total),
                         np.array((fx, fy, fz)),
                         np.array((ux, uy, uz)),
-                        np.array([cp[5] for cp in cps]),
-                        np.array([cp[9] for cp in cps]),
+                        np.array([cp[CP_POSITION_ON_A] for cp in cps]),
+                        np.array([cp[CP_NORMAL_FORCE] for cp in cps]),
                         np.array((vpx, vpy, vpz)),
                     )
                 )

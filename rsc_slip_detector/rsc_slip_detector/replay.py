@@ -189,7 +189,7 @@ class ReplaySession:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from rsc_common.testing import start_node, wait_for
+        from rsc_common.processes import start_node, wait_for
         from rsc_msgs.msg import PzeChunk, PzrFrame, SlipState
 
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -248,7 +248,7 @@ class ReplaySession:
         from sensor_msgs.msg import JointState
 
         from rsc_common.conversions import sec_to_stamp
-        from rsc_common.testing import wait_for
+        from rsc_common.processes import wait_for
         from rsc_msgs.msg import PzeChunk
 
         config, got = self.config, self.got
@@ -303,32 +303,12 @@ class ReplaySession:
 
     def play(self, data: BagData, rate: float | None = None, max_ahead: int = 40) -> tuple[list[tuple[int, bool, float]], dict]:
         """Play ``data`` (``rate`` x bag time, or echo-paced when None); (stamp ns, slip, max p) per slip state."""
-        from rsc_common.testing import wait_for
+        from rsc_common.processes import wait_for
 
         got = self.got
         info: dict = {"lost_frames": 0, "timeouts": 0, "priming_attempts": self._prime(data)}
-        counts = _frames_per_chunk(data, self.config)
-        expected = 0
-        sent: list[int] = []  # frames expected after each message sent
-        # Bag order: the detector pairs a frame with its effort by stamp and waits for the
-        # joint state that makes the pairing final, whichever of the two arrives first.
-        t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
-        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
-            if rate:
-                lag = (stamp - t_bag0) / rate - (time.perf_counter() - t_wall0)
-                if lag > 0:
-                    wait_for(lambda: False, lag, self.spin)
-            elif len(sent) > max_ahead:
-                # Echo pacing: at most max_ahead messages in flight (the detector keeps
-                # 4 s of joint states, so the efforts a frame needs are still there).
-                need = sent[-max_ahead - 1]
-                if len(got) < need and not wait_for(lambda n=need: len(got) >= n, self.timeout, self.spin):
-                    info["timeouts"] += 1
-                    self.alive()
-            {"pze": self.raw_pub, "joints": self.js_pub, "pzr": self.pzr_pub}[kind].publish(raw)
-            expected += n_frames
-            sent.append(expected)
-            self.ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
+        t_wall0 = time.perf_counter()
+        expected = self._send(data, rate, max_ahead, info)
         # The last frames wait for a joint state after them (their pairing is final only
         # then): the end of the bag is one, after effort_wait.
         wait_for(lambda: len(got) >= expected, self.timeout, self.spin)
@@ -343,11 +323,50 @@ class ReplaySession:
         got.clear()
         return out, info
 
-    def __exit__(self, *exc: object) -> None:
-        from rsc_common.testing import stop_process, wait_for
+    def _send(self, data: BagData, rate: float | None, max_ahead: int, info: dict) -> int:
+        """Publish the bag's messages, paced; the number of slip states they should give."""
+        counts = _frames_per_chunk(data, self.config)
+        pubs = {"pze": self.raw_pub, "joints": self.js_pub, "pzr": self.pzr_pub}
+        expected = 0
+        sent: list[int] = []  # frames expected after each message sent
+        # Bag order: the detector pairs a frame with its effort by stamp and waits for the
+        # joint state that makes the pairing final, whichever of the two arrives first.
+        t_wall0, t_bag0 = time.perf_counter(), data.stream[0][1]
+        for (kind, stamp, raw, _msg), n_frames in zip(data.stream, counts, strict=True):
+            if rate:
+                self._pace_rate((stamp - t_bag0) / rate - (time.perf_counter() - t_wall0))
+            elif len(sent) > max_ahead and not self._pace_echo(sent[-max_ahead - 1]):
+                info["timeouts"] += 1
+            pubs[kind].publish(raw)
+            expected += n_frames
+            sent.append(expected)
+            self.ex.spin_once(timeout_sec=0.0)  # take what has arrived, never block the player
+        return expected
 
-        if getattr(self, "ex", None) is not None and self.procs and all(p.poll() is None for p in self.procs):
-            wait_for(lambda: False, 0.5, self.spin)  # idle before SIGINT (see test_slip_detector_node)
+    def _pace_rate(self, lag: float) -> None:
+        """Wall-clock pacing: the next message is due in ``lag`` s (spinning meanwhile)."""
+        from rsc_common.processes import wait_for
+
+        if lag > 0:
+            wait_for(lambda: False, lag, self.spin)  # the wait is the pace itself, not a dodge
+
+    def _pace_echo(self, need: int) -> bool:
+        """Echo pacing: at most max_ahead messages in flight (the detector keeps 4 s of
+        joint states, so the efforts a frame needs are still there). Wait until ``need``
+        slip states came back; False after ``timeout`` (the nodes are checked alive)."""
+        from rsc_common.processes import wait_for
+
+        got = self.got
+        if len(got) >= need or wait_for(lambda: len(got) >= need, self.timeout, self.spin):
+            return True
+        self.alive()
+        return False
+
+    def __exit__(self, *exc: object) -> None:
+        from rsc_common.processes import stop_process
+
+        # No idle wait before SIGINT: a node notes a stop signal and stops between two
+        # callbacks (rsc_common.node_runtime), never inside one.
         self.info["exit_codes"] = [stop_process(p) for p in self.procs]
         if getattr(self, "ex", None) is not None:
             import rclpy

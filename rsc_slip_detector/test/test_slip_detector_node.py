@@ -12,7 +12,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp
-from rsc_common.testing import probe_node, start_node, stop_process, wait_for
+from rsc_common.processes import start_node, stop_process, wait_for
+from rsc_common.testing import probe_node
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig
@@ -154,11 +155,7 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
         jpub.publish(js)  # makes the last frame's pairing final
         assert wait_for(lambda: len(got) >= len(frames), 60.0, spin), (len(got), log.read_text())
         assert proc.poll() is None
-        # Let the node go idle: a SIGINT that lands inside rclpy's message conversion
-        # surfaces as a RuntimeError from take_message instead of a clean shutdown.
-        n = len(got)
-        wait_for(lambda: False, 0.3, spin)
-        assert len(got) == n
+        # SIGINT at once, mid-traffic: the node stops between two callbacks and exits 0.
     finally:
         code = stop_process(proc)
     text = log.read_text()
