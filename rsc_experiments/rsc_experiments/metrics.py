@@ -39,9 +39,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rsc_controller.intensity import IntensityParams
-from rsc_slip_detector.metrics import SCORE_START, TOLERANCE, score_trial, truth_events
+from rsc_slip_detector.metrics import SCORE_START, SLIP_SPEED, TOLERANCE, score_trial, truth_events
 
-SLIP_SPEED = 1e-3  # [m/s] DESIGN.md slip definition
 ARREST_HOLD = 0.1  # [s] slip must stay stopped this long to count as arrested
 RELEASE_START = 0.3  # [s] default fixture.release_start of rsc_sim_bridge.scenario_config
 NOMINAL_WINDOW = 0.05  # [s] the nominal grip is measured over this window before the release

@@ -167,3 +167,16 @@ def test_trial_context_reads_the_scenario_and_the_controller_parameters():
     assert tr.alpha_limit == 25.0 and tr.alpha_hold == 0.5
     assert tr.release_t == pytest.approx(0.3) and tr.target_grip == pytest.approx(20.0)
     assert list(tr.alpha) == [0.0, 1.0]
+
+
+def test_the_simulators_truth_and_the_scoring_share_the_slip_definition():
+    """DESIGN.md: a pad slips above 1 mm/s. The simulator labels its ground truth with its
+    own constant (it cannot import the detector); the scoring, the trials' labels and the
+    experiment metrics use rsc_slip_detector.metrics.SLIP_SPEED."""
+    from rsc_experiments import metrics
+    from rsc_sim_bridge.ground_truth import SLIP_SPEED_THRESHOLD
+    from rsc_slip_detector import trials
+    from rsc_slip_detector.metrics import SLIP_SPEED
+
+    assert SLIP_SPEED == SLIP_SPEED_THRESHOLD == 1e-3
+    assert trials.SLIP_SPEED is SLIP_SPEED and metrics.SLIP_SPEED is SLIP_SPEED

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial.transform import Rotation
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, default_hand, urdf_path
 from rsc_sim_bridge.ground_truth import PhysicsState, TruePadContact
@@ -39,20 +40,9 @@ JI_JOINT_NAME, JI_LINK_NAME = 1, 12
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices of quaternions (x, y, z, w), shape (..., 4) -> (..., 3, 3)."""
+    """Rotation matrices of quaternions (x, y, z, w), shape (..., 4) -> (..., 3, 3) (scipy's Rotation)."""
     q = np.asarray(q, dtype=float)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty((*q.shape[:-1], 3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - z * w)
-    r[..., 0, 2] = 2 * (x * z + y * w)
-    r[..., 1, 0] = 2 * (x * y + z * w)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - x * w)
-    r[..., 2, 0] = 2 * (x * z - y * w)
-    r[..., 2, 1] = 2 * (y * z + x * w)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
 
 
 class HandPhysics:

@@ -33,13 +33,12 @@ import numpy as np
 
 from rsc_description.hand import default_hand
 from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
-from rsc_slip_detector.metrics import aggregate, intervals, score_trial
+from rsc_slip_detector.metrics import SCORE_START, aggregate, intervals, score_trial
 from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream
 
 RAW, JOINTS, BENCH, SLIP, FEATURES = "tactile/pze/raw", "joint_states", "bench/state", "slip/state", "tactile/pze/features"
 PZR = "tactile/pzr/frames"
 #: [s] after the first ground-truth sample: grasp closing, not scored (see metrics.py).
-SCORE_START = 0.2
 
 
 @dataclass

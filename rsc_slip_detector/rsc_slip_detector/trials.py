@@ -19,10 +19,8 @@ from scipy import signal
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, PadGeometry
 from rsc_sensing.pad_load import PadLoad, track
 from rsc_sensing.pze_features import FeatureConfig, FeatureFrame, PzeFeatureExtractor
+from rsc_slip_detector.metrics import SLIP_SPEED
 from rsc_slip_detector.pairing import EFFORT_LAG, PZR_LAG, PZR_MAX_AGE, index_at_or_before, latest_at_or_before
-
-#: [m/s] slip speed above which a pad slips (DESIGN.md).
-SLIP_SPEED_THRESHOLD = 1e-3
 
 
 @dataclass
@@ -81,7 +79,7 @@ class Trial:
     @property
     def truth_slip(self) -> np.ndarray:
         """Grasp-level truth per truth sample, shape (k,): any pad slipping."""
-        return (self.slip_speed > SLIP_SPEED_THRESHOLD).any(axis=1)
+        return (self.slip_speed > SLIP_SPEED).any(axis=1)
 
 
 def sample_at(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -169,7 +167,7 @@ def frame_dataset(trial: Trial, config: FeatureConfig) -> FrameSet:
     eff = latest_at_or_before(trial.effort_t, trial.effort, stamp, EFFORT_LAG).astype(np.float32)
     d_eff = np.zeros_like(eff)
     d_eff[1:] = eff[1:] - eff[:-1]
-    labels = sample_at(trial.truth_t, trial.slip_speed, stamp) > SLIP_SPEED_THRESHOLD
+    labels = sample_at(trial.truth_t, trial.slip_speed, stamp) > SLIP_SPEED
     loads, load_index = paired_loads(trial, stamp)
     return FrameSet(frames, stamp, le.astype(np.float32), eff, d_eff, labels, trial, loads, load_index)
 
