@@ -11,13 +11,17 @@ def test_the_nodes_declare_the_cores_settings_and_do_not_restate_them():
     a bound lives in the core's dataclass only)."""
     from rsc_controller.intensity import IntensityParams
     from rsc_controller.internal_force_controller_node import PARAMS as CONTROLLER
+    from rsc_sensing.contact_config import ContactEstimatorConfig
+    from rsc_sensing.contact_estimator_node import PARAMS as CONTACTS
     from rsc_sensing.pze_features import FeatureConfig
     from rsc_sensing.pze_stream_node import PARAMS as PZE_STREAM
     from rsc_slip_detector.detector import DecisionConfig
     from rsc_slip_detector.slip_detector_node import PARAMS as DETECTOR
 
-    for table, core in ((CONTROLLER, IntensityParams), (PZE_STREAM, FeatureConfig), (DETECTOR, DecisionConfig)):
-        generated = specs_of(core)
+    cases = ((CONTROLLER, IntensityParams, ()), (PZE_STREAM, FeatureConfig, ()), (DETECTOR, DecisionConfig, ()),
+             (CONTACTS, ContactEstimatorConfig, ("reset_after",)))
+    for table, core, exclude in cases:
+        generated = specs_of(core, exclude=exclude)
         assert all(g in table for g in generated), core.__name__
         names = [s.name for s in table]
         assert len(names) == len(set(names)), f"{core.__name__}: a parameter is declared twice"

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+
+from rsc_common.config import setting, validate
 
 
 @dataclass(frozen=True)
@@ -37,25 +38,19 @@ class ContactEstimatorConfig:
         profile's maximum (below, the lost tail and the centroid's bias are small).
     """
 
-    on_threshold_kpa: float = 6.0
-    off_threshold_kpa: float = 3.0
-    min_taxels: int = 1
-    reset_after: float = 0.5
-    edge_correction: bool = True
-    edge_ratio: float = 0.2
-    response_time: float = 0.0
+    on_threshold_kpa: float = setting(6.0, "Taxel pressure that makes a contact", unit="kPa", low=0.0, high=1000.0)
+    off_threshold_kpa: float = setting(3.0, "Taxel pressure below which a contact breaks", unit="kPa",
+                                       low=0.0, high=1000.0)
+    min_taxels: int = setting(1, "Smallest blob reported as a contact", unit="taxels", low=1, high=64)
+    reset_after: float = setting(0.5, "Frame gap that forgets the hysteresis state", unit="s", low=1e-6, high=3600.0)
+    edge_correction: bool = setting(True, "Locate blobs cut by the pad border with a log-parabola fit", unit="bool")
+    edge_ratio: float = setting(0.2, "Border-to-peak ratio of a blob's profile above which the border cuts it",
+                                unit="1", low=0.0, high=1.0)
+    response_time: float = setting(0.0, "Taxel first-order response time to compensate (0: off)", unit="s",
+                                   low=0.0, high=1.0)
 
     def __post_init__(self) -> None:
+        validate(self)  # types and ranges, the contact_estimator node's parameter bounds
         on, off = self.on_threshold_kpa, self.off_threshold_kpa
-        if not (math.isfinite(on) and math.isfinite(off)):
-            raise ValueError(f"thresholds must be finite, got on={on!r} off={off!r} kPa")
         if not 0.0 < off <= on:
             raise ValueError(f"need 0 < off_threshold_kpa <= on_threshold_kpa, got off={off!r} on={on!r} kPa")
-        if self.min_taxels < 1:
-            raise ValueError(f"min_taxels must be >= 1, got {self.min_taxels!r}")
-        if not 0.0 <= self.edge_ratio <= 1.0:
-            raise ValueError(f"edge_ratio must be in [0, 1], got {self.edge_ratio!r}")
-        if not (math.isfinite(self.response_time) and self.response_time >= 0.0):
-            raise ValueError(f"response_time must be finite and >= 0 s, got {self.response_time!r}")
-        if not self.reset_after > 0.0:
-            raise ValueError(f"reset_after must be > 0 s, got {self.reset_after!r}")

@@ -41,7 +41,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
-from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
+from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all
 from rsc_common.validation import (
@@ -59,17 +59,9 @@ from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator
 from rsc_sensing.pad_load import read_pads
 
 PARAMS = (
-    ParamSpec("on_threshold_kpa", 6.0, "Taxel pressure that makes a contact [kPa].", low=0.0, high=1000.0),
-    ParamSpec("off_threshold_kpa", 3.0, "Taxel pressure below which a contact breaks [kPa].", low=0.0, high=1000.0),
+    # reset_after stays the core's default: the node restarts a stream by stamp (restart_after)
+    *specs_of(ContactEstimatorConfig, exclude=("reset_after",)),
     ParamSpec("max_joint_state_age", 0.05, "Oldest joint state usable for kinematics [s].", low=0.0, high=10.0),
-    ParamSpec("min_taxels", 1, "Smallest blob reported as a contact [taxels].", low=1, high=64),
-    ParamSpec("edge_correction", True, "Locate blobs cut by the pad border with a log-parabola fit [bool]."),
-    ParamSpec(
-        "edge_ratio", 0.2, "Border-to-peak ratio of a blob's profile above which the border cuts it [1].", low=0.0, high=1.0
-    ),
-    ParamSpec(
-        "response_time", 0.0, "Taxel first-order response time to compensate (0: off) [s].", low=0.0, high=1.0
-    ),
     ParamSpec("joint_buffer_size", 50, "Joint states kept for time matching [messages].", low=1, high=10000, read_only=True),
     ParamSpec(
         "restart_after", DEFAULT_RESTART_AFTER,
@@ -82,14 +74,7 @@ PARAMS = (
 
 
 def _config(values: dict[str, Any]) -> ContactEstimatorConfig:
-    return ContactEstimatorConfig(
-        on_threshold_kpa=float(values["on_threshold_kpa"]),
-        off_threshold_kpa=float(values["off_threshold_kpa"]),
-        min_taxels=int(values["min_taxels"]),
-        edge_correction=bool(values["edge_correction"]),
-        edge_ratio=float(values["edge_ratio"]),
-        response_time=float(values["response_time"]),
-    )
+    return config_from(ContactEstimatorConfig, values)
 
 
 class ContactEstimatorNode(Node):
