@@ -11,6 +11,8 @@ def test_the_nodes_declare_the_cores_settings_and_do_not_restate_them():
     a bound lives in the core's dataclass only)."""
     from rsc_controller.intensity import IntensityParams
     from rsc_controller.internal_force_controller_node import PARAMS as CONTROLLER
+    from rsc_grasp_model.grasp_model_node import PARAMS as GRASP_MODEL
+    from rsc_grasp_model.model import GraspModelConfig
     from rsc_sensing.contact_config import ContactEstimatorConfig
     from rsc_sensing.contact_estimator_node import PARAMS as CONTACTS
     from rsc_sensing.pze_features import FeatureConfig
@@ -19,7 +21,7 @@ def test_the_nodes_declare_the_cores_settings_and_do_not_restate_them():
     from rsc_slip_detector.slip_detector_node import PARAMS as DETECTOR
 
     cases = ((CONTROLLER, IntensityParams, ()), (PZE_STREAM, FeatureConfig, ()), (DETECTOR, DecisionConfig, ()),
-             (CONTACTS, ContactEstimatorConfig, ("reset_after",)))
+             (CONTACTS, ContactEstimatorConfig, ("reset_after",)), (GRASP_MODEL, GraspModelConfig, ()))
     for table, core, exclude in cases:
         generated = specs_of(core, exclude=exclude)
         assert all(g in table for g in generated), core.__name__

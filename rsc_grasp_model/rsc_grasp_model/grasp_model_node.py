@@ -44,7 +44,7 @@ from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.pairing import StampedBuffer
-from rsc_common.params import ParamSpec, declare_parameters
+from rsc_common.params import ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all
 from rsc_common.validation import (
@@ -60,21 +60,14 @@ from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import default_hand
 from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model.contacts import MAX_CONTACT_DISTANCE  # [m] beyond: not on the hand (refused)
-from rsc_grasp_model.model import GraspModeler, GraspModelResult
+from rsc_grasp_model.model import GraspModelConfig, GraspModeler, GraspModelResult
 from rsc_msgs.msg import ContactSet, GraspModel
 
 PALM_FRAME = "palm"
 
 PARAMS = (
     ParamSpec("publish_rate", 50.0, "Rate of model republication [Hz] (also on every contact-set change).", low=0.1, high=1000.0),
-    ParamSpec("rank_tolerance", 1e-9, "Singular values of G below tol * max are treated as zero [1].", low=1e-15, high=1e-2),
-    ParamSpec(
-        "actuation_tolerance", 1e-6,
-        "Internal directions with a singular value of J^T V below tol * ||J||_F are uncontrollable [1].",
-        low=1e-12, high=1e-1,
-    ),
-    ParamSpec("min_separation", 1e-3, "Contacts closer than this are the same point (refused) [m].", low=0.0, high=0.1),
-    ParamSpec("collinear_tolerance", 1e-4, "3+ contacts within this of one line are collinear (refused) [m].", low=0.0, high=0.1),
+    *specs_of(GraspModelConfig),
     ParamSpec(
         "contact_timeout", 0.25,
         "Stop republishing when the newest contact set is older than this (the controller's watchdog then trips) [s].",
@@ -168,10 +161,7 @@ class GraspModelNode(Node):
 
     # -- parameters -----------------------------------------------------------------------
     def _apply_tolerances(self, values: dict[str, Any]) -> None:
-        self.modeler.rank_tolerance = float(values["rank_tolerance"])
-        self.modeler.actuation_tolerance = float(values["actuation_tolerance"])
-        self.modeler.min_separation = float(values["min_separation"])
-        self.modeler.collinear_tolerance = float(values["collinear_tolerance"])
+        self.modeler.config = config_from(GraspModelConfig, values)
 
     def _on_params(self, changes: dict[str, Any]) -> str | None:
         merged = {**self.params, **changes}

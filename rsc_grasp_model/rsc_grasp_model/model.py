@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rsc_common.config import setting, validate
 from rsc_description.kinematics import HandKinematics
 from rsc_grasp_model.contacts import contact_frames, grasp_matrix, validate_contacts
 from rsc_grasp_model.subspaces import centroid_row_space, controllable_basis, null_space_basis
@@ -100,6 +101,31 @@ def degenerate_result(
 
 
 # ---------------------------------------------------------------------- modeler
+@dataclass(frozen=True)
+class GraspModelConfig:
+    """Tolerances of the grasp model (also the grasp_model node's parameters).
+
+    ``collinear_tolerance``: three or more contacts whose RMS distance to their best-fit
+    line is below it are collinear (refused: the moment about that line cannot be
+    produced, no stable grasp). Two contacts are always on a line: the bidigital grasp of
+    the paper, accepted (rank G = 5, the rotation about the contact line is left to
+    torsional friction, which the hard-finger model ignores).
+    """
+
+    rank_tolerance: float = setting(1e-9, "Singular values of G below tol * max are treated as zero", unit="1",
+                                    low=1e-15, high=1e-2)
+    actuation_tolerance: float = setting(
+        1e-6, "Internal directions with a singular value of J^T V below tol * ||J||_F are uncontrollable", unit="1",
+        low=1e-12, high=1e-1)
+    min_separation: float = setting(1e-3, "Contacts closer than this are the same point (refused)", unit="m",
+                                    low=0.0, high=0.1)
+    collinear_tolerance: float = setting(1e-4, "3+ contacts within this of one line are collinear (refused)", unit="m",
+                                         low=0.0, high=0.1)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
 class GraspModeler:
     """Stateful grasp-model update: keeps each pad's last tangent so frames stay continuous.
 
@@ -107,33 +133,13 @@ class GraspModeler:
     ----------
     kinematics : HandKinematics, optional
         Default: the gripper URDF of ``rsc_description``.
-    rank_tolerance : float
-        Relative singular-value threshold for rank(G) (see :func:`null_space_basis`).
-    actuation_tolerance : float
-        Relative threshold for the controllable part (see :func:`controllable_part`).
-    min_separation : float
-        [m] two contacts closer than this are the same point (refused).
-    collinear_tolerance : float
-        [m] three or more contacts whose RMS distance to their best-fit line is below
-        this are collinear (refused: the moment about that line cannot be produced, no
-        stable grasp). Two contacts are always on a line: the bidigital grasp of the
-        paper, accepted (rank G = 5, the rotation about the contact line is left to
-        torsional friction, which the hard-finger model ignores).
+    config : GraspModelConfig, optional
+        Tolerances (rank of G, controllable part, coincident and collinear contacts).
     """
 
-    def __init__(
-        self,
-        kinematics: HandKinematics | None = None,
-        rank_tolerance: float = 1e-9,
-        actuation_tolerance: float = 1e-6,
-        min_separation: float = 1e-3,
-        collinear_tolerance: float = 1e-4,
-    ) -> None:
+    def __init__(self, kinematics: HandKinematics | None = None, config: GraspModelConfig | None = None) -> None:
         self.kin = kinematics if kinematics is not None else HandKinematics()
-        self.rank_tolerance = float(rank_tolerance)
-        self.actuation_tolerance = float(actuation_tolerance)
-        self.min_separation = float(min_separation)
-        self.collinear_tolerance = float(collinear_tolerance)
+        self.config = config if config is not None else GraspModelConfig()
         self._last_t1: dict[str, np.ndarray] = {}
         self._last_key: tuple[str, ...] | None = None
         self._last_refs = np.zeros((0, 3))
@@ -160,11 +166,11 @@ class GraspModeler:
         d2 = np.einsum("ijk,ijk->ij", diff, diff)
         np.fill_diagonal(d2, np.inf)
         flat = int(np.argmin(d2))
-        if d2.flat[flat] < self.min_separation**2:
+        if d2.flat[flat] < self.config.min_separation**2:
             a, b = divmod(flat, n)
             return (
                 f"contacts {a} and {b} coincide ({np.sqrt(d2[a, b]) * 1e3:.3g} mm apart "
-                f"< {self.min_separation * 1e3:.3g} mm)"
+                f"< {self.config.min_separation * 1e3:.3g} mm)"
             )
         return ""
 
@@ -240,11 +246,11 @@ class GraspModeler:
         R = contact_frames(nr, refs)
         self._last_key, self._last_refs = key, R[:, :, 1].copy()
         G = grasp_matrix(p, R)
-        Q, rank, rms_line = centroid_row_space(G, self.rank_tolerance)
-        if n >= 3 and rms_line < self.collinear_tolerance:
+        Q, rank, rms_line = centroid_row_space(G, self.config.rank_tolerance)
+        if n >= 3 and rms_line < self.config.collinear_tolerance:
             out = self.refuse(
                 f"the {n} contacts are collinear (RMS distance to one line {rms_line * 1e3:.3g} mm < "
-                f"{self.collinear_tolerance * 1e3:.3g} mm): the moment about that line cannot be produced",
+                f"{self.config.collinear_tolerance * 1e3:.3g} mm): the moment about that line cannot be produced",
                 pads, links,
             )
             out.compute_time_ms = (time.perf_counter() - t0) * 1e3
@@ -268,7 +274,7 @@ class GraspModeler:
                 V = np.zeros((3 * n, 0))
                 reason = "no joint positions yet: J unknown, no internal force is controllable"
             else:
-                V, sigma = controllable_basis(Q, J, self.actuation_tolerance)
+                V, sigma = controllable_basis(Q, J, self.config.actuation_tolerance)
                 if V.shape[1] == 0:
                     reason = (
                         f"all {null_dim} internal-force directions lie in N(J^T): "
@@ -280,5 +286,5 @@ class GraspModeler:
             null_dim=null_dim, V=V, tau_min=self.kin.tau_min, tau_max=self.kin.tau_max,
             graspable=graspable, controllable=controllable, reason=reason,
             compute_time_ms=(time.perf_counter() - t0) * 1e3, jacobian_singular_values=sigma,
-            rank_tolerance=self.rank_tolerance,
+            rank_tolerance=self.config.rank_tolerance,
         )
