@@ -92,6 +92,12 @@ class StampedBuffer(Generic[V]):
             return None
         return self._v[i] if tp - self._t[i] <= self.max_age else None
 
+    def before(self, t: float) -> tuple[float, V] | None:
+        """(stamp, value) of the newest value stamped at or before ``t - lag``, however old
+        (None if there is none): the caller judges its age."""
+        i = bisect.bisect_right(self._t, t - self.lag + STAMP_TOLERANCE) - 1
+        return (self._t[i], self._v[i]) if i >= 0 else None
+
     def stamp_at(self, t: float) -> float | None:
         """Stamp of the value :meth:`at` returns (None likewise)."""
         tp = t - self.lag

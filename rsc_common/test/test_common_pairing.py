@@ -36,3 +36,16 @@ def test_refusals_and_restart():
     assert not buf.put(float("nan"), 3) and "non-finite" in buf.last_refusal
     assert buf.put(0.0, 4) and buf.restarts == 1 and len(buf) == 1
     assert buf.stale_for(0.5) and not buf.stale_for(0.05)
+
+
+def test_before_gives_the_newest_at_or_before_however_old():
+    from rsc_common.pairing import StampedBuffer
+
+    b: StampedBuffer[str] = StampedBuffer(max_age=0.05)
+    assert b.before(1.0) is None
+    for t, v in ((0.99, "a"), (1.0, "b"), (1.01, "c")):
+        assert b.put(t, v)
+    assert b.before(1.0) == (1.0, "b") and b.at(1.0) == "b"  # at its stamp, not the nearest after it
+    assert b.before(1.005) == (1.0, "b")
+    assert b.before(0.98) is None
+    assert b.before(3.0) == (1.01, "c") and b.at(3.0) is None  # too old for at(), still found by before()

@@ -4,16 +4,16 @@ Subscribes ``tactile/pzr/frames`` (rsc_msgs/PzrFrame, sensor QoS) and ``joint_st
 (sensor_msgs/JointState, sensor QoS, history ``joint_buffer_size``), publishes
 ``contacts`` (rsc_msgs/ContactSet, reliable) once per PzR frame, stamped with the PzR
 frame's stamp, positions and normals in the palm frame. The joint state used is the
-buffered one nearest in time to the PzR stamp; if it is farther than
-``max_joint_state_age`` the kinematics is stale and every pad is dropped (detection
-state still advances). Pads that cannot be used (missing, wrong size, non-finite
+newest one stamped at or before the PzR stamp (rsc_common.pairing.StampedBuffer, the
+policy of every node that pairs streams); if it is older than ``max_joint_state_age``
+the kinematics is stale and every pad is dropped (detection state still advances). Pads that cannot be used (missing, wrong size, non-finite
 taxels, unknown name, pitch mismatch, duplicates) are dropped and listed in
 ``dropped_pads`` / ``dropped_reasons``, with a throttled warning.
 
 Joint states come at 1 kHz, PzR frames at ~100 Hz: the joint-state subscription has no
 callback (:class:`Polled`). Its messages wait in the middleware's history, and each PzR
-frame first takes those that arrived into the buffer (checked and reordered one by one,
-malformed ones skipped with a warning, as a callback would), then picks the nearest.
+frame first takes those that arrived into the buffer (checked one by one, malformed ones
+skipped with a warning, as a callback would), then picks the one of its stamp.
 
 The estimation itself is :class:`rsc_sensing.contact_estimation.ContactEstimator`.
 
@@ -28,7 +28,7 @@ skipped. Each with a throttled warning per field that names the field and the va
 
 from __future__ import annotations
 
-from collections import Counter, deque
+from collections import Counter
 from typing import Any
 
 import numpy as np
@@ -41,6 +41,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
+from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
 from rsc_common.subscriptions import Polled, take_all
@@ -87,8 +88,7 @@ class ContactEstimatorNode(Node):
             raise ParameterRefused(str(exc)) from exc
         self.estimator = ContactEstimator(config=config)
         self.pad = self.estimator.hand.pad
-        size = int(self.params["joint_buffer_size"])
-        self.joints: deque[tuple[float, Time, np.ndarray]] = deque(maxlen=size)
+        self.joints: StampedBuffer[tuple[Time, np.ndarray]] = self._joint_buffer()
         self._joint_check = JointStateCheck(
             JOINT_NAMES, joint_position_limits(default_hand().joint_limits(), JOINT_NAMES), JOINT_LIMIT_MARGIN
         )
@@ -102,7 +102,7 @@ class ContactEstimatorNode(Node):
             PzrFrame, "tactile/pzr/frames", self.on_frame, fresh(SENSOR), qos_overriding_options=overridable()
         )
         # Taken at each PzR frame: the middleware keeps as many as the buffer does.
-        joint_qos = QoSProfile(history=SENSOR.history, depth=size, reliability=SENSOR.reliability,
+        joint_qos = QoSProfile(history=SENSOR.history, depth=int(self.params["joint_buffer_size"]), reliability=SENSOR.reliability,
                                durability=SENSOR.durability)
         self.joint_sub = self.create_subscription(
             JointState, "joint_states", self.on_joints, fresh(joint_qos), qos_overriding_options=overridable(),
@@ -135,23 +135,30 @@ class ContactEstimatorNode(Node):
         self._joint_stamps.accept(msg.header.stamp)
         if self._joint_stamps.restarted is not None:
             self._warn("joint_stamp_restart", f"joint state {self._joint_stamps.restarted}")
-            self.joints.clear()
-        self.joints.append((stamp_to_sec(msg.header.stamp), msg.header.stamp, checked["position"]))
+            self.joints = self._joint_buffer()
+        self.joints.put(stamp_to_sec(msg.header.stamp), (msg.header.stamp, checked["position"]))
 
     def take_joints(self) -> None:
         """Buffer the joint states that arrived since the last PzR frame."""
         for msg in take_all(self.joint_sub):
             self.on_joints(msg)
 
-    def _nearest_joints(self, t: float) -> tuple[np.ndarray | None, Time, str]:
+    def _joint_buffer(self) -> StampedBuffer[tuple[Time, np.ndarray]]:
+        return StampedBuffer(max_age=float(self.params["max_joint_state_age"]), maxlen=int(self.params["joint_buffer_size"]))
+
+    def _joints_at(self, t: float) -> tuple[np.ndarray | None, Time, str]:
+        """The joint positions of the newest joint state stamped at or before ``t``."""
         self.take_joints()
-        if not self.joints:
+        if not len(self.joints):
             return None, Time(), "no joint state received"
-        tj, stamp, q = min(self.joints, key=lambda item: abs(item[0] - t))
-        age = abs(t - tj)
         limit = float(self.params["max_joint_state_age"])
-        if age > limit:
-            return None, stamp, f"stale joint state: nearest is {age * 1e3:.1f} ms from the PzR stamp (limit {limit * 1e3:.1f} ms)"
+        found = self.joints.before(t)
+        if found is None:
+            return None, Time(), "stale joint state: none is stamped at or before the PzR stamp"
+        tj, (stamp, q) = found
+        if t - tj > limit:
+            return None, stamp, (f"stale joint state: the newest at or before the PzR stamp is {(t - tj) * 1e3:.1f} ms "
+                                 f"older (limit {limit * 1e3:.1f} ms)")
         return q, stamp, ""
 
     # -- PzR frames -----------------------------------------------------------------------
@@ -168,7 +175,7 @@ class ContactEstimatorNode(Node):
         t = stamp_to_sec(msg.header.stamp)
         pad = self.pad
         pads, rejected = read_pads(msg.pads, self.estimator.pad_names, pad.rows, pad.cols, pad.pitch)
-        q, q_stamp, q_problem = self._nearest_joints(t)
+        q, q_stamp, q_problem = self._joints_at(t)
         try:
             contacts = self.estimator.update(pads, q, t, q_problem=q_problem)
         except ValueError as exc:

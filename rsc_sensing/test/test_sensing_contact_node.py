@@ -89,8 +89,8 @@ def test_node_publishes_expected_contact_set_and_reports_bad_inputs(tmp_path):
         return mine()[0]
 
     try:
-        # 1. A good frame, joint states 10 ms apart around it: once all have arrived, the
-        #    nearest (at 1.0 s) is used.
+        # 1. A good frame, joint states 10 ms apart around it: the one at its stamp (1.0 s)
+        #    is used, not the one after it.
         out = exchange(
             frame_msg(1.0, good_pads()), [joints(0.99, Q + 0.2), joints(1.0), joints(1.01, Q - 0.2)], js_stamp=1.0
         )
