@@ -2,6 +2,8 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
 ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+# The Python whose lock `make lock` re-pins (tools/locks.sh names the file).
+PYTHON ?= python3.11
 
 .PHONY: help setup test lint demo lock clean
 
@@ -9,7 +11,7 @@ help:
 	@echo "make setup   create .venv, install pinned dependencies, build the workspace (idempotent)"
 	@echo "make test    setup, then ruff and every test (what CI runs)"
 	@echo "make demo    setup, then the closed-loop slip trial with its report"
-	@echo "make lock    re-pin requirements.lock from requirements.in"
+	@echo "make lock    re-pin requirements.lock (3.11) from requirements.in; PYTHON=python3.12: requirements-py312.lock"
 	@echo "make clean   remove build/ and install/ (keeps .venv)"
 
 setup:
@@ -25,9 +27,7 @@ demo: setup
 	@$(ROOT)/rsc demo
 
 lock:
-	@cd $(ROOT) && rm -rf build/lockvenv && python3.11 -m venv build/lockvenv \
-	  && build/lockvenv/bin/pip install -r requirements.in \
-	  && build/lockvenv/bin/python tools/freeze_lock.py > requirements.lock && rm -rf build/lockvenv
+	@bash $(ROOT)/tools/lock.sh $(PYTHON)
 
 clean:
 	rm -rf $(ROOT)/build $(ROOT)/install $(ROOT)/log

@@ -10,7 +10,13 @@ export PATH="$RSC_VENV/bin:$PATH"
 # the workspace into install/ (merged). Both are ament prefixes.
 export AMENT_PREFIX_PATH="$RSC_INSTALL:$RSC_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$RSC_INSTALL:$RSC_VENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
-export PYTHONPATH="$RSC_INSTALL/lib/python3.11/site-packages${PYTHONPATH:+:$PYTHONPATH}"
+# colcon installs the ament_python packages into install/lib/pythonX.Y/site-packages of
+# the venv's Python: X.Y is the one lib/python3.* directory of the venv (a glob, no
+# interpreter start: this file is sourced by every ./rsc call).
+_pylib=python3
+for _d in "$RSC_VENV"/lib/python3.*; do [ -d "$_d" ] && _pylib="${_d##*/}"; done
+export PYTHONPATH="$RSC_INSTALL/lib/$_pylib/site-packages${PYTHONPATH:+:$PYTHONPATH}"
+unset _pylib _d
 # --symlink-install puts the ament_python packages in develop mode: their modules and
 # egg-info (entry points) stay in build/<pkg>, which colcon's setup.bash would add
 # through each package's pythonpath_develop hook. Do the same here.

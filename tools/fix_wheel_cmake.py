@@ -7,14 +7,18 @@ non-existent path"). Rewrite them to this interpreter's directories. Idempotent.
 
 from __future__ import annotations
 
+import re
 import sys
 import sysconfig
 from pathlib import Path
 
 import numpy
 
-BUILD_PY_INCLUDE = "/opt/python/cp311-cp311/include/python3.11"
-BUILD_NP_INCLUDE = "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+# The manylinux build image's interpreters: /opt/python/cp311-cp311 for the 3.11 wheels,
+# /opt/python/cp312-cp312 for the 3.12 ones (any cpXY-cpXY[t] matches).
+_PREFIX = r"/opt/python/cp3\d+-cp3\d+t?"
+BUILD_NP_INCLUDE = re.compile(_PREFIX + r"/lib/python3\.\d+t?/site-packages/numpy/_core/include")
+BUILD_PY_INCLUDE = re.compile(_PREFIX + r"/include/python3\.\d+t?")
 
 
 def main(venv: str) -> int:
@@ -23,10 +27,12 @@ def main(venv: str) -> int:
     fixed = 0
     for path in sorted(Path(venv, "share").glob("*/cmake/*.cmake")):
         text = path.read_text(encoding="utf-8", errors="surrogateescape")
-        if BUILD_PY_INCLUDE not in text and BUILD_NP_INCLUDE not in text:
+        if "/opt/python/cp3" not in text:
             continue
         # numpy first: its path starts with the Python prefix of the build machine.
-        new = text.replace(BUILD_NP_INCLUDE, np_include).replace(BUILD_PY_INCLUDE, py_include)
+        new = BUILD_PY_INCLUDE.sub(lambda _: py_include, BUILD_NP_INCLUDE.sub(lambda _: np_include, text))
+        if new == text:
+            continue
         path.write_text(new, encoding="utf-8", errors="surrogateescape")
         fixed += 1
     if fixed:

@@ -7,12 +7,13 @@ distributions installed from wheels (.dist-info) and leave out pip and wheel (se
 
 from __future__ import annotations
 
+import sys
 from importlib.metadata import distributions
 
 SKIP = {"pip", "wheel"}
 
 
-def main() -> None:
+def main(regenerate: str = "make lock") -> None:
     pins = set()
     for d in distributions():
         path = getattr(d, "_path", None)
@@ -21,10 +22,10 @@ def main() -> None:
             continue
         pins.add(f"{name}=={d.version}")
     print("# Exact pins of every Python package of the RSC workspace (from a working setup).")
-    print("# Edit requirements.in, then regenerate with: make lock")
+    print(f"# Edit requirements.in, then regenerate with: {regenerate}")
     for p in sorted(pins, key=str.lower):
         print(p)
 
 
 if __name__ == "__main__":
-    main()
+    main(*sys.argv[1:2])
