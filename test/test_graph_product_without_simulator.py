@@ -53,3 +53,24 @@ def test_product_packages_need_no_simulator():
                          timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.strip().splitlines()[-1] == "{}", out.stdout
+
+
+RECORDER = textwrap.dedent("""
+    import sys
+
+    class Block:
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in ("pybullet", "pybullet_data"):
+                raise ImportError(f"{name} is blocked: writing bags must not need the physics")
+
+    sys.meta_path.insert(0, Block())
+    import rsc_bringup.recorder_node, rsc_sim_bridge.recording, rsc_sim_bridge.messages
+    print("ok")
+""")
+
+
+def test_the_bag_recorder_needs_no_physics():
+    """The recorder (rsc_bringup) writes bags with rsc_sim_bridge.recording, which needs no
+    pybullet: a graph on a Python without the simulator can still record."""
+    out = subprocess.run([sys.executable, "-c", RECORDER], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]

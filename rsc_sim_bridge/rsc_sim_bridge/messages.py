@@ -8,12 +8,14 @@ every field, as rosbags dataclasses require.
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec
-from rsc_sim_bridge.sim import StepOutput
+
+if TYPE_CHECKING:  # an annotation only: writing bags needs no physics (pybullet)
+    from rsc_sim_bridge.sim import StepOutput
 
 #: topic (as recorded, absolute), type, QoS kind ("sensor" or "reliable"). The node
 #: publishes the same under relative names (clock under /clock).

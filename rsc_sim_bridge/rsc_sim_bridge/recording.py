@@ -20,7 +20,7 @@ import struct
 from collections.abc import Iterable, Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -30,7 +30,9 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rsc_description.hand import default_hand
 from rsc_description.paths import shipped_path
 from rsc_sim_bridge import messages as M
-from rsc_sim_bridge.sim import StepOutput
+
+if TYPE_CHECKING:  # an annotation only: the recorder needs no physics (pybullet)
+    from rsc_sim_bridge.sim import StepOutput
 
 _MAGIC = b"\x89MCAP0\r\n"
 #: Footer record (opcode 0x02, length 20) with summary_start = 0: "no summary, scan me".
