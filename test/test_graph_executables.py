@@ -115,15 +115,18 @@ def test_malformed_runtime_parameter_is_refused_with_reason(probe, tmp_path):
     proc = start_node("rsc_controller", "internal_force_controller", ["-r", "__node:=ctrl_under_test"], log_path=log)
     try:
         client = node.create_client(SetParameters, "/ctrl_under_test/set_parameters")
-        bad = [
-            ParameterMsg(name="mode", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="squeeze")),
-            ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="fast")),
-            ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0)),
+        bad = [  # with what the reason names: the parameter, or (a wrong type, rclpy's check) the types
+            (ParameterMsg(name="mode", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="squeeze")),
+             "mode"),
+            (ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="fast")),
+             "expected 'Type.DOUBLE' got 'Type.STRING'"),
+            (ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0)),
+             "watchdog_timeout"),
         ]
-        for p in bad:
+        for p, named in bad:
             res = call_service(ex, client, SetParameters.Request(parameters=[p]), timeout=20.0)
             assert not res.results[0].successful, f"{p.name} accepted a bad value"
-            assert p.name in res.results[0].reason, res.results[0].reason
+            assert named in res.results[0].reason, res.results[0].reason
         good = ParameterMsg(name="watchdog_timeout", value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.1))
         res = call_service(ex, client, SetParameters.Request(parameters=[good]))
         assert res.results[0].successful, res.results[0].reason

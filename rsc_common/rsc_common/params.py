@@ -6,10 +6,15 @@ it fits), and a set-parameters callback registered *before* declaration validate
 type, the range and the allowed choices, so command-line overrides and runtime changes
 are refused with a reason that names the parameter.
 
-Types are strict: a parameter keeps its declared type for the node's lifetime. An integer
-given for a double parameter (``-p alpha_rate:=150``, ``ros2 param set ... 150``) is stored
-as the double 150.0 (integer arrays for double arrays likewise); any other type is
-refused. A start-up override that names no declared parameter (a typo in ``-p``, a params
+Types are strict, and declared so (``dynamic_typing=False``: ``ros2 param describe`` and
+the describe_parameters service report the type and static typing): a parameter keeps its
+declared type for the node's lifetime. An integer given for a double parameter
+(``-p alpha_rate:=150``, ``ros2 param set ... 150``) is stored as the double 150.0 (integer
+arrays for double arrays likewise, an empty array of any type as an empty array of the
+parameter's type); any other type is refused: at start-up with a reason that names the
+parameter (``parameter 'rate' must be of type float, got str 'fast'``), at run time by
+rclpy's own type check, whose reason names the types (``Wrong parameter type, expected
+'Type.DOUBLE' got 'Type.STRING'``; the node logs the parameter's name too). A start-up override that names no declared parameter (a typo in ``-p``, a params
 file or a graph's ``--set``) is refused with the closest declared name; ``qos_overrides.*``
 and the parameters rclpy declares itself (``use_sim_time``, ...) are legitimate.
 """
@@ -91,12 +96,13 @@ class ParamSpec:
         text = self.description
         if self.choices:
             text += f" One of: {', '.join(self.choices)}."
-        # dynamic_typing=True only so that a wrong type reaches the validation callback,
-        # whose reason names the parameter (with False, rclpy's own check runs first and
-        # its reason names none). The type is strict all the same: an integer for a double
-        # is converted first (declare_parameters' coercion), any other type is refused.
+        # Static typing, as the type is strict: rclpy 7.1's set path runs the pre-set
+        # callbacks first (declare_parameters' coercion turns an integer for a double into
+        # a double there), then its own type check against this descriptor (a wrong type
+        # is refused with "Wrong parameter type, expected ... got ..."), then the
+        # validation callback (range, choices, finiteness).
         desc = ParameterDescriptor(
-            name=self.name, type=self.ros_type, description=text, read_only=self.read_only, dynamic_typing=True
+            name=self.name, type=self.ros_type, description=text, read_only=self.read_only, dynamic_typing=False
         )
         if self.low is not None and self.high is not None:
             if self.ros_type in (ParameterType.PARAMETER_INTEGER,):
@@ -138,14 +144,25 @@ class ParamSpec:
 
     def coerce(self, value: Any) -> Any:
         """``value`` in this parameter's type where that is lossless (int -> float for
-        double and double-array parameters); anything else unchanged (``check`` judges it)."""
+        double and double-array parameters, an empty array of any type -> a new empty
+        list for an array parameter); anything else unchanged (``check`` judges it)."""
         if self.ros_type == ParameterType.PARAMETER_DOUBLE and _is_int(value):
             return float(value)
-        if self.ros_type == ParameterType.PARAMETER_DOUBLE_ARRAY and isinstance(value, (list, tuple, array.array)):
+        if self.ros_type in _ARRAY_TYPES and isinstance(value, (list, tuple, array.array)):
             items = list(value)
-            if items and all(_is_int(v) for v in items):
+            if not items:
+                return []
+            if self.ros_type == ParameterType.PARAMETER_DOUBLE_ARRAY and all(_is_int(v) for v in items):
                 return [float(v) for v in items]
         return value
+
+
+_ARRAY_TYPES = (
+    ParameterType.PARAMETER_BOOL_ARRAY,
+    ParameterType.PARAMETER_INTEGER_ARRAY,
+    ParameterType.PARAMETER_DOUBLE_ARRAY,
+    ParameterType.PARAMETER_STRING_ARRAY,
+)
 
 
 def _is_int(value: Any) -> bool:
@@ -216,15 +233,22 @@ def declare_parameters(
     declaring = True
 
     def coerce(params: list[Parameter]) -> list[Parameter]:
-        # Pre-set callback (runtime changes, e.g. the set_parameters service): an integer
-        # for a double parameter becomes a double, so the stored type never changes.
+        # Pre-set callback (runtime changes, e.g. the set_parameters service; rclpy runs it
+        # before its type check): an integer for a double parameter becomes a double, so
+        # the stored type never changes. A type still wrong after it is refused by rclpy's
+        # check, whose reason names no parameter: log the name here.
         out = []
         for p in params:
             spec = by_name.get(p.name)
             if spec is not None and p.type_ != Parameter.Type.NOT_SET:
                 value = spec.coerce(p.value)
                 if value is not p.value:
-                    p = Parameter(p.name, Parameter.Type.from_parameter_value(value), value)
+                    p = Parameter(p.name, Parameter.Type(spec.ros_type), value)
+                if p.type_.value != spec.ros_type:
+                    node.get_logger().warning(
+                        f"refused: parameter '{p.name}' is of type {Parameter.Type(spec.ros_type).name}, "
+                        f"got {p.type_.name} {p.value!r}"
+                    )
             out.append(p)
         return out
 
@@ -264,9 +288,17 @@ def declare_parameters(
                 why = spec.check(value)
                 if why is not None:
                     raise ParameterRefused(why)
-                param = node.declare_parameter(spec.name, value, spec.descriptor(), ignore_override=True)
+                desc = spec.descriptor()
+                param = node.declare_parameter(spec.name, value, desc, ignore_override=True)
             else:
-                param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+                desc = spec.descriptor()
+                param = node.declare_parameter(spec.name, spec.default, desc)
+            # A statically typed declaration takes its type from the value, and rclpy
+            # reads an empty list as a byte array: give the stored descriptor (which
+            # describe_parameter returns) the parameter's own type back, so that a later
+            # non-empty value of that type is accepted and describe_parameters tells the
+            # truth. (The stored empty value itself stays typed BYTE_ARRAY until set.)
+            node.describe_parameter(spec.name).type = spec.ros_type
         except ParameterRefused:
             raise
         except (ParameterException, TypeError, ValueError) as exc:

@@ -1,7 +1,8 @@
-"""Node parameters: strict types (an integer for a double is stored as a double, in-process
-and through a real node's set_parameters service), unknown overrides refused with the
-likely intended name, and every start-up refusal of a node executable is exit code 2 with
-one line on stderr."""
+"""Node parameters: strict types, declared static (describe_parameters reports the type
+and dynamic_typing False; an integer for a double is stored as a double, in-process and
+through a real node's set_parameters service; another type is refused with a reason),
+unknown overrides refused with the likely intended name, and every start-up refusal of a
+node executable is exit code 2 with one line on stderr."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import pytest
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -29,7 +30,13 @@ SPECS = (
     ParamSpec("count", 3, "A count [1].", low=1, high=10),
     ParamSpec("edges", [30.0, 300.0], "Band edges [Hz]."),
     ParamSpec("mode", "a", "A mode.", choices=("a", "b")),
+    ParamSpec("names", [], "Some names.", list_type=str),
 )
+
+
+def _wrong_type(expected: Parameter.Type, got: Parameter.Type) -> str:
+    """rclpy 7.1's reason for a value of another type than a static parameter's."""
+    return f"Wrong parameter type, expected '{expected}' got '{got}'"
 
 
 class _Node(Node):
@@ -69,12 +76,38 @@ def test_an_integer_for_a_double_is_stored_as_a_double(make_node):
     assert res.successful, res.reason
     p = node.get_parameter("rate")
     assert p.type_ == Parameter.Type.DOUBLE and p.value == 120.0
-    # Other types are refused, the parameter named; the value and its type are kept.
-    for bad in (Parameter("rate", Parameter.Type.STRING, "fast"), Parameter("count", Parameter.Type.DOUBLE, 2.5),
-                Parameter("rate", Parameter.Type.BOOL, True)):
+    # Other types are refused by rclpy's static type check, with the types named; the
+    # value and its type are kept.
+    for bad, expected in ((Parameter("rate", Parameter.Type.STRING, "fast"), Parameter.Type.DOUBLE),
+                          (Parameter("count", Parameter.Type.DOUBLE, 2.5), Parameter.Type.INTEGER),
+                          (Parameter("rate", Parameter.Type.BOOL, True), Parameter.Type.DOUBLE),
+                          (Parameter("edges", Parameter.Type.STRING_ARRAY, ["a"]), Parameter.Type.DOUBLE_ARRAY)):
         [res] = node.set_parameters([bad])
-        assert not res.successful and bad.name in res.reason, res.reason
+        assert not res.successful and res.reason == _wrong_type(expected, bad.type_), res.reason
     assert node.get_parameter("rate").value == 120.0 and node.get_parameter("count").type_ == Parameter.Type.INTEGER
+    # The range is checked after the conversion.
+    [res] = node.set_parameters([Parameter("rate", Parameter.Type.INTEGER, 5000)])
+    assert not res.successful and "rate" in res.reason, res.reason
+
+
+def test_the_declared_types_are_static(make_node):
+    node = make_node("-p", "rate:=150")
+    expected = {"rate": ParameterType.PARAMETER_DOUBLE, "count": ParameterType.PARAMETER_INTEGER,
+                "edges": ParameterType.PARAMETER_DOUBLE_ARRAY, "mode": ParameterType.PARAMETER_STRING,
+                "names": ParameterType.PARAMETER_STRING_ARRAY}
+    for d in node.describe_parameters(list(expected)):
+        assert (d.name, d.type, d.dynamic_typing) == (d.name, expected[d.name], False)
+    # An empty default keeps its array type (rclpy alone would read [] as a byte array).
+    [res] = node.set_parameters([Parameter("names", Parameter.Type.STRING_ARRAY, ["a", "b"])])
+    assert res.successful, res.reason
+    assert node.get_parameter("names").value == ["a", "b"]
+    # An empty array of another type is the empty array of the parameter's type.
+    [res] = node.set_parameters([Parameter("names", Parameter.Type.INTEGER_ARRAY, [])])
+    assert res.successful, res.reason
+    assert node.get_parameter("names").type_ == Parameter.Type.STRING_ARRAY
+    [res] = node.set_parameters([Parameter("names", Parameter.Type.INTEGER_ARRAY, [1])])
+    assert not res.successful and res.reason == _wrong_type(Parameter.Type.STRING_ARRAY, Parameter.Type.INTEGER_ARRAY)
+    assert node.describe_parameter("names").type == ParameterType.PARAMETER_STRING_ARRAY
 
 
 def test_a_bad_startup_value_is_refused_with_its_name(make_node):
@@ -112,7 +145,8 @@ def _value(v: ParameterValue):
 
 
 def test_a_double_stays_a_double_through_the_parameter_service(tmp_path):
-    """The controller's alpha_rate: `-p alpha_rate:=150` and an INTEGER set over DDS."""
+    """The controller's alpha_rate: `-p alpha_rate:=150` and an INTEGER set over DDS; the
+    describe_parameters service reports the static type; a string is refused."""
     log = tmp_path / "ctrl.log"
     proc = start_node(*CTRL, ["-r", "__node:=ctrl_types", "-p", "alpha_rate:=150", "-p", "use_sim_time:=false",
                               "-p", "qos_overrides./hand/torque_command.publisher.depth:=10"], log_path=log)
@@ -120,6 +154,10 @@ def test_a_double_stays_a_double_through_the_parameter_service(tmp_path):
         with probe_node("rsc_params_probe") as (node, ex):
             get = node.create_client(GetParameters, "/ctrl_types/get_parameters")
             put = node.create_client(SetParameters, "/ctrl_types/set_parameters")
+            describe = node.create_client(DescribeParameters, "/ctrl_types/describe_parameters")
+            [d] = call_service(ex, describe, DescribeParameters.Request(names=["alpha_rate"])).descriptors
+            assert (d.name, d.type, d.dynamic_typing) == ("alpha_rate", ParameterType.PARAMETER_DOUBLE, False)
+            assert d.floating_point_range and "[" in d.description  # the unit
             [v] = call_service(ex, get, GetParameters.Request(names=["alpha_rate"])).values
             assert (v.type, v.double_value) == (ParameterType.PARAMETER_DOUBLE, 150.0), log.read_text()
             as_int = ParameterMsg(name="alpha_rate",
@@ -131,12 +169,18 @@ def test_a_double_stays_a_double_through_the_parameter_service(tmp_path):
             as_str = ParameterMsg(name="alpha_rate",
                                   value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value="fast"))
             [res] = call_service(ex, put, SetParameters.Request(parameters=[as_str])).results
-            assert not res.successful and "alpha_rate" in res.reason, res.reason
+            assert not res.successful
+            assert res.reason == _wrong_type(Parameter.Type.DOUBLE, Parameter.Type.STRING), res.reason
             [v] = call_service(ex, get, GetParameters.Request(names=["alpha_rate"])).values
             assert (v.type, _value(v)) == (ParameterType.PARAMETER_DOUBLE, 300.0)
+            [d] = call_service(ex, describe, DescribeParameters.Request(names=["alpha_rate"])).descriptors
+            assert (d.type, d.dynamic_typing) == (ParameterType.PARAMETER_DOUBLE, False)
     finally:
         code = stop_process(proc)
-    assert code == 0, log.read_text()
+    text = log.read_text()
+    assert code == 0, text
+    # The node's log names the parameter that rclpy's reason does not.
+    assert "refused: parameter 'alpha_rate' is of type DOUBLE, got STRING 'fast'" in text, text
 
 
 def _run(package: str, executable: str, *ros_args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
