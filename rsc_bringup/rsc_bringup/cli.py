@@ -13,6 +13,18 @@ from importlib.metadata import EntryPoint, entry_points
 
 GROUP = "rsc.commands"
 
+#: The simulator's modules: an optional extra (requirements-sim.in), absent on a Python
+#: without a pybullet wheel unless `RSC_WITH_SIM=1 make setup` built it.
+SIMULATOR_MODULES = ("pybullet", "pybullet_data")
+NO_SIMULATOR = (
+    "needs the simulator (pybullet), which is not installed for this Python; "
+    "RSC_WITH_SIM=1 make setup builds it from source"
+)
+
+
+def _needs_simulator(exc: BaseException) -> bool:
+    return isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in SIMULATOR_MODULES
+
 
 def _commands() -> dict[str, EntryPoint]:
     return {ep.name: ep for ep in entry_points(group=GROUP)}
@@ -22,6 +34,8 @@ def _summary(ep: EntryPoint) -> str:
     try:
         doc = ep.load().__doc__ or ""
     except Exception as exc:  # noqa: BLE001 - a broken plugin must not hide the others
+        if _needs_simulator(exc):
+            return "(needs the simulator: pybullet is not installed)"
         return f"(cannot load {ep.value}: {exc})"
     return doc.strip().splitlines()[0] if doc.strip() else ""
 
@@ -53,8 +67,14 @@ def main(argv: list[str] | None = None) -> int:
     for n_words in (2, 1):
         name = ".".join(argv[:n_words])
         if len(argv) >= n_words and name in cmds:
-            func = cmds[name].load()
-            return int(func(argv[n_words:]) or 0)
+            try:
+                func = cmds[name].load()
+                return int(func(argv[n_words:]) or 0)
+            except ModuleNotFoundError as exc:
+                if not _needs_simulator(exc):
+                    raise
+                print(f"rsc {name.replace('.', ' ')}: {NO_SIMULATOR}", file=sys.stderr)
+                return 2
     group = [n for n in cmds if n.startswith(argv[0] + ".")]
     if group:
         print(f"rsc {argv[0]}: choose one of: {', '.join(sorted(g.split('.', 1)[1] for g in group))}", file=sys.stderr)
