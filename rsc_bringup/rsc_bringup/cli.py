@@ -8,7 +8,9 @@ the function's docstring is its help text.
 
 from __future__ import annotations
 
+import importlib.util
 import sys
+from collections.abc import Callable
 from importlib.metadata import EntryPoint, entry_points
 
 GROUP = "rsc.commands"
@@ -24,6 +26,18 @@ NO_SIMULATOR = (
 
 def _needs_simulator(exc: BaseException) -> bool:
     return isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] in SIMULATOR_MODULES
+
+
+def simulator_installed() -> bool:
+    """Whether pybullet can be imported (without importing it)."""
+    return importlib.util.find_spec(SIMULATOR_MODULES[0]) is not None
+
+
+def needs_simulator(func: Callable[[list[str]], int]) -> Callable[[list[str]], int]:
+    """Mark a command that runs the simulator, maybe in another process (a graph's
+    sim_bridge): without pybullet, :func:`main` says so before running it."""
+    func.needs_simulator = True  # type: ignore[attr-defined]
+    return func
 
 
 def _commands() -> dict[str, EntryPoint]:
@@ -69,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         if len(argv) >= n_words and name in cmds:
             try:
                 func = cmds[name].load()
+                if getattr(func, "needs_simulator", False) and not simulator_installed():
+                    raise ModuleNotFoundError(f"No module named {SIMULATOR_MODULES[0]!r}", name=SIMULATOR_MODULES[0])
                 return int(func(argv[n_words:]) or 0)
             except ModuleNotFoundError as exc:
                 if not _needs_simulator(exc):

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from rsc_bringup import report
+from rsc_bringup.cli import needs_simulator
 from rsc_bringup.experiment import (
     CONFIGS,
     ONLINE_SCENARIOS,
@@ -61,6 +62,7 @@ def _refused(prog: str, exc: Exception) -> int | None:
     return 2
 
 
+@needs_simulator
 @exits_on_config_error("rsc experiment")
 def experiment(argv: list[str]) -> int:
     """Run a paper experiment: controlled_trials or an online closed-loop scenario."""
@@ -146,6 +148,7 @@ DEMO_MODES = (("integrated", "internal_force", "lockstep"), ("uniform", "uniform
               ("off", "off", "lockstep"), ("integrated", "realtime", "realtime"))
 
 
+@needs_simulator
 @exits_on_config_error("rsc demo")
 def demo(argv: list[str]) -> int:
     """The main job: the asymmetric three-finger trial closed loop, internal_force vs uniform vs off, with report."""

@@ -13,6 +13,8 @@ from rsc_bringup import cli
 MODULE = '''
 """Fake commands."""
 
+from rsc_bringup.cli import needs_simulator
+
 
 def plain(argv):
     """A command that needs no simulator."""
@@ -23,6 +25,12 @@ def simulated(argv):
     """A command that imports the simulator when it runs."""
     import pybullet  # noqa: F401
 
+    return 0
+
+
+@needs_simulator
+def graph_with_sim(argv):
+    """A command whose simulator runs in another process."""
     return 0
 
 
@@ -46,6 +54,7 @@ def commands(tmp_path, monkeypatch):
         "plain": EntryPoint("plain", "rsc_fake_cmds:plain", cli.GROUP),
         "simulated": EntryPoint("simulated", "rsc_fake_cmds:simulated", cli.GROUP),
         "broken": EntryPoint("broken", "rsc_fake_cmds:broken", cli.GROUP),
+        "graph_with_sim": EntryPoint("graph_with_sim", "rsc_fake_cmds:graph_with_sim", cli.GROUP),
         "sim.at_load": EntryPoint("sim.at_load", "rsc_fake_sim_cmds:run", cli.GROUP),
     }
     monkeypatch.setattr(cli, "_commands", lambda: eps)
@@ -54,7 +63,8 @@ def commands(tmp_path, monkeypatch):
 
 def test_a_command_that_needs_the_simulator_says_so(commands, capsys):
     assert cli.main(["plain"]) == 0
-    for argv, shown in ((["simulated"], "simulated"), (["sim", "at_load", "--x"], "sim at_load")):
+    for argv, shown in ((["simulated"], "simulated"), (["sim", "at_load", "--x"], "sim at_load"),
+                        (["graph_with_sim"], "graph_with_sim")):
         assert cli.main(argv) == 2
         err = capsys.readouterr().err
         assert err == f"rsc {shown}: {cli.NO_SIMULATOR}\n"
