@@ -7,6 +7,7 @@ needs a different domain can ask for the ``ros_domain`` fixture.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from collections.abc import Iterator
 
@@ -32,3 +33,25 @@ def ros_domain() -> Iterator[int]:
                 os.environ.pop("ROS_DOMAIN_ID", None)
             else:
                 os.environ["ROS_DOMAIN_ID"] = old
+
+
+#: The simulator is an optional extra (requirements-sim.in): in the lock where pybullet has
+#: a wheel (3.11), opt-in elsewhere (3.12: RSC_WITH_SIM=1 make setup builds it).
+SIMULATOR = importlib.util.find_spec("pybullet") is not None
+NO_SIMULATOR = "needs the simulator (pybullet), not installed for this Python: RSC_WITH_SIM=1 make setup"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        "simulator: a product test whose input is simulated (pybullet); skipped where the simulator is not installed",
+    )
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if SIMULATOR:
+        return
+    skip = pytest.mark.skip(reason=NO_SIMULATOR)
+    for item in items:
+        if item.get_closest_marker("simulator") is not None:
+            item.add_marker(skip)

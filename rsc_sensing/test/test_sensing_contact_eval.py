@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from rsc_sensing.contact_eval import _transitions, main
 
@@ -18,6 +19,7 @@ def test_transition_delays_and_misses():
     assert _transitions(truth, det, rising=False) == ([2, 0], 0)
 
 
+@pytest.mark.simulator  # the simulator's ground truth
 def test_eval_contacts_on_a_short_trial(tmp_path):
     out = tmp_path / "eval.json"
     args = ["--scenarios", "tri_asym_10N", "--seeds", "0", "--duration", "0.2", "--no-make-break", "--json", str(out)]

@@ -49,6 +49,7 @@ def features_msg(f, cfg: FeatureConfig) -> PzeFeatures:
     return m
 
 
+@pytest.mark.simulator  # its input is a simulated trial
 @pytest.mark.parametrize(("kind", "order"), [("gru", "effort_first"), ("baseline", "effort_first"),
                                              ("gru", "features_first")])
 def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order, probe, tmp_path):

@@ -9,11 +9,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+pytest.importorskip("pybullet", reason="the generator runs the simulator (pybullet), not installed for this Python")
+
 from rsc_description.hand import PAD_NAMES
 from rsc_sim_bridge.scenarios import load_scenario
 from rsc_sim_bridge.sim import Simulation, run_trial
 from rsc_slip_detector import generator as gen
-from rsc_slip_detector.generator import FACTORS, FAMILIES, HELD_OUT_FAMILIES, HELD_OUT_RANGES, SPLITS, describe, draw
+from rsc_slip_detector.generator import (
+    FACTORS,
+    FAMILIES,
+    HELD_OUT_FAMILIES,
+    HELD_OUT_RANGES,
+    SPLITS,
+    describe,
+    draw,
+)
 
 SLIP = 1e-3  # [m/s] DESIGN.md slip threshold
 NEW_FAMILIES = ("tri_proximal", "quad_box", "sym2_wide_intermediate", "tri_thick_intermediate")
