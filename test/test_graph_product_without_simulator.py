@@ -57,6 +57,7 @@ def test_product_packages_need_no_simulator():
 
 RECORDER = textwrap.dedent("""
     import sys
+    import numpy as np
 
     class Block:
         def find_spec(self, name, path=None, target=None):
@@ -65,12 +66,24 @@ RECORDER = textwrap.dedent("""
 
     sys.meta_path.insert(0, Block())
     import rsc_bringup.recorder_node, rsc_sim_bridge.recording, rsc_sim_bridge.messages
+    from rsc_sim_bridge.scenarios import load_scenario
+    from rsc_bringup.viz import object_of_scenario
+    assert load_scenario("tri_asym_10N", 0).config.object.friction > 0
+    assert object_of_scenario("tri_asym_10N") is not None
+    from rsc_sim_bridge.physics import HandPhysics
+    try:
+        HandPhysics(load_scenario("tri_asym_10N", 0).config.object, np.zeros(14))
+    except ImportError as exc:
+        assert "blocked" in str(exc), exc
+    else:
+        raise AssertionError("the physics ran without pybullet")
     print("ok")
 """)
 
 
-def test_the_bag_recorder_needs_no_physics():
-    """The recorder (rsc_bringup) writes bags with rsc_sim_bridge.recording, which needs no
-    pybullet: a graph on a Python without the simulator can still record."""
+def test_the_bag_recorder_and_the_scenarios_need_no_physics():
+    """The recorder (rsc_bringup) writes bags with rsc_sim_bridge.recording, and scenarios
+    load (graph configuration, markers, metrics), without pybullet: a graph on a Python
+    without the simulator can still record; the physics itself asks for pybullet."""
     out = subprocess.run([sys.executable, "-c", RECORDER], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]

@@ -18,9 +18,24 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as pb
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, default_hand, urdf_path
+
+
+class _Pybullet:
+    """pybullet, imported at its first use (the first HandPhysics): the scenario schema
+    (ObjectSpec), the bag tools and the graph's configuration load without it, which a
+    Python without the simulator extra (requirements-sim.in) needs. The module then takes
+    this placeholder's name, so later calls go to pybullet directly."""
+
+    def __getattr__(self, name: str):
+        import pybullet
+
+        globals()["pb"] = pybullet
+        return getattr(pybullet, name)
+
+
+pb = _Pybullet()
 
 #: A pad counts as touching when its total normal force exceeds this [N].
 CONTACT_FORCE_MIN = 1e-3
