@@ -53,3 +53,36 @@ def test_product_packages_need_no_simulator():
                          timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.strip().splitlines()[-1] == "{}", out.stdout
+
+
+RECORDER = textwrap.dedent("""
+    import sys
+    import numpy as np
+
+    class Block:
+        def find_spec(self, name, path=None, target=None):
+            if name.split(".")[0] in ("pybullet", "pybullet_data"):
+                raise ImportError(f"{name} is blocked: writing bags must not need the physics")
+
+    sys.meta_path.insert(0, Block())
+    import rsc_bag.recorder_node, rsc_sim_bridge.recording, rsc_sim_bridge.messages
+    from rsc_sim_bridge.scenarios import load_scenario
+    from rsc_bringup.viz import object_of_scenario
+    assert load_scenario("tri_asym_10N", 0).config.object.friction > 0
+    assert object_of_scenario("tri_asym_10N") is not None
+    try:
+        import rsc_sim_bridge.physics
+    except ImportError as exc:
+        assert "blocked" in str(exc), exc
+    else:
+        raise AssertionError("the physics imported without pybullet")
+    print("ok")
+""")
+
+
+def test_the_bag_recorder_and_the_scenarios_need_no_physics():
+    """The recorder (rsc_bag), the simulator's recording, and scenarios (graph
+    configuration, markers, metrics) load without pybullet: a graph on a Python without the
+    simulator can still record; the physics itself asks for pybullet."""
+    out = subprocess.run([sys.executable, "-c", RECORDER], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]

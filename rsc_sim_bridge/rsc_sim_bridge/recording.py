@@ -5,13 +5,16 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rsc_bag.types import RosbagsTypes
 from rsc_bag.writer import BagWriter
 
 from rsc_description.hand import default_hand
 from rsc_sim_bridge import messages as M
-from rsc_sim_bridge.sim import StepOutput
+
+if TYPE_CHECKING:  # an annotation only: recording needs no physics (pybullet)
+    from rsc_sim_bridge.sim import StepOutput
 
 
 class SimRecorder:
