@@ -132,6 +132,7 @@ build_inputs() {
 build_hash="$( { build_inputs; sha256sum "$LOCK"; } | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$RSC_ROOT/install/.rsc-build-hash" 2>/dev/null)" != "$build_hash" ]; then
   say "building the workspace with colcon"
+  mkdir -p build  # a checkout whose venv was installed elsewhere has none yet
   mapfile -t pkgs < <(ls -d rsc_*/ | tr -d /)
   if ! colcon --log-base build/log build --merge-install --symlink-install \
         --base-paths "${pkgs[@]}" --build-base build --install-base install \
