@@ -27,3 +27,21 @@ def test_the_nodes_declare_the_cores_settings_and_do_not_restate_them():
         assert all(g in table for g in generated), core.__name__
         names = [s.name for s in table]
         assert len(names) == len(set(names)), f"{core.__name__}: a parameter is declared twice"
+
+
+def test_the_graph_runner_reads_the_same_tables_without_importing_the_nodes():
+    """rsc_bringup.graph parses a node's PARAMS (its generated part from the core's
+    dataclass) to refuse a misspelled --set before starting anything: it must find
+    exactly the names the node declares."""
+    import importlib
+
+    from rsc_bringup.graph import declared_parameters
+
+    nodes = {("rsc_controller", "internal_force_controller"): "rsc_controller.internal_force_controller_node",
+             ("rsc_sensing", "pze_stream"): "rsc_sensing.pze_stream_node",
+             ("rsc_sensing", "contact_estimator"): "rsc_sensing.contact_estimator_node",
+             ("rsc_slip_detector", "slip_detector"): "rsc_slip_detector.slip_detector_node",
+             ("rsc_grasp_model", "grasp_model"): "rsc_grasp_model.grasp_model_node"}
+    for (pkg, exe), module in nodes.items():
+        table = importlib.import_module(module).PARAMS
+        assert declared_parameters(pkg, exe) == tuple(s.name for s in table), exe

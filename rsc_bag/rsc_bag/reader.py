@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from rsc_bag.types import typestore
 
 
@@ -36,3 +38,13 @@ def read_bag_mcap(path: str | Path) -> dict[str, list[tuple[int, Any]]]:
             for _schema, channel, message, decoded in reader.iter_decoded_messages():
                 out.setdefault(channel.topic, []).append((message.log_time, decoded))
     return out
+
+
+def committed_messages(path: str | Path) -> int:
+    """Messages a bag folder holds durably, from its ``metadata.yaml`` (0 if it has none
+    yet): the writer rewrites it by a rename at each commit, so it is never half-written."""
+    meta = Path(path) / "metadata.yaml"
+    if not meta.is_file():
+        return 0
+    info = yaml.safe_load(meta.read_text(encoding="utf-8") or "{}") or {}
+    return int(info.get("rosbag2_bagfile_information", {}).get("message_count", 0))

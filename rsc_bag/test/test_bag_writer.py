@@ -8,14 +8,15 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 import yaml
 from mcap.reader import make_reader
-from rsc_bag.reader import read_bag_mcap, read_bag_rosbags
+from rsc_bag.reader import committed_messages, read_bag_mcap, read_bag_rosbags
 from rsc_bag.types import RosbagsTypes
 from rsc_bag.writer import BagWriter
+
+from rsc_common.processes import wait_for
 
 TOPICS = [("/joint_states", "sensor_msgs/msg/JointState", "sensor"), ("/slip/state", "rsc_msgs/msg/SlipState", "reliable")]
 
@@ -97,16 +98,8 @@ def test_a_killed_writer_leaves_a_readable_bag(tmp_path):
     code = KILLED_WRITER.format(test_dir=os.path.dirname(__file__), path=str(path))
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
-        meta = path / "metadata.yaml"
-        while time.monotonic() < deadline and proc.poll() is None:
-            if meta.is_file():
-                info = (yaml.safe_load(meta.read_text() or "{}") or {}).get("rosbag2_bagfile_information", {})
-                if info.get("message_count", 0) >= 500:
-                    break
-            time.sleep(0.01)  # polling a file another process writes: no event to wait on
-        else:
-            raise AssertionError(f"the writer did not commit 500 messages in 60 s: {proc.stderr.read() if proc.poll() is not None else ''}")
+        ok = wait_for(lambda: committed_messages(path) >= 500 or proc.poll() is not None, 60.0)
+        assert ok and proc.poll() is None, f"the writer did not commit 500 messages in 60 s: {proc.stderr.read()}"
     finally:
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
@@ -123,7 +116,7 @@ def test_a_killed_writer_leaves_a_readable_bag(tmp_path):
 def test_the_recorder_node_records_what_it_receives_and_closes_the_bag_on_sigint(tmp_path):
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from rsc_common.processes import start_node, stop_process, wait_for
+    from rsc_common.processes import start_node, stop_process
     from rsc_common.testing import probe_node
     from rsc_msgs.msg import SlipState
 
@@ -142,11 +135,7 @@ def test_the_recorder_node_records_what_it_receives_and_closes_the_bag_on_sigint
                 m.status_message = f"message {k}"
                 pub.publish(m)
 
-            def committed() -> int:
-                info = yaml.safe_load((path / "metadata.yaml").read_text() or "{}") or {}
-                return info.get("rosbag2_bagfile_information", {}).get("message_count", 0)
-
-            assert wait_for(lambda: committed() >= 50, 30.0, lambda: ex.spin_once(timeout_sec=0.02)), log.read_text()
+            assert wait_for(lambda: committed_messages(path) >= 50, 30.0, lambda: ex.spin_once(timeout_sec=0.02)), log.read_text()
         finally:
             rc = stop_process(proc)
     assert rc == 0, log.read_text()

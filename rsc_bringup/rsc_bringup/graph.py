@@ -216,9 +216,10 @@ def load_graph(name_or_path: str | Path) -> GraphSpec:
 def declared_parameters(package: str, executable: str) -> tuple[str, ...] | None:
     """Names of the parameters ``package/executable`` declares, or None if unknown.
 
-    Read from the ``PARAMS`` table (a literal tuple of ``ParamSpec("name", ...)``) of the
-    module its console script runs, parsed, not imported (a node module may import torch
-    or PyBullet). None when the module or the table cannot be read that way: the node
+    Read from the ``PARAMS`` table (a literal tuple of ``ParamSpec("name", ...)`` and
+    ``*specs_of(CoreConfig)``, whose names are the core dataclass's ``setting`` fields) of
+    the module its console script runs, parsed, not imported (a node module may import
+    torch or PyBullet). None when the module or the table cannot be read that way: the node
     then checks its overrides itself when it starts.
     """
     dist = package.replace("_", "-")
@@ -245,14 +246,57 @@ def declared_parameters(package: str, executable: str) -> tuple[str, ...] | None
         value = stmt.value
         if not isinstance(value, (ast.Tuple, ast.List)):
             return None
-        names = []
+        names: list[str] = []
         for el in value.elts:
+            if isinstance(el, ast.Starred):  # *specs_of(CoreConfig, ...): the core's settings
+                generated = _generated_names(tree, el.value)
+                if generated is None:
+                    return None
+                names += generated
+                continue
             if not (isinstance(el, ast.Call) and getattr(el.func, "id", None) == "ParamSpec" and el.args
                     and isinstance(el.args[0], ast.Constant) and isinstance(el.args[0].value, str)):
                 return None
             names.append(el.args[0].value)
         return tuple(names)
     return None
+
+
+def _generated_names(tree: ast.Module, call: ast.expr) -> list[str] | None:
+    """Parameter names of ``specs_of(Cls, only=..., exclude=...)`` in a node module: the
+    fields of ``Cls`` declared with ``setting(...)`` (their ``param=`` name if given), read
+    from the module that defines ``Cls`` (parsed, not imported). None if not readable."""
+    if not (isinstance(call, ast.Call) and getattr(call.func, "id", None) == "specs_of" and call.args
+            and isinstance(call.args[0], ast.Name)):
+        return None
+    cls = call.args[0].id
+    try:
+        opts = {k.arg: ast.literal_eval(k.value) for k in call.keywords}
+    except ValueError:
+        return None
+    source = next((n.module for n in tree.body if isinstance(n, ast.ImportFrom) and n.module
+                   and any(a.name == cls and a.asname is None for a in n.names)), None)
+    try:
+        spec = importlib.util.find_spec(source) if source else None
+        origin = spec.origin if spec is not None else None
+        mod = ast.parse(Path(origin).read_text(encoding="utf-8")) if origin else None
+    except (ImportError, OSError, SyntaxError, ValueError):
+        return None
+    body = next((n.body for n in (mod.body if mod else []) if isinstance(n, ast.ClassDef) and n.name == cls), None)
+    if body is None:
+        return None
+    names = []
+    for st in body:
+        if not (isinstance(st, ast.AnnAssign) and isinstance(st.target, ast.Name) and isinstance(st.value, ast.Call)
+                and getattr(st.value.func, "id", None) == "setting"):
+            continue
+        field = st.target.id
+        if field in opts.get("exclude", ()) or ("only" in opts and field not in opts["only"]):
+            continue
+        param = next((k.value.value for k in st.value.keywords if k.arg == "param" and isinstance(k.value, ast.Constant)),
+                     None)
+        names.append(param or field)
+    return names
 
 
 def check_parameters(graph: GraphSpec) -> None:

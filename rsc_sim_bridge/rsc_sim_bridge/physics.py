@@ -1,8 +1,9 @@
 """PyBullet world of the RSC bench: the gripper (fixed palm), one grasped object, the
 traction slide and the fixture that holds the object while the grasp closes.
 
-ROS-free. Every pybullet call passes ``physicsClientId`` (one client per instance), so
-several simulations can live in one process. Units: SI (m, kg, s, N, N m, rad).
+ROS-free. Each instance talks to its own physics server through one
+``pybullet_utils.bullet_client.BulletClient`` (which passes ``physicsClientId`` to every
+call), so several simulations can live in one process. Units: SI (m, kg, s, N, N m, rad).
 
 World frame = palm frame: the palm is fixed at the origin with identity orientation, so
 world positions compare directly with palm-frame contact estimates.
@@ -18,6 +19,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pybullet as pb
+from pybullet_utils.bullet_client import BulletClient
 from scipy.spatial.transform import Rotation
 
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, HandSpec, default_hand, urdf_path
@@ -88,34 +90,31 @@ class HandPhysics:
         self.hand = hand or default_hand()
         self.obj = obj
         self.dt = float(time_step)
-        self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
-        if self.cid < 0:
+        self.p: BulletClient | None = BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
+        if self.p._client < 0:
             raise RuntimeError("pybullet connection failed")
-        c = self.cid
-        pb.resetSimulation(physicsClientId=c)
-        pb.setPhysicsEngineParameter(
+        self.p.resetSimulation()
+        self.p.setPhysicsEngineParameter(
             fixedTimeStep=self.dt,
             numSolverIterations=int(solver_iterations),
             numSubSteps=0,
             deterministicOverlappingPairs=1,
             enableConeFriction=1,
-            physicsClientId=c,
         )
-        pb.setGravity(*map(float, gravity), physicsClientId=c)
+        self.p.setGravity(*map(float, gravity))
         # Fixed links (pad frames, the bases of fingers 2 and 4) are merged into their
         # parents: half the multibody cost per step. Pad frames are recomputed from the
         # phalanx frames (HandSpec.pad_origin / pad_rotation).
         with _quiet_stdout():
-            self.body = pb.loadURDF(
+            self.body = self.p.loadURDF(
                 str(urdf_path()),
                 useFixedBase=True,
                 flags=pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_MERGE_FIXED_LINKS,
-                physicsClientId=c,
             )
         by_name: dict[str, int] = {}
         link_by_name: dict[str, int] = {}
-        for j in range(pb.getNumJoints(self.body, physicsClientId=c)):
-            info = pb.getJointInfo(self.body, j, physicsClientId=c)
+        for j in range(self.p.getNumJoints(self.body)):
+            info = self.p.getJointInfo(self.body, j)
             by_name[info[JI_JOINT_NAME].decode()] = j
             link_by_name[info[JI_LINK_NAME].decode()] = j
         self.joint_index = [by_name[n] for n in JOINT_NAMES]
@@ -128,8 +127,8 @@ class HandPhysics:
         # PyBullet's explicit joint damping is unstable at 1 kHz on the 20 g distal
         # phalanx (kd dt / I ~ 5); joint friction is modelled instead by the velocity
         # motors (an implicit, force-capped constraint = Coulomb friction).
-        for j in range(-1, pb.getNumJoints(self.body, physicsClientId=c)):
-            pb.changeDynamics(
+        for j in range(-1, self.p.getNumJoints(self.body)):
+            self.p.changeDynamics(
                 self.body,
                 j,
                 jointDamping=0.0,
@@ -138,17 +137,15 @@ class HandPhysics:
                 lateralFriction=1.0,
                 spinningFriction=0.0,
                 rollingFriction=0.0,
-                physicsClientId=c,
             )
         for k, j in enumerate(self.joint_index):
-            pb.resetJointState(self.body, j, float(q0[k]), 0.0, physicsClientId=c)
-        pb.setJointMotorControlArray(
+            self.p.resetJointState(self.body, j, float(q0[k]), 0.0)
+        self.p.setJointMotorControlArray(
             self.body,
             self.joint_index,
             pb.VELOCITY_CONTROL,
             targetVelocities=[0.0] * len(JOINT_NAMES),
             forces=[self.hand.joint_friction] * len(JOINT_NAMES),
-            physicsClientId=c,
         )
         self.tau_min, self.tau_max = self.hand.torque_limits()
         # Pad frame in its phalanx link frame (fixed): p_link = R_lp p_pad + o_lp.
@@ -156,35 +153,32 @@ class HandPhysics:
         self.pad_origin_in_link = np.array([self.hand.pad_origin(_phalanx(n)) for n in PAD_NAMES])
         # Object.
         if obj.shape == "cylinder":
-            col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=obj.radius, height=obj.length, physicsClientId=c)
+            col = self.p.createCollisionShape(pb.GEOM_CYLINDER, radius=obj.radius, height=obj.length)
             vis = -1
             if gui:
-                vis = pb.createVisualShape(
+                vis = self.p.createVisualShape(
                     pb.GEOM_CYLINDER,
                     radius=obj.radius,
                     length=obj.length,
                     rgbaColor=[0.3, 0.6, 0.9, 1],
-                    physicsClientId=c,
                 )
         else:
             half = [0.5 * s for s in obj.size]
-            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            col = self.p.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
             vis = -1
             if gui:
-                vis = pb.createVisualShape(
-                    pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.3, 0.6, 0.9, 1], physicsClientId=c
-                )
-        self.object = pb.createMultiBody(
+                vis = self.p.createVisualShape(
+                    pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.3, 0.6, 0.9, 1])
+        self.object = self.p.createMultiBody(
             baseMass=obj.mass,
             baseCollisionShapeIndex=col,
             baseVisualShapeIndex=vis,
             basePosition=list(obj.position),
             baseOrientation=list(obj.orientation()),
-            physicsClientId=c,
         )
         # Pybullet combines friction as the product of both bodies' coefficients; the
         # hand's are 1, so the object's value is the pad-object Coulomb coefficient.
-        pb.changeDynamics(
+        self.p.changeDynamics(
             self.object,
             -1,
             lateralFriction=obj.friction,
@@ -193,7 +187,6 @@ class HandPhysics:
             linearDamping=0.0,
             angularDamping=0.0,
             localInertiaDiagonal=list(obj.inertia()),
-            physicsClientId=c,
         )
         # Per-pad friction factors: the pad-object coefficient is object.friction x factor.
         self.pad_friction = np.ones(len(PAD_NAMES)) if pad_friction is None else np.asarray(pad_friction, dtype=float)
@@ -201,17 +194,16 @@ class HandPhysics:
             raise ValueError(f"pad_friction must be 12 non-negative factors, got {self.pad_friction.tolist()}")
         for k, link in enumerate(self.pad_link):
             if self.pad_friction[k] != 1.0:
-                pb.changeDynamics(self.body, link, lateralFriction=float(self.pad_friction[k]), physicsClientId=c)
+                self.p.changeDynamics(self.body, link, lateralFriction=float(self.pad_friction[k]))
         self.fixture: int | None = None
         self._tau = np.zeros(len(JOINT_NAMES))
 
     # ----------------------------------------------------------------- fixture, bench
     def hold_object(self, max_force: float) -> None:
         """Fix the object to the world at its current pose with a force-capped constraint."""
-        c = self.cid
         if self.fixture is None:
-            pos, orn = pb.getBasePositionAndOrientation(self.object, physicsClientId=c)
-            self.fixture = pb.createConstraint(
+            pos, orn = self.p.getBasePositionAndOrientation(self.object)
+            self.fixture = self.p.createConstraint(
                 self.object,
                 -1,
                 -1,
@@ -221,43 +213,40 @@ class HandPhysics:
                 [0, 0, 0],
                 pos,
                 childFrameOrientation=orn,
-                physicsClientId=c,
             )
-        pb.changeConstraint(self.fixture, maxForce=float(max_force), physicsClientId=c)
+        self.p.changeConstraint(self.fixture, maxForce=float(max_force))
 
     def release_object(self) -> None:
         if self.fixture is not None:
-            pb.removeConstraint(self.fixture, physicsClientId=self.cid)
+            self.p.removeConstraint(self.fixture)
             self.fixture = None
 
     def apply_object_force(self, force: np.ndarray) -> None:
         """External force [N] (world frame) at the object's centre for the next step."""
-        pos, _ = pb.getBasePositionAndOrientation(self.object, physicsClientId=self.cid)
-        pb.applyExternalForce(self.object, -1, [float(f) for f in force], pos, pb.WORLD_FRAME, physicsClientId=self.cid)
+        pos, _ = self.p.getBasePositionAndOrientation(self.object)
+        self.p.applyExternalForce(self.object, -1, [float(f) for f in force], pos, pb.WORLD_FRAME)
 
     # ------------------------------------------------------------------ stepping
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques [N m] (clamped to the URDF limits) and advance one step."""
         tau = np.clip(np.asarray(tau, dtype=float), self.tau_min, self.tau_max)
         self._tau = tau
-        pb.setJointMotorControlArray(
-            self.body, self.joint_index, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=self.cid
-        )
-        pb.stepSimulation(physicsClientId=self.cid)
+        self.p.setJointMotorControlArray(
+            self.body, self.joint_index, pb.TORQUE_CONTROL, forces=tau.tolist())
+        self.p.stepSimulation()
 
     @property
     def applied_torque(self) -> np.ndarray:
         return self._tau.copy()
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
-        js = pb.getJointStates(self.body, self.joint_index, physicsClientId=self.cid)
+        js = self.p.getJointStates(self.body, self.joint_index)
         return np.array([s[JS_POSITION] for s in js]), np.array([s[JS_VELOCITY] for s in js])
 
     def link_frames(self, links: list[int], velocity: bool = False) -> list[tuple]:
         """pybullet link states (fields ``LS_*``: URDF frame pose, COM position, velocities)."""
-        return pb.getLinkStates(
-            self.body, links, computeLinkVelocity=int(velocity), computeForwardKinematics=1, physicsClientId=self.cid
-        )
+        return self.p.getLinkStates(
+            self.body, links, computeLinkVelocity=int(velocity), computeForwardKinematics=1)
 
     def joint_frames(self) -> tuple[np.ndarray, np.ndarray]:
         """World origin (14, 3) [m] and unit axis (14, 3) of every actuated joint."""
@@ -278,12 +267,11 @@ class HandPhysics:
         return oo, ro
 
     def read(self) -> PhysicsState:
-        c = self.cid
         q, qd = self.joint_state()
-        pos, orn = pb.getBasePositionAndOrientation(self.object, physicsClientId=c)
-        lin, ang = pb.getBaseVelocity(self.object, physicsClientId=c)
+        pos, orn = self.p.getBasePositionAndOrientation(self.object)
+        lin, ang = self.p.getBaseVelocity(self.object)
         pos, lin, ang = np.array(pos), np.array(lin), np.array(ang)
-        pts = pb.getContactPoints(bodyA=self.body, bodyB=self.object, physicsClientId=c)
+        pts = self.p.getContactPoints(bodyA=self.body, bodyB=self.object)
         groups: dict[int, list[tuple]] = {}
         other = 0.0
         for cp in pts:
@@ -353,10 +341,10 @@ class HandPhysics:
         return PhysicsState(q, qd, pos, np.array(orn), lin, ang, contacts, float(other))
 
     def close(self) -> None:
-        if self.cid >= 0:
+        if self.p is not None:
             with contextlib.suppress(pb.error):
-                pb.disconnect(physicsClientId=self.cid)
-            self.cid = -1
+                self.p.disconnect()
+            self.p = None
 
     def __del__(self) -> None:
         with contextlib.suppress(Exception):  # interpreter shutdown

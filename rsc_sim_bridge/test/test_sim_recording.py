@@ -10,7 +10,7 @@ import sys
 
 import numpy as np
 import yaml
-from rsc_bag.reader import read_bag_mcap, read_bag_rosbags
+from rsc_bag.reader import committed_messages, read_bag_mcap, read_bag_rosbags
 
 from rsc_common.processes import wait_for
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
@@ -66,14 +66,7 @@ def test_sim_bag_of_a_killed_run_is_readable(tmp_path):
     )
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        meta = bag / "metadata.yaml"
-
-        def committed() -> int:
-            # metadata.yaml is replaced by a rename at each commit: never read half-written.
-            info = (yaml.safe_load(meta.read_text() or "{}") or {}) if meta.is_file() else {}
-            return info.get("rosbag2_bagfile_information", {}).get("message_count", 0)
-
-        assert wait_for(lambda: committed() >= 2000, 60.0), "the recording run did not commit two chunks in 60 s"
+        assert wait_for(lambda: committed_messages(bag) >= 2000, 60.0), "the recording run did not commit two chunks in 60 s"
     finally:
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
