@@ -1,12 +1,19 @@
-"""Conversions between ROS messages and numpy / float seconds."""
+"""Conversions between ROS messages and numpy / float seconds.
+
+ROS-free to import: a stamp is anything with ``sec`` and ``nanosec`` (a rclpy message, an
+mcap- or rosbags-decoded one); only :func:`sec_to_stamp` builds a ``builtin_interfaces``
+message, and imports it then."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-from builtin_interfaces.msg import Time
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
 
 #: Range of ``builtin_interfaces/Time.sec`` (int32) and ``nanosec`` (uint32) on the wire.
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
@@ -42,6 +49,8 @@ def sec_to_stamp(t: float) -> Time:
     sec, nanosec = divmod(ns, NSEC_PER_SEC)
     if sec > INT32_MAX:
         raise ValueError(f"time must be < 2^31 s (int32 seconds of builtin_interfaces/Time), got {t!r} s")
+    from builtin_interfaces.msg import Time
+
     return Time(sec=sec, nanosec=nanosec)
 
 

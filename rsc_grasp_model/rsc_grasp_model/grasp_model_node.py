@@ -187,7 +187,7 @@ class GraspModelNode(Node):
         assert checked is not None
         q = checked["position"]
         st = msg.header.stamp
-        if self._q_by_stamp.put(st.sec + st.nanosec * 1e-9, q) or not len(self._q_by_stamp):
+        if self._q_by_stamp.put(stamp_to_sec(st), q) or not len(self._q_by_stamp):
             self.q = q
 
     def take_joints(self, stamp: float | None = None) -> None:
@@ -255,7 +255,7 @@ class GraspModelNode(Node):
                               pos[i].tolist())
                 self._warn("invalid_contact_position", f"contact set refused: {why}")
                 return self.modeler.refuse(f"contact {i} is off the hand: {why}")
-        self.take_joints(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        self.take_joints(stamp_to_sec(msg.header.stamp))
         # Two separated blobs on one pad are two contacts of the same link (the contact
         # estimator reports them so); coincident ones are refused by min_separation.
         try:

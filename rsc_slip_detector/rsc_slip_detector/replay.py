@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rsc_common.conversions import stamp_to_sec
 from rsc_description.hand import default_hand
 from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
 from rsc_slip_detector.metrics import SCORE_START, aggregate, intervals, score_trial
@@ -87,7 +88,7 @@ def read_bag(bag: str | Path) -> BagData:
                 kind = _topic_kind(channel.topic)
                 if kind is None:
                     continue
-                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                stamp = stamp_to_sec(msg.header.stamp)
                 if kind == "bench":
                     tt.append(stamp)
                     ts.append(bool(msg.slipping))
@@ -104,7 +105,7 @@ def read_bag(bag: str | Path) -> BagData:
 
 
 def _chunk_arrays(msg) -> tuple[int, np.ndarray, int, float, float]:
-    t0 = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    t0 = stamp_to_sec(msg.header.stamp)
     return int(msg.first_sample_index), np.asarray(msg.data, dtype=np.float32), int(msg.num_channels), t0, float(msg.sample_rate)
 
 

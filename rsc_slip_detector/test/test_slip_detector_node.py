@@ -11,7 +11,7 @@ import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from rsc_common.conversions import sec_to_stamp
+from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.processes import start_node, stop_process, wait_for
 from rsc_common.testing import probe_node
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
@@ -44,7 +44,7 @@ def bag_trial(path: Path) -> Trial:
     order = [list(joints[0][1].name).index(n) for n in JOINT_NAMES]
     effort = np.array([[m.effort[i] for i in order] for _t, m in joints])
     effort_t = np.array([t for t, _m in joints])
-    t0 = chunks[0].header.stamp.sec + chunks[0].header.stamp.nanosec * 1e-9
+    t0 = stamp_to_sec(chunks[0].header.stamp)
     return Trial(pze=pze, pze_t0=t0, sample_rate=float(chunks[0].sample_rate), effort_t=effort_t, effort=effort,
                  truth_t=effort_t[:1], slip_speed=np.zeros((1, c)), first_sample_index=int(chunks[0].first_sample_index))
 
