@@ -36,6 +36,7 @@ KEYS = {
     # pip only (no rosdep key): the names requirements.in installs
     "pybullet": "pybullet",
     "pybullet_data": "pybullet",
+    "pybullet_utils": "pybullet",
     "mcap": "mcap",
     "mcap_ros2": "mcap-ros2-support",
     "rosbags": "rosbags",
