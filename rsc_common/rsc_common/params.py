@@ -85,15 +85,15 @@ class ParamSpec:
 
     @property
     def ros_type(self) -> int:
-        if isinstance(self.default, (list, tuple)):
-            elem = self.list_type or (type(self.default[0]) if self.default else float)
+        elem, is_array = kind_of(self.default, self.list_type)
+        if is_array:
             return {
                 bool: ParameterType.PARAMETER_BOOL_ARRAY,
                 int: ParameterType.PARAMETER_INTEGER_ARRAY,
                 float: ParameterType.PARAMETER_DOUBLE_ARRAY,
                 str: ParameterType.PARAMETER_STRING_ARRAY,
             }[elem]
-        return _TYPES[type(self.default)]
+        return _TYPES[elem]
 
     def descriptor(self) -> ParameterDescriptor:
         text = self.description

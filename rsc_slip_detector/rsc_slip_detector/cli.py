@@ -5,17 +5,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from rsc_common.errors import exits_on_config_error, report
-
-
-def _root() -> Path:
-    return Path(os.environ.get("RSC_ROOT", Path.cwd()))
 
 
 def write_json(path: str | None, data: dict) -> None:
