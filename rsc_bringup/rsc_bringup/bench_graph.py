@@ -222,10 +222,10 @@ def expected_features(samples: int) -> int:
 _TICK = os.sysconf("SC_CLK_TCK")
 
 
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a process [s] (NaN if it is gone)."""
+def cpu_seconds(pid: int, main_thread: bool = False) -> float:
+    """utime + stime of a process [s], or of its main thread only (NaN if it is gone)."""
     try:
-        text = Path(f"/proc/{pid}/stat").read_text()
+        text = Path(f"/proc/{pid}/task/{pid}/stat" if main_thread else f"/proc/{pid}/stat").read_text()
     except OSError:
         return float("nan")
     fields = text[text.rfind(")") + 2:].split()
@@ -563,8 +563,10 @@ def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, in
                    expected: dict[str, int]) -> dict[str, Any]:
     me = os.getpid()
     cpu0 = {n: cpu_seconds(p) for n, p in pids.items()} | {"player": cpu_seconds(me)}
+    main0 = {n: cpu_seconds(p, main_thread=True) for n, p in pids.items()}
     sent_ns, pace = play(rec, probe.pubs, rate)
     cpu1 = {n: cpu_seconds(p) for n, p in pids.items()} | {"player": cpu_seconds(me)}
+    main1 = {n: cpu_seconds(p, main_thread=True) for n, p in pids.items()}
     _drain(spin, probe, rec, expected)
     out = dict(pace)
     out.update(analyse(rec, sent_ns, probe.got))
@@ -572,6 +574,9 @@ def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, in
     out["cpu_s"] = cpu
     wall = pace["play_wall_s"]
     out["cpu_percent"] = {n: round(100.0 * v / wall, 1) if wall > 0 else float("nan") for n, v in cpu.items()}
+    # The spinning thread (callbacks, message conversion); the rest is the middleware's threads.
+    out["cpu_main_thread_percent"] = {n: round(100.0 * (main1[n] - main0[n]) / wall, 1) if wall > 0 else float("nan")
+                                      for n in main0}
     return out
 
 

@@ -18,7 +18,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from rsc_bringup.graph import GraphSpec, NodeSpec
-from rsc_common.node_runtime import spin, start_rclpy, stop_signals_held
+from rsc_common.node_runtime import profiled, spin, start_rclpy, stop_signals_held
 from rsc_common.params import ParameterRefused
 
 
@@ -70,7 +70,8 @@ def run_composed(graph: GraphSpec, work_dir: Path) -> int:
                     )
         for n in nodes:
             executor.add_node(n)
-        spin(executor, nodes)
+        with profiled("composed"):
+            spin(executor, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

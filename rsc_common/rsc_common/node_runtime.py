@@ -7,6 +7,7 @@ import signal
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -31,6 +32,34 @@ REFUSED = "[rsc] refused to start"
 def report_config_error(exc: BaseException) -> int:
     """Print ``[rsc] refused to start: <message>`` as one line on stderr; return 2."""
     return report(REFUSED, exc)
+
+
+#: Environment switch: ``RSC_PROFILE=DIR`` profiles the spin of every node started by
+#: :func:`run_node` (or the composed runner) with cProfile, written to ``DIR/NODE.prof``
+#: when it stops (``python -m pstats`` reads it), on the CPU time of the spinning thread
+#: (the middleware's own threads are not in it). Costs ~2x in speed: for finding where the
+#: time goes, not for figures.
+PROFILE_ENV = "RSC_PROFILE"
+
+
+@contextmanager
+def profiled(name: str) -> Iterator[None]:
+    """cProfile the block when ``RSC_PROFILE`` names a folder (see :data:`PROFILE_ENV`)."""
+    where = os.environ.get(PROFILE_ENV)
+    if not where:
+        yield
+        return
+    import cProfile
+    import time
+
+    prof = cProfile.Profile(time.thread_time)  # CPU time of the spinning thread, not wall time
+    prof.enable()
+    try:
+        yield
+    finally:
+        prof.disable()
+        Path(where).mkdir(parents=True, exist_ok=True)
+        prof.dump_stats(str(Path(where) / f"{name}.prof"))
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
@@ -60,7 +89,8 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         if refused is not None:
             return report_config_error(refused)
         executor.add_node(node)
-        spin(executor, [node])
+        with profiled(node.get_name()):
+            spin(executor, [node])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:

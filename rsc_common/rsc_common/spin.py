@@ -1,25 +1,33 @@
-"""Spin nodes with their subscriptions on a lean fast path, everything else on the executor.
+"""Spin nodes with their subscriptions and timers on a lean fast path, the rest on the executor.
 
 rclpy's ``SingleThreadedExecutor`` rebuilds its wait set, and wraps every callback in a
 task, a generator and a context stack, at every wake-up: measured here, ~300 us of one
 core per message on a trivial subscription (``./rsc bench spin``), 3-4x the cost of the
-message itself. The sensing nodes take 1-2 thousand messages a second each, so that
-overhead alone was about half of the graph's CPU at x1 real time (issue 11).
+message itself, and ~1 ms per timer callback handed to ``spin_once``. The sensing nodes
+take 1-2 thousand messages a second each, so that overhead alone was about half of the
+graph's CPU at x1 real time (issue 11).
 
 :class:`FastSpin` waits on one rcl wait set that holds every subscription, timer,
 service, client and guard condition of its nodes, plus the executor's signal and wake
-guard conditions (so SIGINT and ``rclpy.shutdown()`` end a wait at once). A ready
-subscription is served here: one message taken (:func:`~rsc_common.subscriptions.take_pending`,
-the executor's own call) and handed to its callback, one per ready subscription per wait,
-as the executor does. Anything else
-that is ready (a timer, a service request, a client's answer, a guard condition) is
-handed to the executor's ``spin_once``, which serves it exactly as it always has, timers
-first. Waitables (QoS event handlers) are not in the lean wait set; the executor looks at
-them at least every ``catch_all`` seconds.
+guard conditions (so SIGINT and ``rclpy.shutdown()`` end a wait at once). The entity
+lists and the wait set are built once and kept (their handles held in use, so none is
+destroyed under the wait set) until the executor's wake guard condition fires, which
+rclpy's ``Node`` triggers whenever it creates or destroys an entity, or the catch-all
+period passes.
+
+- A ready subscription is served here: one message taken
+  (:func:`~rsc_common.subscriptions.take_pending`, the executor's own call) and handed to
+  its callback, one per ready subscription per wait, as the executor does.
+- A ready timer is called here (``call_timer`` then its callback, as the executor's
+  ``_take_timer`` does), before the subscriptions, as the executor orders them.
+- Anything else that is ready (a service request, a client's answer, a node's guard
+  condition) is handed to the executor's ``spin_once``, which serves it exactly as it
+  always has. Waitables (QoS event handlers) are not in the lean wait set; the executor
+  looks at them at least every ``catch_all`` seconds.
 
 What stays with the executor: subscriptions in a :class:`~rsc_common.subscriptions.Polled`
-group (taken on demand, never served) and subscriptions with coroutine callbacks.
-Callback exceptions propagate, as from ``Executor.spin``.
+group (taken on demand, never served), and subscriptions and timers with coroutine
+callbacks. Callback exceptions propagate, as from ``Executor.spin``.
 """
 
 from __future__ import annotations
@@ -61,7 +69,7 @@ def _fast(sub: Subscription) -> bool:
 
 
 class FastSpin:
-    """Spin ``nodes`` (already added to ``executor``) with the subscription fast path."""
+    """Spin ``nodes`` (already added to ``executor``) with the subscription and timer fast path."""
 
     def __init__(self, executor: Executor, nodes: Sequence[Node], catch_all: float = CATCH_ALL_S,
                  stop: Callable[[], bool] | None = None) -> None:
@@ -72,12 +80,17 @@ class FastSpin:
         self.catch_all = catch_all
         self.context = executor.context
         self._next_catch_all = time.monotonic() + catch_all
-        #: Messages served on the fast path, and executor passes (for tests and benchmarks).
+        #: Messages served and timers called on the fast path, executor passes, wait-set
+        #: builds (for tests and benchmarks).
         self.served = 0
+        self.timers_called = 0
         self.delegated = 0
+        self.builds = 0
         # The executor's SIGINT and wake guard conditions, so a stop ends a wait at once.
         self._executor_guards = [g for g in (getattr(executor, "_sigint_gc", None), getattr(executor, "_guard", None))
                                  if g is not None]
+        self._in_use: ExitStack | None = None
+        self._ws: Any = None
 
     def _entities(self) -> dict[str, list[Any]]:
         """Every entity of the lean wait set, by the wait set's name for its kind."""
@@ -91,48 +104,99 @@ class FastSpin:
             out["guard_condition"].extend(node.guards)
         return out
 
+    def _release(self) -> None:
+        """Let go of the held handles (a destroy requested meanwhile happens now)."""
+        if self._in_use is not None:
+            self._in_use.close()
+        self._in_use, self._ws = None, None
+
+    def _build(self) -> None:
+        self._release()
+        self._in_use = ExitStack()
+        live = {kind: [e for e in es if _enter(self._in_use, e)] for kind, es in self._entities().items()}
+        self._live = live
+        self._ws = _rclpy.WaitSet(*(len(live[k]) for k in _WAIT_SET_ORDER), 0, self.context.handle)
+        self._adds = [(getattr(self._ws, f"add_{kind}"), [e.handle for e in es]) for kind, es in live.items()]
+        self._subs = [(s.handle.pointer, s) for s in live["subscription"]]
+        self._timers = [(t.handle.pointer, t, inspect.iscoroutinefunction(t.callback)) for t in live["timer"]]
+        self._node_guards = {g.handle.pointer for g in live["guard_condition"][len(self._executor_guards):]}
+        self._wake_guards = {g.handle.pointer for g in self._executor_guards}
+        self.builds += 1
+
+    def close(self) -> None:
+        """Release the wait set and the handles it held (also done when :meth:`spin` ends)."""
+        self._release()
+
     def spin_once(self, timeout_sec: float | None = None) -> None:
         """Wait up to ``timeout_sec`` (None: until something is ready) and serve what is."""
         if not self.context.ok():
+            self._release()
             raise ExternalShutdownException()
         now = time.monotonic()
         if now >= self._next_catch_all:
             self._next_catch_all = now + self.catch_all
+            self._release()  # rebuilt below: entities the wake guard did not announce
             self.delegated += 1
             self.executor.spin_once(timeout_sec=0)
             now = time.monotonic()
         wait_s = self._next_catch_all - now
         if timeout_sec is not None:
             wait_s = min(wait_s, timeout_sec)
-        with ExitStack() as in_use:  # no entity is destroyed while the wait set holds it
-            live = {kind: [e for e in es if _enter(in_use, e)] for kind, es in self._entities().items()}
-            try:
-                ws = _rclpy.WaitSet(*(len(live[k]) for k in _WAIT_SET_ORDER), 0, self.context.handle)
-                ws.clear_entities()
-                for kind, es in live.items():
-                    add = getattr(ws, f"add_{kind}")
-                    for e in es:
-                        add(e.handle)
-                ws.wait(max(0, int(wait_s * 1e9)))
-            except _rclpy.RCLError:
-                if not self.context.ok():  # shut down (a stop signal) since the check above
-                    raise ExternalShutdownException() from None
-                raise
-            ready = {kind: set(ws.get_ready_entities(kind)) for kind in live}
+        if self._ws is None:
+            self._build()
+        ws = self._ws
+        try:
+            ws.clear_entities()
+            for add, handles in self._adds:
+                for h in handles:
+                    add(h)
+            ws.wait(max(0, int(wait_s * 1e9)))
+        except _rclpy.RCLError:
+            self._release()
+            if not self.context.ok():  # shut down (a stop signal) since the check above
+                raise ExternalShutdownException() from None
+            raise
+        guards = set(ws.get_ready_entities("guard_condition"))
+        timers = ws.get_ready_entities("timer")
+        subs = ws.get_ready_entities("subscription")
+        others = ws.get_ready_entities("service") or ws.get_ready_entities("client") or guards & self._node_guards
+        if guards & self._wake_guards:
+            self._release()  # an entity was created or destroyed: rebuild at the next wait
         if not self.context.ok():
+            self._release()
             raise ExternalShutdownException()
         if self.stop():
             return
-        node_guards = {g.handle.pointer for g in live["guard_condition"][len(self._executor_guards):]}
-        if ready["timer"] or ready["service"] or ready["client"] or ready["guard_condition"] & node_guards:
+        if timers:
+            ready = set(timers)
+            for ptr, tmr, coro in self._timers:
+                if ptr in ready:
+                    if coro:
+                        others = True
+                        continue
+                    try:
+                        with tmr.handle:
+                            if not tmr.handle.is_timer_ready():  # a timer cancelled since the wait
+                                continue
+                            tmr.handle.call_timer()
+                    except InvalidHandle:
+                        continue
+                    self.timers_called += 1
+                    tmr.callback()
+        if others:
             self.delegated += 1
             self.executor.spin_once(timeout_sec=0)
-        for sub in live["subscription"]:
-            if sub.handle.pointer in ready["subscription"]:
-                self.served += take_pending(sub, limit=1)
+        if subs:
+            ready = set(subs)
+            for ptr, sub in self._subs:
+                if ptr in ready:
+                    self.served += take_pending(sub, limit=1)
 
     def spin(self) -> None:
         """Serve until ``stop()`` says so (return), rclpy shuts down
         (ExternalShutdownException) or a KeyboardInterrupt arrives."""
-        while not self.stop():
-            self.spin_once(None)
+        try:
+            while not self.stop():
+                self.spin_once(None)
+        finally:
+            self._release()

@@ -53,7 +53,37 @@ def test_subscriptions_are_served_on_the_fast_path_and_timers_services_by_the_ex
     assert got == list(range(20)), "messages lost or reordered"
     assert future.result().values[0].integer_value == 42
     assert fast.served > 0, "the subscription was never served on the fast path"
-    assert fast.delegated >= 3, "timers and the service went nowhere"
+    assert fast.timers_called >= 3, "the timer was not called on the fast path"
+    assert fast.delegated >= 1, "the service request never went to the executor"
+
+
+def test_entities_created_or_destroyed_while_spinning_are_picked_up(ctx):
+    """The wait set is kept between waits; creating or destroying an entity (which
+    rclpy announces on the executor's wake guard condition) rebuilds it."""
+    node = Node("fast_spin_changes", context=ctx)
+    pub = node.create_publisher(Int32, "changes", 100)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    fast = FastSpin(ex, [node], catch_all=60.0)  # no periodic rebuild: only the guard
+    fast.spin_once(0)
+    builds = fast.builds
+    first: list[int] = []
+    sub = node.create_subscription(Int32, "changes", lambda m: first.append(m.data), 100)
+    _spin_until(fast, lambda: pub.get_subscription_count() == 1)
+    pub.publish(Int32(data=1))
+    _spin_until(fast, lambda: first == [1])
+    assert fast.builds > builds, "a subscription created while spinning was served without a rebuild?"
+    ticks: list[int] = []
+    node.create_timer(0.005, lambda: ticks.append(1))
+    _spin_until(fast, lambda: len(ticks) >= 2)
+    node.destroy_subscription(sub)
+    second: list[int] = []
+    node.create_subscription(Int32, "changes", lambda m: second.append(m.data), 100)
+    _spin_until(fast, lambda: pub.get_subscription_count() == 1)
+    pub.publish(Int32(data=2))
+    _spin_until(fast, lambda: second == [2])
+    assert first == [1], "the destroyed subscription was still served"
+    fast.close()
 
 
 def test_polled_subscriptions_are_left_for_take_all(ctx):

@@ -1,4 +1,4 @@
-"""The history-aware GRU slip detector (torch, CPU, one thread) and its model file.
+"""The history-aware GRU slip detector and its model file (trained with torch, stepped in numpy).
 
 Input of one step (one feature frame), in this order:
 ``log_energy`` (C x B, row-major) | joint effort (J) [N m] | effort change since the
@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy.special import expit
 from torch import nn
 
 from rsc_description.paths import shipped_path
@@ -154,22 +155,13 @@ class GruSlipDetector(StreamingDetector):
         self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
         # Pad loads fed when no PzR frame is paired: their training mean, and "not paired".
         self._load_at = n_le + 2 * len(self.joint_names)
-        self._neutral_load = net.in_mean[self._load_at :].clone()
+        self._neutral_load = net.in_mean[self._load_at :].numpy().astype(np.float32)
         if self.uses_load:
             self._neutral_load[-1] = 0.0
-        self._x = torch.zeros(1, net.gru.input_size)
-        # One GRUCell per layer sharing the GRU's weights: the same recurrence as
-        # nn.GRU, one step at a time, at a fraction of nn.GRU's per-call overhead.
-        self._cells: list[nn.GRUCell] = []
-        g = net.gru
-        for k in range(g.num_layers):
-            cell = nn.GRUCell(g.input_size if k == 0 else g.hidden_size, g.hidden_size)
-            cell.weight_ih = getattr(g, f"weight_ih_l{k}")
-            cell.weight_hh = getattr(g, f"weight_hh_l{k}")
-            cell.bias_ih = getattr(g, f"bias_ih_l{k}")
-            cell.bias_hh = getattr(g, f"bias_hh_l{k}")
-            self._cells.append(cell.eval())
-        self._h: list[torch.Tensor] | None = None
+        self._step = NumpyGRUStep(net)
+        self._x = np.zeros(net.gru.input_size, np.float32)
+        self._in_mean = self._step.in_mean
+        self._h: list[np.ndarray] | None = None
 
     @classmethod
     def load(
@@ -231,7 +223,6 @@ class GruSlipDetector(StreamingDetector):
     def _reset_model(self) -> None:
         self._h = None
 
-    @torch.inference_mode()
     def _probabilities(
         self,
         log_energy: np.ndarray,
@@ -242,34 +233,74 @@ class GruSlipDetector(StreamingDetector):
     ) -> np.ndarray:
         fcfg = self.feature_config
         n_le = fcfg.num_channels * fcfg.num_bands
-        x = self._x[0]
-        le = torch.from_numpy(np.ascontiguousarray(log_energy, dtype=np.float32).reshape(-1))
+        x = self._x
+        le = np.asarray(log_energy, dtype=np.float32).reshape(-1)
         # An invalid channel is fed its training mean (normalized 0), like a silent average pad.
         if not valid.all():
-            mask = torch.from_numpy(np.repeat(~valid, fcfg.num_bands))
-            le = torch.where(mask, self.net.in_mean[:n_le], le)
+            le = np.where(np.repeat(~valid, fcfg.num_bands), self._in_mean[:n_le], le)
         x[:n_le] = le
         nj = len(self.joint_names)
-        x[n_le : n_le + nj] = torch.from_numpy(effort if effort is not None else self._neutral_effort)
-        x[n_le + nj : self._load_at] = torch.from_numpy(np.asarray(d_effort, np.float32))
+        x[n_le : n_le + nj] = effort if effort is not None else self._neutral_effort
+        x[n_le + nj : self._load_at] = d_effort
         if self.uses_load:
             if load is None:
                 x[self._load_at :] = self._neutral_load
             else:
-                x[self._load_at : -1] = torch.from_numpy(load.features().reshape(-1))
+                x[self._load_at : -1] = load.features().reshape(-1)
                 x[-1] = 1.0
         if self._h is None:
-            self._h = [torch.zeros(1, c.hidden_size) for c in self._cells]
-        inp = (self._x - self.net.in_mean) / self.net.in_std
-        if not torch.isfinite(inp).all():
+            self._h = self._step.initial_state()
+        # ValueError on a non-finite normalized input: the step is refused, the state kept.
+        p, self._h = self._step(x, self._h)
+        return p
+
+
+class NumpyGRUStep:
+    """One step of a :class:`SlipGRUNet` in numpy (float32): normalization, GRU layers, head, sigmoid.
+
+    The same recurrence as ``torch.nn.GRU`` (gates r, z, n in torch's weight layout;
+    tested equal to the sequence forward pass), at a fraction of torch's per-operation
+    cost: ~12 small numpy operations per layer instead of torch's dispatcher, which was
+    most of the detector node's compute per frame (issue 11).
+    """
+
+    def __init__(self, net: SlipGRUNet) -> None:
+        def f32(t: torch.Tensor) -> np.ndarray:
+            return np.ascontiguousarray(t.detach().cpu().numpy(), dtype=np.float32)
+
+        g = net.gru
+        self.hidden = int(g.hidden_size)
+        self.in_mean = f32(net.in_mean)
+        self.in_std = f32(net.in_std)
+        self.layers = [
+            (f32(getattr(g, f"weight_ih_l{k}")), f32(getattr(g, f"bias_ih_l{k}")),
+             f32(getattr(g, f"weight_hh_l{k}")), f32(getattr(g, f"bias_hh_l{k}")))
+            for k in range(g.num_layers)
+        ]
+        self.head_w, self.head_b = f32(net.head.weight), f32(net.head.bias)
+
+    def initial_state(self) -> list[np.ndarray]:
+        return [np.zeros(self.hidden, np.float32) for _ in self.layers]
+
+    def __call__(self, x: np.ndarray, h: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Probabilities (C,) and the new hidden state for input ``x`` (input_size,) and state ``h``."""
+        inp = (x - self.in_mean) / self.in_std
+        if not np.isfinite(inp).all():
             # The hidden state would carry a NaN forever: refuse the step, keep the state.
             raise ValueError("GRU input is not finite after normalization; step refused, hidden state kept")
-        h = []
-        for k, cell in enumerate(self._cells):
-            inp = cell(inp, self._h[k])
-            h.append(inp)
-        self._h = h
-        return torch.sigmoid(self.net.head(inp)[0]).numpy().copy()
+        H = self.hidden
+        out = []
+        for (w_ih, b_ih, w_hh, b_hh), h_k in zip(self.layers, h, strict=True):
+            gi = w_ih @ inp + b_ih
+            gh = w_hh @ h_k + b_hh
+            rz = gi[: 2 * H] + gh[: 2 * H]
+            rz = expit(rz)
+            n = np.tanh(gi[2 * H :] + rz[:H] * gh[2 * H :])
+            z = rz[H:]
+            inp = n + z * (h_k - n)  # (1 - z) n + z h
+            out.append(inp)
+        logits = self.head_w @ inp + self.head_b
+        return expit(logits), out
 
 
 def save_model(

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rclpy.parameter import Parameter
@@ -105,7 +104,7 @@ def check_state(s: SlipState) -> None:
 
 def hidden_finite(node: SlipDetectorNode) -> bool:
     h = getattr(node.detector, "_h", None)
-    return h is None or all(bool(torch.isfinite(x).all()) for x in h)
+    return h is None or all(bool(np.isfinite(x).all()) for x in h)
 
 
 @pytest.fixture
