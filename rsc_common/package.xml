@@ -16,6 +16,8 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>std_msgs</test_depend>
+  <test_depend>sensor_msgs</test_depend>
+  <test_depend>rsc_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>

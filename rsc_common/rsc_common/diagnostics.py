@@ -17,6 +17,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from rsc_common.health import Health, Verdict
+from rsc_common.node_runtime import clock_seconds
 
 Findings = Callable[[], tuple[Sequence[tuple[int, str]], dict[str, Any]]]
 
@@ -27,7 +28,7 @@ class Diagnostics:
     def __init__(self, node: Node, inputs: Sequence[str], warner: Any = None, findings: Findings | None = None,
                  period: float = 1.0, clock: Callable[[], float] | None = None, unpaced: Sequence[str] = ()) -> None:
         self.node = node
-        self.health = Health(inputs, clock or (lambda: node.get_clock().now().nanoseconds * 1e-9), unpaced=unpaced)
+        self.health = Health(inputs, clock or clock_seconds(node), unpaced=unpaced)
         self.warner = warner
         self.findings = findings
         self.name = node.get_fully_qualified_name()

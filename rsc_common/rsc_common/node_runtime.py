@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -180,7 +181,15 @@ SPIN_ENV = "RSC_SPIN"
 def spin(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
     """Spin ``nodes`` (added to ``executor``) until a stop: with the fast path of
     :class:`rsc_common.spin.FastSpin`, or rclpy's ``executor.spin()`` when
-    ``RSC_SPIN=executor``."""
+    ``RSC_SPIN=executor``.
+
+    Everything built during start-up (the imported modules, torch's included, the node,
+    its model) is moved out of the garbage collector's reach first (``gc.freeze``): a
+    full collection then scans only what the running node allocates, instead of pausing
+    it for milliseconds over objects that live as long as the process.
+    """
+    gc.collect()
+    gc.freeze()
     if os.environ.get(SPIN_ENV, "fast") == "executor":
         while not stop_requested():
             executor.spin_once(timeout_sec=0.1)  # a stop signal ends the wait at once
@@ -213,3 +222,13 @@ def _clean_up(node: Node | None) -> None:
             return
         except KeyboardInterrupt:
             continue
+
+
+def clock_seconds(node: Node) -> Callable[[], float]:
+    """[s] now on ``node``'s clock (sim time under ``use_sim_time``), as a float.
+
+    The same value as ``node.get_clock().now().nanoseconds * 1e-9`` without building an
+    rclpy ``Time`` (~3 us, on every message of a 1 kHz stream): one call into rcl.
+    """
+    handle = node.get_clock().handle
+    return lambda: handle.get_now().nanoseconds * 1e-9

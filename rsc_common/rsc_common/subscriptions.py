@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.subscription import Subscription
@@ -69,4 +70,48 @@ def take_all(sub: Subscription) -> list[Any]:
     with sub.handle:
         while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
             out.append(taken[0])
+    return out
+
+
+# -- streams taken as bytes ---------------------------------------------------------------
+def _as_message(layout: Any, data: Any) -> Any:
+    """``data`` decoded with ``layout`` if it is bytes (its header stamp a real
+    ``builtin_interfaces/Time``, so it can go into a message), else ``data`` as it is."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        return data  # an rclpy message (a test calling the callback, a typed subscription)
+    msg = layout.decode(data)
+    st = msg.header.stamp
+    msg.header.stamp = Time(sec=st.sec, nanosec=st.nanosec)
+    return msg
+
+
+def decoding(layout: Any, callback: Callable[[Any], None], on_error: Callable[[Exception], None]) -> Callable[[Any], None]:
+    """A subscription callback for ``raw=True`` that decodes each message with ``layout``
+    (:mod:`rsc_common.cdr`) and hands it to ``callback``; malformed bytes go to
+    ``on_error`` (a :class:`rsc_common.cdr.CdrError` naming the field) and nowhere else.
+    An rclpy message given instead of bytes is passed through."""
+    from rsc_common.cdr import CdrError
+
+    def on_message(data: Any) -> None:
+        try:
+            msg = _as_message(layout, data)
+        except CdrError as exc:
+            on_error(exc)
+            return
+        callback(msg)
+
+    return on_message
+
+
+def take_all_decoded(sub: Subscription, layout: Any, on_error: Callable[[Exception], None]) -> list[Any]:
+    """:func:`take_all` of a ``raw=True`` subscription, each message decoded with ``layout``
+    (malformed ones reported to ``on_error`` and left out)."""
+    from rsc_common.cdr import CdrError
+
+    out = []
+    for data in take_all(sub):
+        try:
+            out.append(_as_message(layout, data))
+        except CdrError as exc:
+            on_error(exc)
     return out

@@ -178,6 +178,11 @@ def check_range(values: Any, field: str, low: Any, high: Any, names: Sequence[st
         mn, mx = float(arr.min()), float(arr.max())
         if math.isfinite(mn) and math.isfinite(mx) and low <= mn and mx <= high:
             return None
+    elif arr.size and np.shape(low) == arr.shape and np.shape(high) == arr.shape:
+        # Fast path for per-element limits (joint limits): a NaN compares False.
+        with np.errstate(invalid="ignore"):
+            if bool(((arr >= low) & (arr <= high)).all()):
+                return None
     lo = np.broadcast_to(np.asarray(low, dtype=float).reshape(-1) if np.ndim(low) else low, arr.shape)
     hi = np.broadcast_to(np.asarray(high, dtype=float).reshape(-1) if np.ndim(high) else high, arr.shape)
     with np.errstate(invalid="ignore"):

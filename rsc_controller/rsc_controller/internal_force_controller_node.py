@@ -45,14 +45,15 @@ from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from rsc_common.cdr import TORQUE_COMMAND
 from rsc_common.conversions import NamedOrder, matrix_from, stamp_to_ns, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.health import ERROR, WARN
-from rsc_common.node_runtime import run_node
+from rsc_common.node_runtime import clock_seconds, run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import LATCHED, RELIABLE, fresh, overridable
-from rsc_common.subscriptions import Polled, take_all, take_pending
+from rsc_common.subscriptions import Polled, decoding, take_all_decoded, take_pending
 from rsc_common.validation import StampOrder, check_range, check_stamp, first_problem
 from rsc_common.warnings import ThrottledWarner
 from rsc_controller.controller import MODES, GraspModelView, InternalForceController
@@ -132,6 +133,7 @@ def _f64(x: np.ndarray) -> array.array:
 class InternalForceControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("internal_force_controller", **kwargs)
+        self._clock_s = clock_seconds(self)
         self.params = declare_parameters(self, PARAMS, on_change=self._on_params)
         try:
             intensity = intensity_params(self.params)
@@ -173,9 +175,10 @@ class InternalForceControllerNode(Node):
             GraspModel, "grasp/model", self.on_model, fresh(LATCHED), qos_overriding_options=overridable())
         self.create_timer(max(float(self.params["model_wait"]), 1e-3), self._expire_pairs, clock=steady)
         self.create_subscription(SlipState, "slip/state", self.on_slip, fresh(RELIABLE), qos_overriding_options=overridable())
+        # Taken as bytes and decoded straight into arrays (rsc_common.cdr).
         self.base_sub = self.create_subscription(
-            TorqueCommand, "hand/torque_base", self.on_base, fresh(RELIABLE), qos_overriding_options=overridable(),
-            callback_group=Polled(),
+            TorqueCommand, "hand/torque_base", decoding(TORQUE_COMMAND, self.on_base, self._malformed_base),
+            fresh(RELIABLE), qos_overriding_options=overridable(), callback_group=Polled(), raw=True,
         )
         # Every executor wake-up costs ~0.3 ms of Python here, so the timers only run when
         # they have work: each slip state restarts the watchdog period (the slip cycle
@@ -214,7 +217,7 @@ class InternalForceControllerNode(Node):
                        "commands": self.counts["commands"]}
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self._clock_s()
 
     # -- inputs ---------------------------------------------------------------------------
     def on_model(self, msg: GraspModel) -> None:
@@ -322,8 +325,11 @@ class InternalForceControllerNode(Node):
         self.cycle.on_base(tb, ns)
 
     def take_bases(self) -> None:
-        for msg in take_all(self.base_sub):
+        for msg in take_all_decoded(self.base_sub, TORQUE_COMMAND, self._malformed_base):
             self.on_base(msg)
+
+    def _malformed_base(self, exc: Exception) -> None:
+        self._warn("malformed_torque_base", f"tau_base skipped: {exc}")
 
     def on_follow(self) -> None:
         self.take_bases()

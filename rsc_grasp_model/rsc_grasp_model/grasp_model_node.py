@@ -40,13 +40,14 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from rsc_common.cdr import JOINT_STATE
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
-from rsc_common.node_runtime import run_node
+from rsc_common.node_runtime import clock_seconds, run_node
 from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import LATCHED, RELIABLE, SENSOR, fresh, overridable
-from rsc_common.subscriptions import Polled, take_all
+from rsc_common.subscriptions import Polled, decoding, take_all_decoded
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
     JOINT_LIMIT_MARGIN,
@@ -127,6 +128,7 @@ def model_message(result: GraspModelResult, header: Any, version: int) -> GraspM
 class GraspModelNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("grasp_model", **kwargs)
+        self._clock_s = clock_seconds(self)
         self.params = declare_parameters(self, PARAMS, on_change=self._on_params)
         urdf = str(self.params["urdf"]) or None
         self.kin = HandKinematics(urdf)
@@ -150,9 +152,10 @@ class GraspModelNode(Node):
         self.pub = self.create_publisher(GraspModel, "grasp/model", fresh(LATCHED), qos_overriding_options=overridable())
         self.create_subscription(ContactSet, "contacts", self.on_contacts, fresh(RELIABLE), qos_overriding_options=overridable())
         # Only the newest joint state matters: taken when a model is computed.
+        # Taken as bytes and decoded straight into arrays (rsc_common.cdr).
         self.joint_sub = self.create_subscription(
-            JointState, "joint_states", self.on_joints, fresh(SENSOR), qos_overriding_options=overridable(),
-            callback_group=Polled(),
+            JointState, "joint_states", decoding(JOINT_STATE, self.on_joints, self._malformed_joints), fresh(SENSOR),
+            qos_overriding_options=overridable(), callback_group=Polled(), raw=True,
         )
         self._published_stamp = None
         self._q_by_stamp: StampedBuffer[np.ndarray] = StampedBuffer(max_age=0.05, maxlen=512)
@@ -190,11 +193,14 @@ class GraspModelNode(Node):
         if self._q_by_stamp.put(stamp_to_sec(st), q) or not len(self._q_by_stamp):
             self.q = q
 
+    def _malformed_joints(self, exc: Exception) -> None:
+        self._warn("malformed_joint_state", f"joint state skipped: {exc}")
+
     def take_joints(self, stamp: float | None = None) -> None:
         """Take the joint states that arrived since the last model; with ``stamp`` (a
         contact set's), use the joint state stamped at or before it if there is one
         (rsc_common.pairing: by stamp, not by arrival), else the newest valid one."""
-        for msg in take_all(self.joint_sub):
+        for msg in take_all_decoded(self.joint_sub, JOINT_STATE, self._malformed_joints):
             self.on_joints(msg)
         if stamp is not None:
             q = self._q_by_stamp.at(stamp)
@@ -223,7 +229,7 @@ class GraspModelNode(Node):
         self.publish_model()
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self._clock_s()
 
     def on_timer(self) -> None:
         if self.latest is None:

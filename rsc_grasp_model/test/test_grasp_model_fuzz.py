@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sensor_msgs.msg import JointState
 
+from rsc_common.cdr import JOINT_STATE
 from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
 from rsc_common.fuzz import (
     InProcess,
@@ -21,7 +22,7 @@ from rsc_common.fuzz import (
     non_finite_fields,
     reliable_overrides,
 )
-from rsc_common.subscriptions import take_all
+from rsc_common.subscriptions import take_all_decoded
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_description.kinematics import HandKinematics
@@ -69,8 +70,9 @@ class Rig:
         assert self.h.wait(lambda: self.c_handled[0] >= self.c_sent), "contact set never reached the node"
 
     def _take_joints(self) -> None:
-        for m in take_all(self.node.joint_sub):
-            self.node.on_joints(m)  # what the next model computation does
+        # What the next model computation does (bytes decoded as the node decodes them).
+        for m in take_all_decoded(self.node.joint_sub, JOINT_STATE, self.node._malformed_joints):
+            self.node.on_joints(m)
 
     def send_joints(self, msg: JointState) -> None:
         self.joints.send(msg)

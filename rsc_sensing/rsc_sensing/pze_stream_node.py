@@ -27,11 +27,13 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
+from rsc_common.cdr import PZE_CHUNK
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import SENSOR, SENSOR_STREAM, fresh, overridable
+from rsc_common.subscriptions import decoding
 from rsc_common.validation import Reason, StampOrder, check_int, check_names, check_size, check_stamp
 from rsc_common.warnings import ThrottledWarner
 from rsc_msgs.msg import PzeChunk, PzeFeatures
@@ -105,8 +107,10 @@ class PzeStreamNode(Node):
         self.pub = self.create_publisher(
             PzeFeatures, "tactile/pze/features", fresh(SENSOR), qos_overriding_options=overridable()
         )
+        # Taken as bytes and decoded straight into a float32 array (rsc_common.cdr).
         self.sub = self.create_subscription(
-            PzeChunk, "tactile/pze/raw", self.on_chunk, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
+            PzeChunk, "tactile/pze/raw", decoding(PZE_CHUNK, self.on_chunk, self._malformed_chunk), fresh(SENSOR_STREAM),
+            qos_overriding_options=overridable(), raw=True,
         )
         self.get_logger().info(
             f"window {config.window_samples} samples ({config.window_s * 1e3:.1f} ms), hop {config.hop_samples} "
@@ -135,6 +139,10 @@ class PzeStreamNode(Node):
         self.extractor = PzeFeatureExtractor(config, bridge_samples_from(merged), reorder_samples_from(merged))
         self.get_logger().info(f"feature layout changed to {config.to_dict()}; stream restarted")
         return None
+
+    def _malformed_chunk(self, exc: Exception) -> None:
+        self.malformed += 1
+        self._warn("malformed_chunk", f"malformed PzE chunk skipped ({self.malformed} so far): {exc}")
 
     def validate(self, msg: PzeChunk) -> Reason | None:
         """Why ``msg`` must be dropped (None: process it). Checks only, no state change."""
