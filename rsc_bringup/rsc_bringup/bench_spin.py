@@ -83,6 +83,7 @@ def measure(mode: str, rate: float, seconds: float, names: int) -> dict[str, flo
                 spin_once(0.05)
             sent = int((pub.stdout.read() if pub.stdout else "0").strip() or 0)
         finally:
+            fast.close()  # the handles its wait set holds
             if pub.poll() is None:
                 pub.kill()
             ex.shutdown()

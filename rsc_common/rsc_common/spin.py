@@ -69,7 +69,12 @@ def _fast(sub: Subscription) -> bool:
 
 
 class FastSpin:
-    """Spin ``nodes`` (already added to ``executor``) with the subscription and timer fast path."""
+    """Spin ``nodes`` (already added to ``executor``) with the subscription and timer fast path.
+
+    Between waits it holds its entities' handles in use (a destroy requested meanwhile
+    happens when it lets go: at a rebuild, when :meth:`spin` ends, or at :meth:`close`),
+    so a caller of :meth:`spin_once` calls :meth:`close` before destroying the nodes.
+    """
 
     def __init__(self, executor: Executor, nodes: Sequence[Node], catch_all: float = CATCH_ALL_S,
                  stop: Callable[[], bool] | None = None) -> None:

@@ -55,6 +55,7 @@ def test_subscriptions_are_served_on_the_fast_path_and_timers_services_by_the_ex
     assert fast.served > 0, "the subscription was never served on the fast path"
     assert fast.timers_called >= 3, "the timer was not called on the fast path"
     assert fast.delegated >= 1, "the service request never went to the executor"
+    fast.close()
 
 
 def test_entities_created_or_destroyed_while_spinning_are_picked_up(ctx):
@@ -100,6 +101,7 @@ def test_polled_subscriptions_are_left_for_take_all(ctx):
     for i in range(5):
         pub.publish(Int32(data=i))
     _spin_until(fast, lambda: len(seen) == 5)
+    fast.close()
     assert called == []
     assert [m.data for m in take_all(sub)] == list(range(5))
 
