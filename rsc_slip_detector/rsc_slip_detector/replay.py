@@ -166,6 +166,11 @@ def _frames_per_chunk(data: BagData, config: FeatureConfig) -> list[int]:
     return counts
 
 
+#: [s] the longest the two nodes may take to start and connect (the detector imports torch to
+#: load its model file: seconds when idle, tens of seconds beside a busy loop on both cores).
+STARTUP_TIMEOUT = 120.0
+
+
 class ReplaySession:
     """The real ``pze_stream`` and ``slip_detector`` processes and a player node, started
     once; :meth:`play` sends one bag through them (any number of times, any pacing).
@@ -226,7 +231,7 @@ class ReplaySession:
                                          log_path=log_dir / "slip_detector.log" if log_dir else None))
             ok = wait_for(lambda: self.raw_pub.get_subscription_count() > 0 and self.js_pub.get_subscription_count() > 0
                           and self.pzr_pub.get_subscription_count() > 0 and self.node.count_publishers(SLIP) > 0,
-                          self.timeout, self.spin)
+                          max(self.timeout, STARTUP_TIMEOUT), self.spin)
             self.alive()
             if not ok:
                 raise RuntimeError("the nodes did not connect in time")
