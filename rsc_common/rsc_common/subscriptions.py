@@ -75,14 +75,18 @@ def take_all(sub: Subscription) -> list[Any]:
 
 # -- streams taken as bytes ---------------------------------------------------------------
 def _as_message(layout: Any, data: Any) -> Any:
-    """``data`` decoded with ``layout`` if it is bytes (its header stamp a real
-    ``builtin_interfaces/Time``, so it can go into a message), else ``data`` as it is."""
+    """``data`` decoded with ``layout`` if it is bytes, else ``data`` as it is (an rclpy
+    message: a test calling the callback, a typed subscription). A decoded header stamp has
+    ``sec`` and ``nanosec`` but is no ``builtin_interfaces/Time``: :func:`as_time` makes it
+    one where it goes into a message."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
-        return data  # an rclpy message (a test calling the callback, a typed subscription)
-    msg = layout.decode(data)
-    st = msg.header.stamp
-    msg.header.stamp = Time(sec=st.sec, nanosec=st.nanosec)
-    return msg
+        return data
+    return layout.decode(data)
+
+
+def as_time(stamp: Any) -> Time:
+    """A ``builtin_interfaces/Time`` of any stamp with ``sec`` and ``nanosec``."""
+    return stamp if isinstance(stamp, Time) else Time(sec=int(stamp.sec), nanosec=int(stamp.nanosec))
 
 
 def decoding(layout: Any, callback: Callable[[Any], None], on_error: Callable[[Exception], None]) -> Callable[[Any], None]:

@@ -45,7 +45,7 @@ from rsc_common.node_runtime import run_node
 from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
-from rsc_common.subscriptions import Polled, decoding, take_all_decoded
+from rsc_common.subscriptions import Polled, as_time, decoding, take_all_decoded
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
     JOINT_LIMIT_MARGIN,
@@ -192,7 +192,7 @@ class ContactEstimatorNode(Node):
         out = ContactSet()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = PALM_FRAME
-        out.joint_state_stamp = q_stamp
+        out.joint_state_stamp = as_time(q_stamp)
         out.contacts = [self._contact_msg(c) for c in contacts]
         order = [n for n in PAD_NAMES if n in dropped] + sorted(n for n in dropped if n not in PAD_NAMES)
         out.dropped_pads = order
