@@ -26,7 +26,7 @@ uint8 qp_status
 float32 qp_solve_time_ms      # [ms]
 uint32 qp_iterations
 
-bool watchdog_active          # an input is stale: alpha decays, command -> tau_base
+bool watchdog_active          # an input is stale: the reinforcement is held (stale_hold), then decays (stale_decay_rate)
 string watchdog_reason
 builtin_interfaces/Time grasp_model_stamp
 builtin_interfaces/Time torque_base_stamp

@@ -282,7 +282,8 @@ class SlipDetectorNode(Node):
         # Frames held for their effort are released by the joint state that makes their
         # pairing final, or by this timer once they waited effort_wait (steady wall time).
         self._expiry = self.create_timer(max(self.params["effort_wait"], 1e-3), self._expire, clock=steady)
-        self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states", "tactile/pzr/frames"], self._warn)
+        self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states", "tactile/pzr/frames"], self._warn,
+                                       self._findings)
 
     @staticmethod
     def _decision(values: dict[str, Any]) -> DecisionConfig:
@@ -305,6 +306,14 @@ class SlipDetectorNode(Node):
         self._frame_stamps.restart_after = float(merged["restart_after"])
         self._pzr_stamps.restart_after = float(merged["restart_after"])
         return None
+
+    def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
+        """The decision counters for /diagnostics (the frames decided without a final
+        effort or PzR pairing are those whose decision may differ from offline)."""
+        c = self.counters
+        return [], {"frames decided": c["frames"], "late efforts": c["late_efforts"], "late PzR": c["late_pzr"],
+                    "state resets": c["resets"], "skipped frames": c["skipped_frames"],
+                    "skipped joint states": c["skipped_joint_states"], "skipped PzR frames": c["skipped_pzr_frames"]}
 
     def _malformed_joints(self, exc: Exception) -> None:
         self.counters["skipped_joint_states"] += 1

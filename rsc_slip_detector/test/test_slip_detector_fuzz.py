@@ -127,6 +127,11 @@ def test_non_finite_log_energy_is_refused_and_the_next_frame_is_finite(rig):
         s = rig.decide()
         check_state(s)
     assert rig.node.counts["invalid_log_energy"] == 4
+    # The health report carries the decision counters.
+    values = rig.node.diag.verdict().values
+    c = rig.node.counters
+    assert values["frames decided"] == str(c["frames"]) and c["frames"] >= 9  # 5 + 4 decided
+    assert values["late efforts"] == str(c["late_efforts"]) and values["late PzR"] == str(c["late_pzr"])
 
 
 def test_negative_zero_backwards_and_duplicate_stamps_are_refused(rig):
