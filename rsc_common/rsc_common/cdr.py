@@ -69,9 +69,9 @@ class Layout:
         self.type_name = type_name
         self.fields = tuple(fields)
         # The structure of the last message decoded in full: (its length, the bytes that fix
-        # its structure with their offsets, where each field's value is); see decode.
-        self._fast: tuple[int, list[tuple[int, bytes]], list[tuple[str, str, int, int]]] | None = None
-        self._static: dict[str, Any] = {}
+        # its structure with their offsets, where each field's value is, the values of its
+        # strings); see decode.
+        self._fast: tuple[int, list[tuple[int, bytes]], list[tuple[str, str, int, int]], dict[str, Any]] | None = None
 
     def decode(self, data: bytes | bytearray | memoryview) -> Decoded:
         """The message in ``data`` (CdrError naming the field if it is malformed).
@@ -80,23 +80,23 @@ class Layout:
         buf = bytes(data)
         fast = self._fast
         if fast is not None and len(buf) == fast[0] and all(buf.startswith(b, a) for a, b in fast[1]):
-            return self._values(buf, fast[2])
+            return self._values(buf, fast[2], fast[3])
         return self.decode_with_end(buf)[0]
 
-    def _values(self, buf: bytes, plan: list[tuple[str, str, int, int]]) -> Decoded:
+    def _values(self, buf: bytes, plan: list[tuple[str, str, int, int]], static: dict[str, Any]) -> Decoded:
         """The fields of a message whose structure is the one seen last (the fast path)."""
         end = "<" if buf[1] == 1 else ">"
         out: dict[str, Any] = {}
         for name, kind, at, count in plan:
             if kind == "header":
                 sec, nanosec = struct.unpack_from(end + "iI", buf, at)
-                out[name] = Decoded(stamp=Decoded(sec=sec, nanosec=nanosec), frame_id=self._static[name])
+                out[name] = Decoded(stamp=Decoded(sec=sec, nanosec=nanosec), frame_id=static[name])
             elif kind in _ARRAYS:
                 out[name] = np.frombuffer(buf, dtype=end + _ARRAYS[kind][0], count=count, offset=at)
             elif kind in _SCALARS:
                 out[name] = struct.unpack_from(end + _SCALARS[kind][0], buf, at)[0]
             else:
-                out[name] = self._static[name]
+                out[name] = static[name]
         return Decoded(**out)
 
     def decode_with_end(self, data: bytes | bytearray | memoryview) -> tuple[Decoded, int]:
@@ -177,8 +177,7 @@ class Layout:
                 out[name] = struct.unpack_from(end + code, buf, at)[0]
                 plan.append((name, kind, at, 1))
         spans.append((mark, n))
-        self._fast = (n, [(a, buf[a:b]) for a, b in spans if b > a], plan)
-        self._static = static
+        self._fast = (n, [(a, buf[a:b]) for a, b in spans if b > a], plan, static)
         return Decoded(**out), pos
 
     def matches(self, fields_and_types: dict[str, str]) -> bool:

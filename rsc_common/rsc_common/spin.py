@@ -119,7 +119,6 @@ class FastSpin:
         self._release()
         self._in_use = ExitStack()
         live = {kind: [e for e in es if _enter(self._in_use, e)] for kind, es in self._entities().items()}
-        self._live = live
         self._ws = _rclpy.WaitSet(*(len(live[k]) for k in _WAIT_SET_ORDER), 0, self.context.handle)
         self._adds = [(getattr(self._ws, f"add_{kind}"), [e.handle for e in es]) for kind, es in live.items()]
         self._subs = [(s.handle.pointer, s) for s in live["subscription"]]
