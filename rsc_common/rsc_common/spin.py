@@ -7,22 +7,28 @@ message itself, and ~1 ms per timer callback handed to ``spin_once``. The sensin
 take 1-2 thousand messages a second each, so that overhead alone was about half of the
 graph's CPU at x1 real time (issue 11).
 
-:class:`FastSpin` waits on one rcl wait set that holds every subscription, timer,
-service, client and guard condition of its nodes, plus the executor's signal and wake
-guard conditions (so SIGINT and ``rclpy.shutdown()`` end a wait at once). The entity
-lists and the wait set are built once and kept (their handles held in use, so none is
-destroyed under the wait set) until the executor's wake guard condition fires, which
-rclpy's ``Node`` triggers whenever it creates or destroys an entity, or the catch-all
-period passes.
+:class:`FastSpin` waits on one rcl wait set that holds every subscription, timer and
+guard condition of its nodes, plus the executor's signal and wake guard conditions (so
+SIGINT and ``rclpy.shutdown()`` end a wait at once). The entity lists and the wait set
+are built once and kept (their handles held in use, so none is destroyed under the wait
+set) until the executor's wake guard condition fires, which rclpy's ``Node`` triggers
+whenever it creates or destroys an entity, or the catch-all period passes.
+
+Services and clients (each node has ~9 parameter and type-description services) are in
+a second wait set, looked at without waiting every ``service_period`` (20 ms): rcl adds
+every entity to a wait set anew at each wait and rmw attaches and detaches each one, so
+45 services of a composed graph cost ~60 us at every message's wake-up (~6 % of the
+composed graph's main thread at x0.5, sampled with py-spy) for requests that come a few
+times a minute. A service request or a client's answer waits at most ``service_period``.
 
 - A ready subscription is served here: one message taken
   (:func:`~rsc_common.subscriptions.take_pending`, the executor's own call) and handed to
   its callback, one per ready subscription per wait, as the executor does.
 - A ready timer is called here (``call_timer`` then its callback, as the executor's
   ``_take_timer`` does), before the subscriptions, as the executor orders them.
-- Anything else that is ready (a service request, a client's answer, a node's guard
-  condition) is handed to the executor's ``spin_once``, which serves it exactly as it
-  always has. Waitables (QoS event handlers) are not in the lean wait set; the executor
+- Anything else that is ready (a node's guard condition; a service request or a
+  client's answer that the poll found) is handed to the executor's ``spin_once``, which
+  serves it exactly as it always has. Waitables (QoS event handlers) are not in the lean wait set; the executor
   looks at them at least every ``catch_all`` seconds.
 
 What stays with the executor: subscriptions in a :class:`~rsc_common.subscriptions.Polled`
@@ -49,6 +55,8 @@ from rsc_common.subscriptions import Polled, take_pending
 #: [s] the longest the executor goes without a look at the entities the lean wait set
 #: leaves out (waitables: QoS event handlers).
 CATCH_ALL_S = 0.1
+#: [s] how often the services and clients are looked at (the longest a request waits).
+SERVICE_PERIOD_S = 0.02
 
 
 #: The entity counts of ``_rclpy.WaitSet(...)``, in its argument order.
@@ -77,14 +85,16 @@ class FastSpin:
     """
 
     def __init__(self, executor: Executor, nodes: Sequence[Node], catch_all: float = CATCH_ALL_S,
-                 stop: Callable[[], bool] | None = None) -> None:
+                 stop: Callable[[], bool] | None = None, service_period: float = SERVICE_PERIOD_S) -> None:
         #: Polled between callbacks: :meth:`spin` returns once it says True.
         self.stop = stop or (lambda: False)
         self.executor = executor
         self.nodes = list(nodes)
         self.catch_all = catch_all
+        self.service_period = service_period
         self.context = executor.context
         self._next_catch_all = time.monotonic() + catch_all
+        self._next_service_poll = time.monotonic()
         #: Messages served and timers called on the fast path, executor passes, wait-set
         #: builds (for tests and benchmarks).
         self.served = 0
@@ -96,6 +106,7 @@ class FastSpin:
                                  if g is not None]
         self._in_use: ExitStack | None = None
         self._ws: Any = None
+        self._service_ws: Any = None  # services and clients, polled (None: the nodes have none)
 
     def _entities(self) -> dict[str, list[Any]]:
         """Every entity of the lean wait set, by the wait set's name for its kind."""
@@ -113,19 +124,38 @@ class FastSpin:
         """Let go of the held handles (a destroy requested meanwhile happens now)."""
         if self._in_use is not None:
             self._in_use.close()
-        self._in_use, self._ws = None, None
+        self._in_use, self._ws, self._service_ws = None, None, None
 
     def _build(self) -> None:
         self._release()
         self._in_use = ExitStack()
         live = {kind: [e for e in es if _enter(self._in_use, e)] for kind, es in self._entities().items()}
-        self._ws = _rclpy.WaitSet(*(len(live[k]) for k in _WAIT_SET_ORDER), 0, self.context.handle)
+        polled = {k: live.pop(k) for k in ("service", "client")}
+        self._ws = _rclpy.WaitSet(*(len(live.get(k, ())) for k in _WAIT_SET_ORDER), 0, self.context.handle)
         self._adds = [(getattr(self._ws, f"add_{kind}"), [e.handle for e in es]) for kind, es in live.items()]
+        if any(polled.values()):
+            self._service_ws = _rclpy.WaitSet(*(len(polled.get(k, ())) for k in _WAIT_SET_ORDER), 0,
+                                              self.context.handle)
+            self._service_adds = [(getattr(self._service_ws, f"add_{kind}"), [e.handle for e in es])
+                                  for kind, es in polled.items()]
         self._subs = [(s.handle.pointer, s) for s in live["subscription"]]
         self._timers = [(t.handle.pointer, t, inspect.iscoroutinefunction(t.callback)) for t in live["timer"]]
         self._node_guards = {g.handle.pointer for g in live["guard_condition"][len(self._executor_guards):]}
         self._wake_guards = {g.handle.pointer for g in self._executor_guards}
         self.builds += 1
+
+    def _services_ready(self) -> bool:
+        """A request or an answer waits (the services' wait set, without waiting)."""
+        ws = self._service_ws
+        try:
+            ws.clear_entities()
+            for add, handles in self._service_adds:
+                for h in handles:
+                    add(h)
+            ws.wait(0)
+        except _rclpy.RCLError:
+            return True  # the executor's pass reports it or finds nothing
+        return bool(ws.get_ready_entities("service") or ws.get_ready_entities("client"))
 
     def close(self) -> None:
         """Release the wait set and the handles it held (also done when :meth:`spin` ends)."""
@@ -143,11 +173,19 @@ class FastSpin:
             self.delegated += 1
             self.executor.spin_once(timeout_sec=0)
             now = time.monotonic()
-        wait_s = self._next_catch_all - now
-        if timeout_sec is not None:
-            wait_s = min(wait_s, timeout_sec)
         if self._ws is None:
             self._build()
+        if self._service_ws is not None and now >= self._next_service_poll:
+            self._next_service_poll = now + self.service_period
+            if self._services_ready():
+                self.delegated += 1
+                self.executor.spin_once(timeout_sec=0)
+                self._build()  # its wait may have taken a wake-guard trigger meant for ours
+        wait_s = self._next_catch_all - now
+        if self._service_ws is not None:
+            wait_s = min(wait_s, self._next_service_poll - now)
+        if timeout_sec is not None:
+            wait_s = min(wait_s, timeout_sec)
         ws = self._ws
         try:
             ws.clear_entities()
@@ -163,7 +201,7 @@ class FastSpin:
         guards = set(ws.get_ready_entities("guard_condition"))
         timers = ws.get_ready_entities("timer")
         subs = ws.get_ready_entities("subscription")
-        others = ws.get_ready_entities("service") or ws.get_ready_entities("client") or guards & self._node_guards
+        others = guards & self._node_guards
         if guards & self._wake_guards:
             self._release()  # an entity was created or destroyed: rebuild at the next wait
         if not self.context.ok():
