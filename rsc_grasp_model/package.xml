@@ -10,7 +10,6 @@
   <exec_depend>rsc_msgs</exec_depend>
   <exec_depend>rsc_common</exec_depend>
   <exec_depend>rsc_description</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 31651527188
+    nanoseconds: 13032665420
   starting_time:
-    nanoseconds_since_epoch: 1797867804196682445
-  message_count: 17494
+    nanoseconds_since_epoch: 1797890285803394516
+  message_count: 16040
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -137,7 +137,7 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_854b1d7708c6ae1080dca007d0e26d564a32b75df6ba68bce6f12f17cf53a2a5
+      type_description_hash: RIHS01_26888adac2245c70d91817bb92483182de657b8f0cb5c4744cecae4a2f18dfd4
     message_count: 200
   - topic_metadata:
       name: /grasp/model
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_c5b5db8d9cccc7797965be17a58dda4c01a3ac7d38e1e3dd29256e23747dfad1
-    message_count: 1245
+    message_count: 1247
   - topic_metadata:
       name: /hand/torque_base
       type: rsc_msgs/msg/TorqueCommand
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 2609
+    message_count: 2126
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 1807
+    message_count: 1374
   - topic_metadata:
       name: /controller/status
       type: rsc_msgs/msg/ControllerStatus
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
-    message_count: 1807
+    message_count: 1374
   - topic_metadata:
       name: /bench/state
       type: rsc_msgs/msg/BenchState
@@ -314,7 +314,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 179
+    message_count: 72
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -322,10 +322,10 @@ rosbag2_bagfile_information:
   files:
   - path: closed_loop_tri_asym_10N_seed0_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797867804196682445
+      nanoseconds_since_epoch: 1797890285803394516
     duration:
-      nanoseconds: 31651527188
-    message_count: 17494
+      nanoseconds: 13032665420
+    message_count: 16040
   custom_data:
-    writer: rsc_sim_bridge
+    writer: rsc_bag
   ros_distro: jazzy

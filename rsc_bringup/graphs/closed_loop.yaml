@@ -100,9 +100,6 @@ nodes:
     name: grasp_model
     respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
-      qos_overrides./joint_states.subscription.reliability: reliable
-      qos_overrides./joint_states.subscription.durability: transient_local
-      qos_overrides./joint_states.subscription.depth: 1000
       qos_overrides./contacts.subscription.reliability: reliable
       qos_overrides./contacts.subscription.durability: transient_local
       qos_overrides./contacts.subscription.depth: 1000

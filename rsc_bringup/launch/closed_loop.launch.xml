@@ -75,9 +75,6 @@
     <param name="use_sim_time" value="true"/>
   </node>
   <node pkg="rsc_grasp_model" exec="grasp_model" name="grasp_model" namespace="$(var namespace)" output="screen" respawn="true" respawn_delay="0.0" respawn_max_retries="3">
-    <param name="qos_overrides./joint_states.subscription.reliability" value="reliable"/>
-    <param name="qos_overrides./joint_states.subscription.durability" value="transient_local"/>
-    <param name="qos_overrides./joint_states.subscription.depth" value="1000"/>
     <param name="qos_overrides./contacts.subscription.reliability" value="reliable"/>
     <param name="qos_overrides./contacts.subscription.durability" value="transient_local"/>
     <param name="qos_overrides./contacts.subscription.depth" value="1000"/>

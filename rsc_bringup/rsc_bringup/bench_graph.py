@@ -94,7 +94,7 @@ NODE_INPUTS = {
     "pze_stream": (RAW,),
     "slip_detector": (FEATURES, JOINTS),
     "contact_estimator": (PZR, JOINTS),
-    "grasp_model": (CONTACTS, JOINTS),
+    "grasp_model": (CONTACTS,),
     "internal_force_controller": (MODEL, SLIP, BASE),
 }
 P99_TARGET_MS = 10.0

@@ -13,11 +13,10 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import sec_to_stamp, stamp_to_ns
 from rsc_common.processes import start_node, stop_process, wait_for
-from rsc_common.qos import LATCHED, RELIABLE, SENSOR
+from rsc_common.qos import LATCHED, RELIABLE
 from rsc_controller.qp import ProfileQP, QPStatus
 from rsc_description import JOINT_NAMES
 from rsc_description.kinematics import HandKinematics
@@ -35,6 +34,8 @@ def contact_set(t: float, grasp: fx.HandGrasp) -> ContactSet:
             Contact(pad_name=pad, link=pad, position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
                     normal=Vector3(x=float(n[0]), y=float(n[1]), z=float(n[2])), confidence=1.0)
         )
+    msg.joint_names = list(JOINT_NAMES)  # the configuration of the positions (grasp model's J)
+    msg.joint_positions = grasp.q.tolist()
     return msg
 
 
@@ -66,7 +67,6 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
     node.create_subscription(TorqueCommand, "hand/torque_command", cmds.append, deep)
     node.create_subscription(ControllerStatus, "controller/status", status.append, deep)
     pub_c = node.create_publisher(ContactSet, "contacts", RELIABLE)
-    pub_j = node.create_publisher(JointState, "joint_states", SENSOR)
     pub_s = node.create_publisher(SlipState, "slip/state", RELIABLE)
     pub_b = node.create_publisher(TorqueCommand, "hand/torque_base", RELIABLE)
     t = [10.0]
@@ -75,9 +75,6 @@ def test_controller_two_processes_match_cores_and_watchdog_trips() -> None:
 
     def feed(slip: bool | None, contacts: bool = True) -> None:
         t[0] += 0.01
-        js = JointState(name=list(JOINT_NAMES), position=grasp.q.tolist())
-        js.header.stamp = sec_to_stamp(t[0])
-        pub_j.publish(js)
         if contacts:
             pub_c.publish(contact_set(t[0], grasp))
         base = TorqueCommand(joint_names=list(JOINT_NAMES), effort=tau_base.tolist(), source="upstream")

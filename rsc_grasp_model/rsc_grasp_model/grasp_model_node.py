@@ -1,33 +1,33 @@
-"""Node ``grasp_model``: contact set + joint states in, grasp model out.
+"""Node ``grasp_model``: contact set in, grasp model out.
 
-Subscribes ``contacts`` (rsc_msgs/ContactSet, reliable) and ``joint_states``
-(sensor_msgs/JointState, sensor QoS); publishes ``grasp/model`` (rsc_msgs/GraspModel,
-reliable + transient local) once per contact set, stamped with that contact set's
-stamp (the controller pairs its slip decisions with models by stamp, so every set's model
-must exist); the ``publish_rate`` timer only models a set that was not modelled yet, and
-never republishes an old one (it would look fresh to the controller). The model itself is
-:class:`rsc_grasp_model.model.GraspModeler`.
+Subscribes ``contacts`` (rsc_msgs/ContactSet, reliable); publishes ``grasp/model``
+(rsc_msgs/GraspModel, reliable + transient local) once per contact set, stamped with that
+contact set's stamp (the controller pairs its slip decisions with models by stamp, so
+every set's model must exist); the ``publish_rate`` timer only models a set that was not
+modelled yet, and never republishes an old one (it would look fresh to the controller).
+The model itself is :class:`rsc_grasp_model.model.GraspModeler`.
 
 It never crashes on a contact set: one that cannot give a model (fewer than two
 contacts, coincident or collinear contacts, NaN, a unit error, an unknown link, a frame
-other than the palm) is published with graspable = false and the reason, and counted.
+other than the palm, joint positions outside the hand's limits) is published with
+graspable = false and the reason, and counted.
 
-The model uses the latest joint state received before it is computed. Joint states come
-at 1 kHz, models at the contact rate: the joint-state subscription has no callback
-(:class:`Polled`); each model computation first takes the joint states that arrived
-(checked one by one, malformed ones skipped with a warning, as a callback would) and
-keeps the newest valid positions.
+The hand Jacobian is built at the joint positions the contact set carries
+(``joint_names`` / ``joint_positions``: the joint state the contact estimator computed the
+contact positions with), so G and J describe one configuration, and the node needs no
+1 kHz joint-state stream of its own (it had one until issue 11: ~10 % of a core at x1 for
+positions it used at 100 Hz). A set without joint positions gives G but no controllable
+direction (J unknown), with the reason.
 
 Input validation (rsc_common.validation), at the top of each callback: a contact set whose
 stamp is invalid (nanosec >= 10^9, zero, negative, beyond the far-future bound) or not
 after the previous set's (one more than ``restart_after`` earlier restarts the stream)
 is dropped: no model is published for it. A contact whose position is farther than
 ``MAX_CONTACT_DISTANCE`` from the palm (or not finite), or whose normal is not finite,
-makes the set ungraspable (published, graspable = false, the reason naming the contact).
-A joint state with an invalid stamp, a duplicated or missing joint, a position outside
-the hand's limits (rsc_description) widened by ``JOINT_LIMIT_MARGIN``, or a non-finite
-velocity or effort is skipped. Each with a throttled warning per field that names the
-field and the value.
+makes the set ungraspable (published, graspable = false, the reason naming the contact);
+so do joint positions with a duplicated or missing joint, a length other than the names',
+or a value outside the hand's limits (rsc_description) widened by ``JOINT_LIMIT_MARGIN``.
+Each with a throttled warning per field that names the field and the value.
 """
 
 from __future__ import annotations
@@ -38,22 +38,17 @@ from typing import Any
 
 import numpy as np
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 
-from rsc_common.cdr import JOINT_STATE
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import clock_seconds, run_node
-from rsc_common.pairing import StampedBuffer
 from rsc_common.params import ParamSpec, config_from, declare_parameters, specs_of
-from rsc_common.qos import LATCHED, RELIABLE, SENSOR, fresh, overridable
-from rsc_common.subscriptions import Polled, decoding, take_all_decoded
+from rsc_common.qos import LATCHED, RELIABLE, fresh, overridable
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
     JOINT_LIMIT_MARGIN,
     JointStateCheck,
     StampOrder,
-    check_stamp,
     invalid,
     joint_position_limits,
 )
@@ -144,6 +139,7 @@ class GraspModelNode(Node):
             JOINT_LIMIT_MARGIN,
         )
         self._set_stamps = StampOrder("header.stamp", self.params["restart_after"])
+        #: The joint positions of the last contact set modelled (None: it carried none).
         self.q: np.ndarray | None = None
         self.latest: ContactSet | None = None
         self.latest_time = 0.0
@@ -151,16 +147,9 @@ class GraspModelNode(Node):
         self.version = 0
         self.pub = self.create_publisher(GraspModel, "grasp/model", fresh(LATCHED), qos_overriding_options=overridable())
         self.create_subscription(ContactSet, "contacts", self.on_contacts, fresh(RELIABLE), qos_overriding_options=overridable())
-        # Only the newest joint state matters: taken when a model is computed.
-        # Taken as bytes and decoded straight into arrays (rsc_common.cdr).
-        self.joint_sub = self.create_subscription(
-            JointState, "joint_states", decoding(JOINT_STATE, self.on_joints, self._malformed_joints), fresh(SENSOR),
-            qos_overriding_options=overridable(), callback_group=Polled(), raw=True,
-        )
         self._published_stamp = None
-        self._q_by_stamp: StampedBuffer[np.ndarray] = StampedBuffer(max_age=0.05, maxlen=512)
         self.timer = self.create_timer(1.0 / float(self.params["publish_rate"]), self.on_timer)
-        self.diag = attach_diagnostics(self, ["contacts", "joint_states"], self._warn)
+        self.diag = attach_diagnostics(self, ["contacts"], self._warn)
 
     # -- parameters -----------------------------------------------------------------------
     def _apply_tolerances(self, values: dict[str, Any]) -> None:
@@ -178,34 +167,17 @@ class GraspModelNode(Node):
         return None
 
     # -- inputs ---------------------------------------------------------------------------
-    def on_joints(self, msg: JointState) -> None:
-        self.diag.health.received("joint_states", stamp_to_sec(msg.header.stamp))
-        why = check_stamp(msg.header.stamp)
-        checked = None
-        if why is None:
-            checked, why = self._joint_check.check(msg.name, msg.position, msg.velocity, msg.effort)
+    def joint_positions(self, msg: ContactSet) -> tuple[np.ndarray | None, str]:
+        """The joint positions a contact set was computed with, in the model's joint order:
+        (q, "") or (None, "") if it carries none, (None, why) if they are unusable."""
+        if len(msg.joint_names) == 0 and len(msg.joint_positions) == 0:
+            return None, ""
+        checked, why = self._joint_check.check(msg.joint_names, msg.joint_positions)
         if why is not None:
-            self._warn(f"invalid_joint_{why.field}", f"joint state skipped: {why}")
-            return
+            self._warn(f"invalid_joint_{why.field}", f"contact set refused, its joint_positions: {why}")
+            return None, f"joint_positions: {why}"
         assert checked is not None
-        q = checked["position"]
-        st = msg.header.stamp
-        if self._q_by_stamp.put(stamp_to_sec(st), q) or not len(self._q_by_stamp):
-            self.q = q
-
-    def _malformed_joints(self, exc: Exception) -> None:
-        self._warn("malformed_joint_state", f"joint state skipped: {exc}")
-
-    def take_joints(self, stamp: float | None = None) -> None:
-        """Take the joint states that arrived since the last model; with ``stamp`` (a
-        contact set's), use the joint state stamped at or before it if there is one
-        (rsc_common.pairing: by stamp, not by arrival), else the newest valid one."""
-        for msg in take_all_decoded(self.joint_sub, JOINT_STATE, self._malformed_joints):
-            self.on_joints(msg)
-        if stamp is not None:
-            q = self._q_by_stamp.at(stamp)
-            if q is not None:
-                self.q = q
+        return checked["position"], ""
 
     def on_contacts(self, msg: ContactSet) -> None:
         self.diag.health.received("contacts", stamp_to_sec(msg.header.stamp))
@@ -261,7 +233,9 @@ class GraspModelNode(Node):
                               pos[i].tolist())
                 self._warn("invalid_contact_position", f"contact set refused: {why}")
                 return self.modeler.refuse(f"contact {i} is off the hand: {why}")
-        self.take_joints(stamp_to_sec(msg.header.stamp))
+        self.q, why = self.joint_positions(msg)
+        if why:
+            return self.modeler.refuse(why)
         # Two separated blobs on one pad are two contacts of the same link (the contact
         # estimator reports them so); coincident ones are refused by min_separation.
         try:

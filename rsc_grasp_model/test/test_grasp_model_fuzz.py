@@ -1,6 +1,6 @@
 """grasp_model in-process: joint positions outside the hand's limits, contacts off the hand
-and bad stamps are refused with a reason; hypothesis-generated contact sets and joint
-states leave a node whose next valid set gives a finite, controllable model."""
+and bad stamps are refused with a reason; hypothesis-generated contact sets (their joint
+positions too) leave a node whose next valid set gives a finite, controllable model."""
 
 from __future__ import annotations
 
@@ -9,20 +9,16 @@ import pytest
 from geometry_msgs.msg import Point, Vector3
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from sensor_msgs.msg import JointState
 
-from rsc_common.cdr import JOINT_STATE
 from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
 from rsc_common.fuzz import (
     InProcess,
-    PolledFeed,
     field_values,
     messages,
     mutations,
     non_finite_fields,
     reliable_overrides,
 )
-from rsc_common.subscriptions import take_all_decoded
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_description.kinematics import HandKinematics
@@ -35,20 +31,17 @@ PARAMS = {**reliable_overrides(("/contacts", "subscription"), ("/grasp/model", "
 GRASP = fx.four_finger_grasp(HandKinematics())
 
 
-def contact_set(stamp_ns: int, positions=GRASP.positions, normals=GRASP.normals, pads=GRASP.pads) -> ContactSet:
+def contact_set(stamp_ns: int, positions=GRASP.positions, normals=GRASP.normals, pads=GRASP.pads,
+                q: np.ndarray = GRASP.q) -> ContactSet:
     msg = ContactSet()
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, NSEC_PER_SEC)
     msg.header.frame_id = "palm"
     for p, n, pad in zip(positions, normals, pads, strict=True):
         msg.contacts.append(Contact(pad_name=pad, link=pad, position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
                                     normal=Vector3(x=float(n[0]), y=float(n[1]), z=float(n[2])), confidence=1.0))
+    msg.joint_names = list(JOINT_NAMES)
+    msg.joint_positions = np.asarray(q, float).tolist()
     return msg
-
-
-def joints(stamp_ns: int, q: np.ndarray = GRASP.q) -> JointState:
-    js = JointState(name=list(JOINT_NAMES), position=np.asarray(q, float).tolist())
-    js.header.stamp.sec, js.header.stamp.nanosec = divmod(stamp_ns, NSEC_PER_SEC)
-    return js
 
 
 class Rig:
@@ -56,26 +49,16 @@ class Rig:
         self.h = h
         self.node: GraspModelNode = h.node
         self.cpub = h.publisher(ContactSet, "contacts")
-        self.joints = PolledFeed(h, JointState, "joint_states", "on_joints", self._take_joints)
         self.got: list[GraspModel] = h.collect(GraspModel, "grasp/model")
         self.c_handled = h.count_calls("contacts")
         self.c_sent = 0
         self.t = NSEC_PER_SEC
-        assert h.wait(lambda: self.cpub.get_subscription_count() > 0 and self.joints.pub.get_subscription_count() > 0
-                      and self.node.pub.get_subscription_count() > 0)
+        assert h.wait(lambda: self.cpub.get_subscription_count() > 0 and self.node.pub.get_subscription_count() > 0)
 
     def send_set(self, msg: ContactSet) -> None:
         self.c_sent += 1
         self.cpub.publish(msg)
         assert self.h.wait(lambda: self.c_handled[0] >= self.c_sent), "contact set never reached the node"
-
-    def _take_joints(self) -> None:
-        # What the next model computation does (bytes decoded as the node decodes them).
-        for m in take_all_decoded(self.node.joint_sub, JOINT_STATE, self.node._malformed_joints):
-            self.node.on_joints(m)
-
-    def send_joints(self, msg: JointState) -> None:
-        self.joints.send(msg)
 
     def next_stamp(self) -> int:
         self.t = max(self.t, self.node._set_stamps.last_ns or 0) + 10_000_000
@@ -86,7 +69,6 @@ class Rig:
     def model(self, msg: ContactSet | None = None) -> GraspModel:
         t = self.next_stamp() if msg is None else stamp_to_ns(msg.header.stamp)
         msg = msg or contact_set(t)
-        self.send_joints(joints(t))
         n0 = len(self.got)
         self.send_set(msg)
         assert self.h.wait(lambda: any(stamp_to_ns(m.header.stamp) == t for m in self.got[n0:])), self.node.counts
@@ -110,7 +92,9 @@ def test_joint_positions_outside_the_hand_limits_are_refused(rig):
     for value in (1e300, np.nan, -3.0):
         q = GRASP.q.copy()
         q[1] = value
-        rig.send_joints(joints(rig.next_stamp(), q))
+        out = rig.model(contact_set(rig.next_stamp(), q=q))
+        check_model(out)
+        assert not out.graspable and f"position[{JOINT_NAMES[1]!r}]" in out.reason, out.reason
     assert rig.node.counts["invalid_joint_position"] == 3
     out = rig.model()
     check_model(out)
@@ -138,22 +122,18 @@ def _fuzzed(rig: Rig) -> st.SearchStrategy:
     def base_set() -> ContactSet:
         return contact_set(rig.next_stamp())
 
-    def base_joints() -> JointState:
-        return joints(rig.next_stamp())
-
     contacts = st.lists(messages(Contact, names=PAD_NAMES), max_size=6)
     return st.one_of(
-        messages(ContactSet, names=PAD_NAMES, max_size=3),
+        messages(ContactSet, names=PAD_NAMES + JOINT_NAMES, max_size=3),
         mutations(base_set, ["header.stamp.sec", "header.stamp.nanosec", "header.frame_id", "contacts"],
                   overrides={"contacts": contacts}, names=["palm", "world"]),
-        messages(JointState, names=JOINT_NAMES, max_size=16),
-        mutations(base_joints, names=JOINT_NAMES, max_size=16),
-        mutations(base_joints, ["position"], overrides={
-            "position": st.lists(field_values("float64"), min_size=14, max_size=14)}),
+        mutations(base_set, ["joint_names", "joint_positions"], names=JOINT_NAMES, max_size=16),
+        mutations(base_set, ["joint_positions"], overrides={
+            "joint_positions": st.lists(field_values("float64"), min_size=14, max_size=14)}),
     )
 
 
-def test_grasp_model_survives_generated_sets_and_joint_states(rig):
+def test_grasp_model_survives_generated_sets_and_their_joint_positions(rig):
     rig.model()
 
     @settings(max_examples=150, deadline=None, derandomize=True, database=None,
@@ -162,7 +142,7 @@ def test_grasp_model_survives_generated_sets_and_joint_states(rig):
     def run(data: st.DataObject) -> None:
         n0 = len(rig.got)
         msg = data.draw(_fuzzed(rig))
-        (rig.send_set if isinstance(msg, ContactSet) else rig.send_joints)(msg)
+        rig.send_set(msg)
         out = rig.model()
         for m in rig.got[n0:]:
             check_model(m)

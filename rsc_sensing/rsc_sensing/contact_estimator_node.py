@@ -3,7 +3,9 @@
 Subscribes ``tactile/pzr/frames`` (rsc_msgs/PzrFrame, sensor QoS) and ``joint_states``
 (sensor_msgs/JointState, sensor QoS, history ``joint_buffer_size``), publishes
 ``contacts`` (rsc_msgs/ContactSet, reliable) once per PzR frame, stamped with the PzR
-frame's stamp, positions and normals in the palm frame. The joint state used is the
+frame's stamp, positions and normals in the palm frame, with the joint positions they were
+computed from (``joint_names``, ``joint_positions``: the grasp model's J uses the same
+configuration). The joint state used is the
 newest one stamped at or before the PzR stamp (rsc_common.pairing.StampedBuffer, the
 policy of every node that pairs streams); if it is older than ``max_joint_state_age``
 the kinematics is stale and every pad is dropped (detection state still advances). Pads that cannot be used (missing, wrong size, non-finite
@@ -28,6 +30,7 @@ skipped. Each with a throttled warning per field that names the field and the va
 
 from __future__ import annotations
 
+import array
 from collections import Counter
 from typing import Any
 
@@ -90,6 +93,7 @@ class ContactEstimatorNode(Node):
         self.estimator = ContactEstimator(config=config)
         self.pad = self.estimator.hand.pad
         self.joints: StampedBuffer[tuple[Time, np.ndarray]] = self._joint_buffer()
+        self._joint_names = list(JOINT_NAMES)
         self._joint_check = JointStateCheck(
             JOINT_NAMES, joint_position_limits(default_hand().joint_limits(), JOINT_NAMES), JOINT_LIMIT_MARGIN
         )
@@ -193,6 +197,9 @@ class ContactEstimatorNode(Node):
         out.header.stamp = msg.header.stamp
         out.header.frame_id = PALM_FRAME
         out.joint_state_stamp = as_time(q_stamp)
+        if q is not None:  # the configuration of the positions below (the grasp model's J uses it)
+            out.joint_names = self._joint_names
+            out.joint_positions = array.array("d", np.ascontiguousarray(q, dtype=np.float64).tobytes())
         out.contacts = [self._contact_msg(c) for c in contacts]
         order = [n for n in PAD_NAMES if n in dropped] + sorted(n for n in dropped if n not in PAD_NAMES)
         out.dropped_pads = order

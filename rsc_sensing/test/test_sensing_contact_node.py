@@ -96,6 +96,9 @@ def test_node_publishes_expected_contact_set_and_reports_bad_inputs(tmp_path):
         )
         assert out.header.frame_id == "palm"
         assert stamp_to_ns(out.joint_state_stamp) == stamp_to_ns(sec_to_stamp(1.0))
+        # The set carries the positions it was computed with (the grasp model's J uses them).
+        assert list(out.joint_names) == list(JOINT_NAMES)
+        np.testing.assert_array_equal(out.joint_positions, Q)
         assert list(out.dropped_pads) == [] and list(out.dropped_reasons) == []
         assert sorted(c.pad_name for c in out.contacts) == sorted(TRUTH)
         model = pin.buildModelFromUrdf(str(urdf_path()))
@@ -139,6 +142,7 @@ def test_node_publishes_expected_contact_set_and_reports_bad_inputs(tmp_path):
         assert list(out.contacts) == []
         assert list(out.dropped_pads) == list(PAD_NAMES)
         assert all("stale joint state" in r for r in out.dropped_reasons)
+        assert list(out.joint_names) == [] and list(out.joint_positions) == []
         assert stamp_to_ns(out.joint_state_stamp) == stamp_to_ns(sec_to_stamp(1.01))
 
         assert proc.poll() is None, "the node died on bad input"
