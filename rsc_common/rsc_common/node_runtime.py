@@ -194,7 +194,13 @@ def spin(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
         while not stop_requested():
             executor.spin_once(timeout_sec=0.1)  # a stop signal ends the wait at once
     else:
-        FastSpin(executor, nodes, stop=stop_requested).spin()
+        fast = FastSpin(executor, nodes, stop=stop_requested)
+        try:
+            fast.spin()
+        finally:
+            nodes[0].get_logger().info(
+                f"spin: {fast.waits} waits, {fast.served} messages served, {fast.timers_called} timer calls, "
+                f"{fast.delegated} executor passes, {fast.builds} wait-set builds")
     raise KeyboardInterrupt(f"stopped by signal {signal.Signals(_stops[0]).name}")
 
 

@@ -95,9 +95,10 @@ class FastSpin:
         self.context = executor.context
         self._next_catch_all = time.monotonic() + catch_all
         self._next_service_poll = time.monotonic()
-        #: Messages served and timers called on the fast path, executor passes, wait-set
-        #: builds (for tests and benchmarks).
+        #: Messages served, waits, timers called on the fast path, executor passes,
+        #: wait-set builds (for tests and benchmarks).
         self.served = 0
+        self.waits = 0
         self.timers_called = 0
         self.delegated = 0
         self.builds = 0
@@ -193,6 +194,7 @@ class FastSpin:
                 for h in handles:
                     add(h)
             ws.wait(max(0, int(wait_s * 1e9)))
+            self.waits += 1
         except _rclpy.RCLError:
             self._release()
             if not self.context.ok():  # shut down (a stop signal) since the check above
