@@ -36,6 +36,7 @@ def test_training_is_seeded_reproducible_and_writes_model_report_and_plots(tmp_p
     assert rep["provenance"]["seed"] == 3 and rep["timings_s"]["total_s"] > 0
     det = GruSlipDetector.load(tmp_path / "a" / "slip_gru.pt")
     assert det.metadata["training"]["source"] == "synthetic"
+    assert det.metadata["per_pad"]["own_joint"], "training makes per-pad models (version 3) by default"
 
 
 def test_bench_command_prints_per_hop_statistics(tmp_path):

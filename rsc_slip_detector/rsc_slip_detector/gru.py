@@ -1,20 +1,35 @@
 """The history-aware GRU slip detector and its model file (trained with torch, stepped in numpy).
 
-Input of one step (one feature frame), in this order:
-``log_energy`` (C x B, row-major) | joint effort (J) [N m] | effort change since the
-previous frame (J) [N m] | (version 2 models) the pad loads, C x 3 row-major
-(:data:`rsc_sensing.pad_load.LOAD_FEATURES`: log(1 + normal force / 1 N),
+Two layouts of the input.
+
+**Whole-hand** (model versions 1 and 2): one GRU sees every pad at once. Input of one
+step (one feature frame), in this order: ``log_energy`` (C x B, row-major) | joint effort
+(J) [N m] | effort change since the previous frame (J) [N m] | (version 2) the pad loads,
+C x 3 row-major (:data:`rsc_sensing.pad_load.LOAD_FEATURES`: log(1 + normal force / 1 N),
 asinh(force rate / 10 N/s), recent contact) and 1 if a PzR frame was paired (else 0, the
-loads then read their training mean); all normalized with the training mean and
-standard deviation.
-Output: C logits (per-pad slip). The hidden state is kept between steps; one frame is
-processed at a time, causally.
+loads then read their training mean). Output: C logits (per-pad slip).
+
+**Per pad** (version 3): one GRU with shared weights runs once per pad, its hidden state
+per pad, and answers for that pad only. Its input is what a pad sees, in the same terms
+for every pad (:data:`PER_PAD_FEATURES`): the pad's B log band energies, the same minus
+the median pad's (what is local to the pad), the median pad's (what the whole hand
+feels: hum, knocks), the pad's load (3) and the PzR-paired flag, the effort of the joint
+that carries the pad and its change, and the summed |effort change| of the pad's finger
+and of the hand. A whole-hand GRU learns which input belongs to which pad, so a pad it
+never saw slip during training (a grasp on the proximal pads) is out of its experience;
+a per-pad GRU has no notion of which pad it runs on, only of what the pad senses. Which
+joint carries which pad, and which joints form its finger, are stored in the model
+(``per_pad.own_joint``, ``per_pad.finger_joints``).
+
+All inputs are normalized with the training mean and standard deviation. The hidden
+state is kept between steps; one frame is processed at a time, causally.
 
 Model file (``torch.save`` of a plain dict, loaded with ``weights_only=True``)::
 
-    {"format": "rsc-slip-gru", "version": 2,
+    {"format": "rsc-slip-gru", "version": 3,
      "metadata": {"feature_config": {...}, "channel_names": [...], "joint_names": [...],
-                  "pad_load": {"features": [...], "lag": PZR_LAG} (version 2; absent in 1),
+                  "pad_load": {"features": [...], "lag": PZR_LAG} (versions 2 and 3),
+                  "per_pad": {"features": [...], "own_joint": [...], "finger_joints": [[...], ...]} (version 3),
                   "architecture": {"input_size", "hidden_size", "num_layers", "output_size"},
                   "decision": {...}, "training": {...}},
      "state_dict": {...}}
@@ -40,10 +55,15 @@ from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
 from rsc_slip_detector.pairing import PZR_LAG
 
 FORMAT = "rsc-slip-gru"
-VERSION = 2
-#: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads).
-VERSIONS = (1, 2)
+VERSION = 3
+#: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads), 3 (per pad, shared weights).
+VERSIONS = (1, 2, 3)
 MAX_MODEL_BYTES = 1_000_000
+#: The inputs of a per-pad model (version 3), for B bands: what one pad sees.
+PER_PAD_FEATURES = ("log_energy[B]", "log_energy_minus_median_pad[B]", "median_pad_log_energy[B]",
+                    *LOAD_FEATURES, "pzr_paired", "own_joint_effort", "own_joint_effort_change",
+                    "finger_abs_effort_change", "hand_abs_effort_change")
+_PHALANX_JOINT = {"proximal": "j1", "intermediate": "j2", "distal": "j3"}
 
 
 class ModelError(ValueError):
@@ -51,8 +71,63 @@ class ModelError(ValueError):
 
 
 def input_size(num_channels: int, num_bands: int, num_joints: int, pad_load: bool = False) -> int:
+    """Input width of a whole-hand model (versions 1, 2)."""
     extra = num_channels * len(LOAD_FEATURES) + 1 if pad_load else 0
     return num_channels * num_bands + 2 * num_joints + extra
+
+
+def per_pad_input_size(num_bands: int) -> int:
+    """Input width of a per-pad model (version 3): :data:`PER_PAD_FEATURES` for B bands."""
+    return 3 * num_bands + len(LOAD_FEATURES) + 5
+
+
+def pad_joints(channel_names: Sequence[str], joint_names: Sequence[str]) -> tuple[list[str], list[list[str]]]:
+    """(the joint that carries each pad, the flexion joints of its finger) from the
+    hand's naming (``fN_proximal|intermediate|distal`` on ``fN_j1|j2|j3``); ValueError if a
+    pad has no such joint."""
+    own, finger = [], []
+    for name in channel_names:
+        f, _, phalanx = name.partition("_")
+        j = f"{f}_{_PHALANX_JOINT.get(phalanx, '?')}"
+        fj = [f"{f}_{k}" for k in ("j1", "j2", "j3") if f"{f}_{k}" in joint_names]
+        if j not in joint_names or not fj:
+            raise ValueError(f"pad {name!r}: no joint {j!r} among {list(joint_names)}")
+        own.append(j)
+        finger.append(fj)
+    return own, finger
+
+
+class PerPadLayout:
+    """Builds per-pad inputs (T, C, F) from a frame sequence's arrays (and one frame's)."""
+
+    def __init__(self, joint_names: Sequence[str], own_joint: Sequence[str], finger_joints: Sequence[Sequence[str]]) -> None:
+        index = {n: i for i, n in enumerate(joint_names)}
+        try:
+            self.own = np.array([index[j] for j in own_joint], dtype=np.intp)
+            self.finger = np.zeros((len(own_joint), len(joint_names)), np.float32)
+            for c, fj in enumerate(finger_joints):
+                self.finger[c, [index[j] for j in fj]] = 1.0
+        except KeyError as exc:
+            raise ValueError(f"per-pad joint {exc} is not a joint of the model") from None
+
+    def inputs(self, log_energy: np.ndarray, effort: np.ndarray, d_effort: np.ndarray,
+               load: np.ndarray | None, load_valid: np.ndarray | None) -> np.ndarray:
+        """(T, C, B), (T, J), (T, J), (T, C, 3) or None, (T,) or None -> (T, C, F) float32."""
+        le = np.asarray(log_energy, dtype=np.float32)
+        t, c, _b = le.shape
+        med = np.median(le, axis=1, keepdims=True)  # (T, 1, B)
+        eff = np.asarray(effort, np.float32)
+        d = np.asarray(d_effort, np.float32)
+        abs_d = np.abs(d)
+        parts = [le, le - med, np.broadcast_to(med, le.shape)]
+        if load is None:
+            parts += [np.zeros((t, c, len(LOAD_FEATURES)), np.float32), np.zeros((t, c, 1), np.float32)]
+        else:
+            paired = np.asarray(load_valid, np.float32).reshape(t, 1, 1)
+            parts += [np.asarray(load, np.float32), np.broadcast_to(paired, (t, c, 1))]
+        parts += [eff[:, self.own, None], d[:, self.own, None], (abs_d @ self.finger.T)[:, :, None],
+                  np.broadcast_to(abs_d.sum(axis=1).reshape(t, 1, 1), (t, c, 1))]
+        return np.concatenate(parts, axis=2)
 
 
 class SlipGRUNet(nn.Module):
@@ -75,9 +150,19 @@ class SlipGRUNet(nn.Module):
         self.gru = nn.GRU(input_size, hidden_size, num_layers=num_layers, batch_first=True)
         self.head = nn.Linear(hidden_size, output_size)
 
+    @property
+    def per_pad(self) -> bool:
+        """One logit per step: the network runs once per pad (version 3)."""
+        return self.head.out_features == 1
+
     def forward(self, x: torch.Tensor, h: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """x: (batch, time, input_size) -> logits (batch, time, C), hidden (layers, batch, H)."""
+        """x: (batch, time, input_size) -> logits (batch, time, C), hidden (layers, batch, H);
+        per pad: x (batch, time, C, input_size) -> logits (batch, time, C), hidden (layers, batch * C, H)."""
         z = (x - self.in_mean) / self.in_std
+        if z.dim() == 4:
+            n, t, c, f = z.shape
+            y, h = self.gru(z.permute(0, 2, 1, 3).reshape(n * c, t, f), h)
+            return self.head(y).reshape(n, c, t).permute(0, 2, 1), h
         y, h = self.gru(z, h)
         return self.head(y), h
 
@@ -118,6 +203,23 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
         raise ModelError(
             f"model file {path}: pad-load features {meta['pad_load'].get('features')} differ from {list(LOAD_FEATURES)}"
         )
+    per_pad = meta.get("per_pad")
+    if per_pad is not None:
+        try:
+            if list(per_pad["features"]) != list(PER_PAD_FEATURES):
+                raise ValueError(f"features {per_pad['features']} differ from {list(PER_PAD_FEATURES)}")
+            if len(per_pad["own_joint"]) != len(channels) or len(per_pad["finger_joints"]) != len(channels):
+                raise ValueError("own_joint and finger_joints need one entry per channel")
+            PerPadLayout(joints, per_pad["own_joint"], per_pad["finger_joints"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelError(f"model file {path}: invalid per_pad metadata ({exc})") from exc
+        if not pad_load:
+            raise ModelError(f"model file {path}: a per-pad model needs its pad_load metadata")
+        want = per_pad_input_size(fcfg.num_bands)
+        if arch["input_size"] != want or arch["output_size"] != 1:
+            raise ModelError(f"model file {path}: architecture {arch} does not match the per-pad layout "
+                             f"(input {want} = {len(PER_PAD_FEATURES)} features with {fcfg.num_bands} bands, output 1)")
+        return fcfg, arch, dec
     expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load)
     if arch["input_size"] != expect_in or arch["output_size"] != fcfg.num_channels:
         loads = f" + {fcfg.num_channels} x {len(LOAD_FEATURES)} pad loads + 1" if pad_load else ""
@@ -150,6 +252,16 @@ class GruSlipDetector(StreamingDetector):
         self.net = net.eval()
         self.metadata = metadata
         self.uses_load = metadata.get("pad_load") is not None
+        self._step = NumpyGRUStep(net)
+        self._h: list[np.ndarray] | None = None
+        pp = metadata.get("per_pad")
+        self.per_pad = PerPadLayout(self.joint_names, pp["own_joint"], pp["finger_joints"]) if pp else None
+        if self.per_pad is not None:
+            # Efforts fed when no joint state is known: zero change, the training mean effort.
+            at = 3 * fcfg.num_bands + len(LOAD_FEATURES) + 1
+            self._neutral_own_effort = float(net.in_mean[at])
+            self._neutral_load = net.in_mean[3 * fcfg.num_bands : at - 1].numpy().astype(np.float32)
+            return
         # Effort fed when no joint state is known: the training mean (normalizes to 0).
         n_le = fcfg.num_channels * fcfg.num_bands
         self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
@@ -158,10 +270,8 @@ class GruSlipDetector(StreamingDetector):
         self._neutral_load = net.in_mean[self._load_at :].numpy().astype(np.float32)
         if self.uses_load:
             self._neutral_load[-1] = 0.0
-        self._step = NumpyGRUStep(net)
         self._x = np.zeros(net.gru.input_size, np.float32)
         self._in_mean = self._step.in_mean
-        self._h: list[np.ndarray] | None = None
 
     @classmethod
     def load(
@@ -198,6 +308,8 @@ class GruSlipDetector(StreamingDetector):
             raise ModelError(f"model file {path} has format version {blob.get('version')!r}, expected one of {VERSIONS}")
         if (blob.get("version") == 1) != (not (blob.get("metadata") or {}).get("pad_load")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its pad_load metadata disagree")
+        if (blob.get("version") == 3) != bool((blob.get("metadata") or {}).get("per_pad")):
+            raise ModelError(f"model file {path}: version {blob.get('version')} and its per_pad metadata disagree")
         meta = blob.get("metadata")
         fcfg, arch, _dec = _check_metadata(meta, path)
         if expect_config is not None and expect_config != fcfg:
@@ -231,6 +343,8 @@ class GruSlipDetector(StreamingDetector):
         d_effort: np.ndarray,
         load: PadLoad | None,
     ) -> np.ndarray:
+        if self.per_pad is not None:
+            return self._per_pad_probabilities(log_energy, valid, effort, d_effort, load)
         fcfg = self.feature_config
         n_le = fcfg.num_channels * fcfg.num_bands
         x = self._x
@@ -254,6 +368,32 @@ class GruSlipDetector(StreamingDetector):
         p, self._h = self._step(x, self._h)
         return p
 
+    def _per_pad_probabilities(self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None,
+                               d_effort: np.ndarray, load: PadLoad | None) -> np.ndarray:
+        assert self.per_pad is not None
+        le = np.asarray(log_energy, dtype=np.float32)
+        if not valid.all():
+            # An invalid channel reads like the median valid pad (nothing local to it);
+            # with none valid, like a silent pad at the training mean.
+            fill = (np.median(le[valid], axis=0) if valid.any()
+                    else self._step.in_mean[: self.feature_config.num_bands])
+            le = np.where(valid[:, None], le, fill[None, :])
+        nj = len(self.joint_names)
+        eff = np.asarray(effort, np.float32) if effort is not None else np.full(nj, self._neutral_own_effort, np.float32)
+        if load is None:
+            ld, paired = None, None
+        else:
+            ld, paired = load.features()[None], np.ones(1, np.float32)
+        x = self.per_pad.inputs(le[None], eff[None], np.asarray(d_effort, np.float32)[None], ld, paired)[0]
+        if load is None and self.uses_load:
+            x[:, 3 * self.feature_config.num_bands : 3 * self.feature_config.num_bands + len(LOAD_FEATURES)] = \
+                self._neutral_load
+        if self._h is None:
+            self._h = self._step.initial_state(len(le))
+        # ValueError on a non-finite normalized input: the step is refused, the state kept.
+        p, self._h = self._step(x, self._h)
+        return p
+
 
 class NumpyGRUStep:
     """One step of a :class:`SlipGRUNet` in numpy (float32): normalization, GRU layers, head, sigmoid.
@@ -272,18 +412,22 @@ class NumpyGRUStep:
         self.hidden = int(g.hidden_size)
         self.in_mean = f32(net.in_mean)
         self.in_std = f32(net.in_std)
+        # Transposed, so one step takes an input (F,) or a batch of them (C, F): x @ W.T.
         self.layers = [
-            (f32(getattr(g, f"weight_ih_l{k}")), f32(getattr(g, f"bias_ih_l{k}")),
-             f32(getattr(g, f"weight_hh_l{k}")), f32(getattr(g, f"bias_hh_l{k}")))
+            (f32(getattr(g, f"weight_ih_l{k}")).T.copy(), f32(getattr(g, f"bias_ih_l{k}")),
+             f32(getattr(g, f"weight_hh_l{k}")).T.copy(), f32(getattr(g, f"bias_hh_l{k}")))
             for k in range(g.num_layers)
         ]
-        self.head_w, self.head_b = f32(net.head.weight), f32(net.head.bias)
+        self.head_w, self.head_b = f32(net.head.weight).T.copy(), f32(net.head.bias)
 
-    def initial_state(self) -> list[np.ndarray]:
-        return [np.zeros(self.hidden, np.float32) for _ in self.layers]
+    def initial_state(self, batch: int | None = None) -> list[np.ndarray]:
+        """Zero state: (H,) per layer, or (batch, H) for a per-pad model's pads."""
+        shape = (self.hidden,) if batch is None else (batch, self.hidden)
+        return [np.zeros(shape, np.float32) for _ in self.layers]
 
     def __call__(self, x: np.ndarray, h: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
-        """Probabilities (C,) and the new hidden state for input ``x`` (input_size,) and state ``h``."""
+        """Probabilities and the new hidden state for input ``x`` and state ``h``: x (input_size,)
+        gives (C,) (whole hand); x (C, input_size), one row per pad, gives (C,) (per pad)."""
         inp = (x - self.in_mean) / self.in_std
         if not np.isfinite(inp).all():
             # The hidden state would carry a NaN forever: refuse the step, keep the state.
@@ -291,16 +435,15 @@ class NumpyGRUStep:
         H = self.hidden
         out = []
         for (w_ih, b_ih, w_hh, b_hh), h_k in zip(self.layers, h, strict=True):
-            gi = w_ih @ inp + b_ih
-            gh = w_hh @ h_k + b_hh
-            rz = gi[: 2 * H] + gh[: 2 * H]
-            rz = expit(rz)
-            n = np.tanh(gi[2 * H :] + rz[:H] * gh[2 * H :])
-            z = rz[H:]
+            gi = inp @ w_ih + b_ih
+            gh = h_k @ w_hh + b_hh
+            rz = expit(gi[..., : 2 * H] + gh[..., : 2 * H])
+            n = np.tanh(gi[..., 2 * H :] + rz[..., :H] * gh[..., 2 * H :])
+            z = rz[..., H:]
             inp = n + z * (h_k - n)  # (1 - z) n + z h
             out.append(inp)
-        logits = self.head_w @ inp + self.head_b
-        return expit(logits), out
+        logits = inp @ self.head_w + self.head_b
+        return expit(logits).reshape(-1), out
 
 
 def save_model(
@@ -313,7 +456,8 @@ def save_model(
     training: dict,
     pad_load: bool = True,
 ) -> str:
-    """Write a model file (version 2 with ``pad_load``, else 1); return the sha256 of its bytes."""
+    """Write a model file (version 3 for a per-pad network, else 2 with ``pad_load``, else 1);
+    return the sha256 of its bytes."""
     arch = {
         "input_size": net.gru.input_size,
         "hidden_size": net.gru.hidden_size,
@@ -334,12 +478,16 @@ def save_model(
         },
         "training": training,
     }
-    if pad_load:
+    if pad_load or net.per_pad:
         meta["pad_load"] = {"features": list(LOAD_FEATURES), "lag": PZR_LAG}
+    if net.per_pad:
+        own, finger = pad_joints(channel_names, joint_names)
+        meta["per_pad"] = {"features": list(PER_PAD_FEATURES), "own_joint": own, "finger_joints": finger}
     _check_metadata(meta, Path(path))
     buf = io.BytesIO()
     state = {k: v.detach().clone().contiguous() for k, v in net.state_dict().items()}
-    torch.save({"format": FORMAT, "version": VERSION if pad_load else 1, "metadata": meta, "state_dict": state}, buf)
+    version = 3 if net.per_pad else 2 if pad_load else 1
+    torch.save({"format": FORMAT, "version": version, "metadata": meta, "state_dict": state}, buf)
     data = buf.getvalue()
     try:  # the file must load the way GruSlipDetector.load reads it (plain types only)
         torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)

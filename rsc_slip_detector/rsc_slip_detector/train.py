@@ -20,9 +20,10 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, Hysteresis
-from rsc_slip_detector.gru import SlipGRUNet, assemble_inputs, input_size
+from rsc_slip_detector.gru import PerPadLayout, SlipGRUNet, assemble_inputs, input_size, pad_joints, per_pad_input_size
 from rsc_slip_detector.metrics import aggregate, score_trial
 from rsc_slip_detector.trials import FrameSet
 
@@ -39,11 +40,22 @@ class TrainConfig:
     pos_weight: float = 1.5
     gain_jitter: float = 0.3  # [log10 units] per-trial, per-channel feature offset (sensor gain)
     pzr_dropout: float = 0.1  # share of training trials fed without pad loads (a PzR stream that is down)
+    per_pad: bool = True  # one GRU with shared weights per pad (model version 3), else one for the hand (2)
     seed: int = 0
 
 
-def _xy(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
+def _layout(net: SlipGRUNet) -> PerPadLayout | None:
+    if not net.per_pad:
+        return None
+    own, finger = pad_joints(PAD_NAMES, JOINT_NAMES)
+    return PerPadLayout(JOINT_NAMES, own, finger)
+
+
+def _xy(fs: FrameSet, layout: PerPadLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Inputs (F, input_size), or (F, C, input_size) per pad, and labels (F, C)."""
     load, valid = fs.load_features()
+    if layout is not None:
+        return layout.inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
     return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
 
 
@@ -59,8 +71,9 @@ def _weight(fs: FrameSet) -> np.ndarray:
     return (fs.stamp >= fs.trial.score_start).astype(np.float32)[:, None]
 
 
-def normalization(sets: Sequence[FrameSet]) -> tuple[np.ndarray, np.ndarray]:
-    x = np.concatenate([_xy(s)[0] for s in sets], axis=0).astype(np.float64)
+def normalization(sets: Sequence[FrameSet], layout: PerPadLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
+    xs = [_xy(s, layout)[0] for s in sets]
+    x = np.concatenate([v.reshape(-1, v.shape[-1]) for v in xs], axis=0).astype(np.float64)
     mean = x.mean(axis=0)
     std = x.std(axis=0)
     return mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32)
@@ -78,19 +91,27 @@ def train_gru(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     c, b = feature_config.num_channels, feature_config.num_bands
-    net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True), cfg.hidden_size, cfg.num_layers, c)
-    mean, std = normalization(train_sets)
-    load_at = c * b + 2 * num_joints
-    neutral_load = mean[load_at:].copy()
+    if cfg.per_pad:
+        net = SlipGRUNet(per_pad_input_size(b), cfg.hidden_size, cfg.num_layers, 1)
+    else:
+        net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True), cfg.hidden_size, cfg.num_layers, c)
+    layout = _layout(net)
+    mean, std = normalization(train_sets, layout)
+    if cfg.per_pad:
+        # Per pad: the load slots (3 features + paired) after the 3 B energy slots; the
+        # gain of a channel shifts its own energies and their difference to the median pad.
+        load_at, load_end, jitter_slots = 3 * b, 3 * b + 4, 2 * b
+    else:
+        load_at, load_end, jitter_slots = c * b + 2 * num_joints, None, c * b
+    neutral_load = mean[load_at:load_end].copy()
     neutral_load[-1] = 0.0  # what GruSlipDetector feeds when no PzR frame is paired
     net.in_mean.copy_(torch.from_numpy(mean))
     net.in_std.copy_(torch.from_numpy(std))
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1))
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
-    data = [(*_xy(s), _weight(s)) for s in train_sets]
-    val = [(*_xy(s), _weight(s)) for s in val_sets]
-    n_le = c * b
+    data = [(*_xy(s, layout), _weight(s)) for s in train_sets]
+    val = [(*_xy(s, layout), _weight(s)) for s in val_sets]
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
     bar = tqdm(range(cfg.epochs), desc="train GRU", unit="epoch", disable=not progress)
@@ -102,15 +123,19 @@ def train_gru(
         for start in range(0, len(order), cfg.batch_size):
             batch = [data[i] for i in order[start : start + cfg.batch_size]]
             t_max = max(x.shape[0] for x, _, _ in batch)
-            xb = np.zeros((len(batch), t_max, data[0][0].shape[1]), np.float32)
+            xb = np.zeros((len(batch), t_max, *data[0][0].shape[1:]), np.float32)
             yb = np.zeros((len(batch), t_max, c), np.float32)
             mb = np.zeros((len(batch), t_max, 1), np.float32)
             for k, (x, y, w) in enumerate(batch):
                 xb[k, : len(x)] = x
                 if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this trial
-                    xb[k, : len(x), load_at:] = neutral_load
+                    xb[k, : len(x), ..., load_at:load_end] = neutral_load
                 # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
-                xb[k, : len(x), :n_le] += np.repeat(rng.normal(0, cfg.gain_jitter, c), b)[None, :].astype(np.float32)
+                gain = rng.normal(0, cfg.gain_jitter, c).astype(np.float32)
+                if cfg.per_pad:
+                    xb[k, : len(x), :, :jitter_slots] += gain[None, :, None]
+                else:
+                    xb[k, : len(x), :jitter_slots] += np.repeat(gain, b)[None, :]
                 yb[k, : len(y)] = y
                 mb[k, : len(y)] = w
             xt, yt, mt = torch.from_numpy(xb), torch.from_numpy(yb), torch.from_numpy(mb)
@@ -165,7 +190,7 @@ def sequence_probabilities(net: SlipGRUNet, fs: FrameSet) -> np.ndarray:
     Equal (to float rounding) to streaming the frames one by one through the detector
     when every channel is valid (contact gating included); used to tune thresholds fast.
     """
-    x, _ = _xy(fs)
+    x, _ = _xy(fs, _layout(net))
     logits, _ = net(torch.from_numpy(x)[None])
     return gate(torch.sigmoid(logits[0]).numpy(), fs)
 

@@ -26,7 +26,7 @@ from rsc_slip_detector.detector import (
     DecisionConfig,
     Hysteresis,
 )
-from rsc_slip_detector.gru import GruSlipDetector, SlipGRUNet, input_size, save_model
+from rsc_slip_detector.gru import GruSlipDetector, SlipGRUNet, input_size, per_pad_input_size, save_model
 from rsc_slip_detector.metrics import intervals, score_trial, truth_events
 from rsc_slip_detector.train import sequence_probabilities
 from rsc_slip_detector.trials import frame_dataset, synthetic_trial
@@ -37,12 +37,18 @@ J = len(JOINT_NAMES)
 TOUCHING = PadLoad(0.0, np.full(12, 2.0, np.float32), np.zeros(12, np.float32), np.ones(12, bool), np.ones(12, bool))
 
 
-def random_gru(tmp_path, seed: int = 0) -> GruSlipDetector:
+def random_gru(tmp_path, seed: int = 0, per_pad: bool = False) -> GruSlipDetector:
     torch.manual_seed(seed)
-    net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True), 32, 2, 12)
-    net.in_mean.fill_(-6.0)
-    net.in_mean[12 * CFG.num_bands :] = 0.0
-    path = tmp_path / f"gru{seed}.pt"
+    if per_pad:  # version 3: one GRU per pad, shared weights
+        net = SlipGRUNet(per_pad_input_size(CFG.num_bands), 32, 2, 1)
+        net.in_mean.zero_()
+        net.in_mean[: CFG.num_bands] = -6.0
+        net.in_mean[2 * CFG.num_bands : 3 * CFG.num_bands] = -6.0
+    else:
+        net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True), 32, 2, 12)
+        net.in_mean.fill_(-6.0)
+        net.in_mean[12 * CFG.num_bands :] = 0.0
+    path = tmp_path / f"gru{seed}{'_pad' if per_pad else ''}.pt"
     save_model(path, net, CFG, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
     return GruSlipDetector.load(path)
 
@@ -57,14 +63,16 @@ def decisions_equal(a, b) -> bool:
     )
 
 
-@pytest.mark.parametrize("kind", ["gru", "baseline"])
+@pytest.mark.parametrize("kind", ["gru", "gru_per_pad", "baseline"])
 def test_chunked_stream_gives_exactly_the_whole_stream_decisions_and_future_never_changes_the_past(kind, tmp_path):
     tr = synthetic_trial(7)
     x = tr.pze
     eff = tr.effort[0]
 
     def detector():
-        return random_gru(tmp_path) if kind == "gru" else BaselineSlipDetector(CFG)
+        if kind == "baseline":
+            return BaselineSlipDetector(CFG)
+        return random_gru(tmp_path, per_pad=kind == "gru_per_pad")
 
     whole_frames = extract_all(x, CFG)
     whole = detector().run(whole_frames, np.tile(eff, (len(whole_frames), 1)))
@@ -89,11 +97,17 @@ def test_chunked_stream_gives_exactly_the_whole_stream_decisions_and_future_neve
     assert not decisions_equal(whole, other)
 
 
-def test_streaming_gru_equals_the_sequence_forward_pass(tmp_path):
-    det = random_gru(tmp_path, seed=1)
+@pytest.mark.parametrize("per_pad", [False, True])
+def test_streaming_gru_equals_the_sequence_forward_pass(tmp_path, per_pad):
+    det = random_gru(tmp_path, seed=1, per_pad=per_pad)
+    assert (det.metadata.get("per_pad") is not None) == per_pad
     fs = frame_dataset(synthetic_trial(2), CFG)
+    rng = np.random.default_rng(5)
+    effort = fs.effort + rng.normal(0, 0.05, fs.effort.shape).astype(np.float32)  # efforts that move
+    fs = dataclasses.replace(fs, effort=effort, d_effort=np.diff(effort, axis=0, prepend=effort[:1]))
     streamed = np.stack([det.step(f, fs.effort[k]).probability for k, f in enumerate(fs.frames)])
     whole = sequence_probabilities(det.net, fs)
+    assert np.ptp(whole) > 1e-3, "a constant output would make the comparison empty"
     np.testing.assert_allclose(streamed, whole, atol=2e-5)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import pytest
 import torch
@@ -19,6 +20,7 @@ from rsc_slip_detector.gru import (
     SlipGRUNet,
     default_model_path,
     input_size,
+    per_pad_input_size,
     save_model,
 )
 
@@ -100,6 +102,37 @@ def test_missing_corrupt_and_mismatched_models_raise_model_errors(tmp_path):
     torch.save(blob, wrong)
     with pytest.raises(ModelError, match="does not match the feature layout"):
         GruSlipDetector.load(wrong)
+
+
+def test_per_pad_model_round_trips_and_its_metadata_is_checked(tmp_path):
+    cfg = FeatureConfig()
+    net = SlipGRUNet(per_pad_input_size(cfg.num_bands), 8, 1, 1)
+    path = tmp_path / "pad.pt"
+    save_model(path, net, cfg, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
+    det = GruSlipDetector.load(path, expect_config=cfg, expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
+    pp = det.metadata["per_pad"]
+    assert pp["own_joint"][PAD_NAMES.index("f3_proximal")] == "f3_j1"
+    assert pp["own_joint"][PAD_NAMES.index("f2_distal")] == "f2_j3"
+    assert pp["finger_joints"][PAD_NAMES.index("f1_intermediate")] == ["f1_j1", "f1_j2", "f1_j3"]
+    assert torch.load(path, weights_only=True)["version"] == 3 and det.uses_load
+
+    def rewrite(edit) -> Path:
+        blob = torch.load(path, weights_only=True)
+        edit(blob)
+        out = tmp_path / "edited.pt"
+        buf = io.BytesIO()
+        torch.save(blob, buf)
+        out.write_bytes(buf.getvalue())
+        return out
+
+    with pytest.raises(ModelError, match="per_pad metadata disagree"):
+        GruSlipDetector.load(rewrite(lambda b: b.__setitem__("version", 2)))
+    with pytest.raises(ModelError, match="invalid per_pad metadata"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["per_pad"]["own_joint"].__setitem__(0, "f9_j1")))
+    with pytest.raises(ModelError, match="invalid per_pad metadata"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["per_pad"]["features"].pop()))
+    with pytest.raises(ModelError, match="per-pad layout"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["architecture"].__setitem__("input_size", 5)))
 
 
 @pytest.mark.parametrize("case", ["missing", "corrupt", "mismatched"])

@@ -38,7 +38,7 @@ EXPECTED = {
     "distal2_2to6N_seed1": (1, 1, 0, 11.7),
     "tri_asym_10N_seed1": (1, 1, 0, 14.1),
     "manipulation_no_slip_seed1": (0, 0, 0, None),
-    "closed_loop_tri_asym_10N_seed0": (5, 3, 1, 6.1),
+    "closed_loop_tri_asym_10N_seed0": (4, 3, 3, 3.5),
 }
 
 
