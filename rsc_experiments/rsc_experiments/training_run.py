@@ -50,10 +50,13 @@ class RunPlan:
 
 
 PLANS = {
+    # Per-pad models (the default): each touching pad of a trial is one sequence, so a
+    # batch holds 48 of them (~16 trials), at about the cost per epoch of the whole-hand
+    # model's 16 trials with 64 hidden units.
     "quick": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
-                     train=TrainConfig(epochs=6, hidden_size=48, num_layers=2)),
+                     train=TrainConfig(epochs=6, hidden_size=48, num_layers=2, batch_size=48)),
     "full": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
-                    n_val_shipped=40, train=TrainConfig(epochs=30, hidden_size=64, num_layers=2)),
+                    n_val_shipped=40, train=TrainConfig(epochs=30, hidden_size=48, num_layers=2, batch_size=48)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.

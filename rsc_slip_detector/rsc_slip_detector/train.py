@@ -71,8 +71,24 @@ def _weight(fs: FrameSet) -> np.ndarray:
     return (fs.stamp >= fs.trial.score_start).astype(np.float32)[:, None]
 
 
+def pad_sequences(fs: FrameSet, layout: PerPadLayout) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The training sequences of a per-pad model in one trial: (inputs (F, input_size),
+    labels (F, 1), loss weights (F, 1)) of each pad that touches the object at some frame
+    (or slips). A pad that touches nothing is gated to 0 in the detector whatever the
+    network says, so it teaches nothing; nor do the frames it is gated on (the weight is
+    0 there, as before the trial's scoring start)."""
+    x, y = _xy(fs, layout)
+    load, valid = fs.load_features()
+    live = ~(valid[:, None] & (load[:, :, 2] <= 0.5))  # (F, C): what the gate lets through
+    w = _weight(fs) * live
+    return [(x[:, c], y[:, c : c + 1], w[:, c : c + 1]) for c in range(x.shape[1]) if live[:, c].any() or y[:, c].any()]
+
+
 def normalization(sets: Sequence[FrameSet], layout: PerPadLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
-    xs = [_xy(s, layout)[0] for s in sets]
+    if layout is not None:
+        xs = [x for s in sets for x, _, _ in pad_sequences(s, layout)]
+    else:
+        xs = [_xy(s)[0] for s in sets]
     x = np.concatenate([v.reshape(-1, v.shape[-1]) for v in xs], axis=0).astype(np.float64)
     mean = x.mean(axis=0)
     std = x.std(axis=0)
@@ -110,8 +126,15 @@ def train_gru(
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1))
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
-    data = [(*_xy(s, layout), _weight(s)) for s in train_sets]
-    val = [(*_xy(s, layout), _weight(s)) for s in val_sets]
+    if layout is not None:
+        # Each touching pad of each trial is one sequence (the network runs per pad).
+        data = [seq for s in train_sets for seq in pad_sequences(s, layout)]
+        val = [seq for s in val_sets for seq in pad_sequences(s, layout)]
+        c_out = 1
+    else:
+        data = [(*_xy(s), _weight(s)) for s in train_sets]
+        val = [(*_xy(s), _weight(s)) for s in val_sets]
+        c_out = c
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
     bar = tqdm(range(cfg.epochs), desc="train GRU", unit="epoch", disable=not progress)
@@ -123,18 +146,18 @@ def train_gru(
         for start in range(0, len(order), cfg.batch_size):
             batch = [data[i] for i in order[start : start + cfg.batch_size]]
             t_max = max(x.shape[0] for x, _, _ in batch)
-            xb = np.zeros((len(batch), t_max, *data[0][0].shape[1:]), np.float32)
-            yb = np.zeros((len(batch), t_max, c), np.float32)
+            xb = np.zeros((len(batch), t_max, data[0][0].shape[1]), np.float32)
+            yb = np.zeros((len(batch), t_max, c_out), np.float32)
             mb = np.zeros((len(batch), t_max, 1), np.float32)
             for k, (x, y, w) in enumerate(batch):
                 xb[k, : len(x)] = x
-                if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this trial
-                    xb[k, : len(x), ..., load_at:load_end] = neutral_load
+                if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this sequence
+                    xb[k, : len(x), load_at:load_end] = neutral_load
                 # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
-                gain = rng.normal(0, cfg.gain_jitter, c).astype(np.float32)
                 if cfg.per_pad:
-                    xb[k, : len(x), :, :jitter_slots] += gain[None, :, None]
+                    xb[k, : len(x), :jitter_slots] += np.float32(rng.normal(0, cfg.gain_jitter))
                 else:
+                    gain = rng.normal(0, cfg.gain_jitter, c).astype(np.float32)
                     xb[k, : len(x), :jitter_slots] += np.repeat(gain, b)[None, :]
                 yb[k, : len(y)] = y
                 mb[k, : len(y)] = w
@@ -145,7 +168,7 @@ def train_gru(
                 logits, h = net(xt[:, sl], h)
                 h = h.detach()
                 m = mt[:, sl]
-                n = float(m.sum()) * c
+                n = float(m.sum()) * c_out
                 if n == 0:
                     continue
                 loss = (loss_fn(logits, yt[:, sl]) * m).sum() / n
@@ -156,7 +179,7 @@ def train_gru(
                 total += float(loss.detach()) * n
                 count += n
         sched.step()
-        vl = validation_loss(net, val, c, cfg.pos_weight)
+        vl = validation_loss(net, val, c_out, cfg.pos_weight)
         history["train_loss"].append(total / max(count, 1))
         history["val_loss"].append(vl)
         history["epoch_s"].append(time.perf_counter() - t_ep)
