@@ -28,8 +28,8 @@ times a minute. A service request or a client's answer waits at most ``service_p
   ``_take_timer`` does), before the subscriptions, as the executor orders them.
 - Anything else that is ready (a node's guard condition; a service request or a
   client's answer that the poll found) is handed to the executor's ``spin_once``, which
-  serves it exactly as it always has. Waitables (QoS event handlers) are not in the lean wait set; the executor
-  looks at them at least every ``catch_all`` seconds.
+  serves it exactly as it always has. Waitables (QoS event handlers) are not in the lean
+  wait set; the executor looks at them at least every ``catch_all`` seconds.
 
 What stays with the executor: subscriptions in a :class:`~rsc_common.subscriptions.Polled`
 group (taken on demand, never served), and subscriptions and timers with coroutine
