@@ -79,9 +79,11 @@ def pad_sequences(fs: FrameSet, layout: PerPadLayout) -> list[tuple[np.ndarray, 
     0 there, as before the trial's scoring start)."""
     x, y = _xy(fs, layout)
     load, valid = fs.load_features()
-    live = ~(valid[:, None] & (load[:, :, 2] <= 0.5))  # (F, C): what the gate lets through
+    recent = load[:, :, 2] > 0.5
+    live = ~valid[:, None] | recent  # (F, C): what the gate lets through
+    touches = (valid[:, None] & recent).any(axis=0) | y.any(axis=0)
     w = _weight(fs) * live
-    return [(x[:, c], y[:, c : c + 1], w[:, c : c + 1]) for c in range(x.shape[1]) if live[:, c].any() or y[:, c].any()]
+    return [(x[:, c], y[:, c : c + 1], w[:, c : c + 1]) for c in np.flatnonzero(touches)]
 
 
 def normalization(sets: Sequence[FrameSet], layout: PerPadLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
