@@ -72,6 +72,15 @@ def _enter(stack: ExitStack, entity: Any) -> bool:
     return True
 
 
+def _wait(ws: Any, adds: list[tuple[Callable[[Any], None], list[Any]]], timeout_ns: int) -> None:
+    """Fill ``ws`` with its entities again (rcl clears what was not ready) and wait."""
+    ws.clear_entities()
+    for add, handles in adds:
+        for h in handles:
+            add(h)
+    ws.wait(timeout_ns)
+
+
 def _fast(sub: Subscription) -> bool:
     return not isinstance(sub.callback_group, Polled) and not inspect.iscoroutinefunction(sub.callback)
 
@@ -149,11 +158,7 @@ class FastSpin:
         """A request or an answer waits (the services' wait set, without waiting)."""
         ws = self._service_ws
         try:
-            ws.clear_entities()
-            for add, handles in self._service_adds:
-                for h in handles:
-                    add(h)
-            ws.wait(0)
+            _wait(ws, self._service_adds, 0)
         except _rclpy.RCLError:
             return True  # the executor's pass reports it or finds nothing
         return bool(ws.get_ready_entities("service") or ws.get_ready_entities("client"))
@@ -189,11 +194,7 @@ class FastSpin:
             wait_s = min(wait_s, timeout_sec)
         ws = self._ws
         try:
-            ws.clear_entities()
-            for add, handles in self._adds:
-                for h in handles:
-                    add(h)
-            ws.wait(max(0, int(wait_s * 1e9)))
+            _wait(ws, self._adds, max(0, int(wait_s * 1e9)))
             self.waits += 1
         except _rclpy.RCLError:
             self._release()
