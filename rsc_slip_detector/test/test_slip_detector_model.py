@@ -38,18 +38,21 @@ def test_shipped_model_is_small_complete_and_loads():
     assert 0 <= dec.off_threshold <= dec.on_threshold <= 1 and params.z_threshold > 0
 
 
-def test_general_model_reads_pad_loads_and_is_gated(tmp_path):
-    """slip_gru_general.pt: format v2 (pad loads), same layout as the default; without a PzR
-    frame it says so, with one it gates the pads that touch nothing."""
+@pytest.mark.parametrize("name", ["slip_gru_general.pt", "slip_gru_per_pad.pt"])
+def test_shipped_pad_load_models_read_pad_loads_and_are_gated(tmp_path, name):
+    """slip_gru_general.pt (format v2: pad loads, whole hand) and slip_gru_per_pad.pt (v3: one
+    GRU per pad): without a PzR frame they say so, with one they gate the pads that touch
+    nothing."""
     import numpy as np
 
     from rsc_sensing.pad_load import PadLoad
     from rsc_sensing.pze_features import FeatureFrame
     from rsc_slip_detector.detector import STATUS_DEGRADED
 
-    path = default_model_path().parent / "slip_gru_general.pt"
+    path = default_model_path().parent / name
     det = GruSlipDetector.load(path, expect_config=FeatureConfig(), expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
     assert det.uses_load and det.metadata["pad_load"]["features"] == ["log_force", "rate", "recent_contact"]
+    assert (det.per_pad is not None) == (name == "slip_gru_per_pad.pt")
     assert not GruSlipDetector.load(default_model_path()).uses_load
     assert {"trials", "train_config", "git_commit"} <= set(det.metadata["training"])
     rng = np.random.default_rng(0)
