@@ -137,6 +137,15 @@ class FastSpin:
         self._in_use, self._ws, self._service_ws = None, None, None
 
     def _build(self) -> None:
+        try:
+            self._build_wait_sets()
+        except _rclpy.RCLError:
+            self._release()
+            if not self.context.ok():  # shut down since the last check: a stop, not an error
+                raise ExternalShutdownException() from None
+            raise
+
+    def _build_wait_sets(self) -> None:
         self._release()
         self._in_use = ExitStack()
         live = {kind: [e for e in es if _enter(self._in_use, e)] for kind, es in self._entities().items()}
@@ -186,6 +195,9 @@ class FastSpin:
             if self._services_ready():
                 self.delegated += 1
                 self.executor.spin_once(timeout_sec=0)
+                if not self.context.ok():  # shut down (a stop signal) during the executor's pass
+                    self._release()
+                    raise ExternalShutdownException()
                 self._build()  # its wait may have taken a wake-guard trigger meant for ours
         wait_s = self._next_catch_all - now
         if self._service_ws is not None:
