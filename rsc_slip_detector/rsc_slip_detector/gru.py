@@ -81,6 +81,11 @@ def per_pad_input_size(num_bands: int) -> int:
     return 3 * num_bands + len(LOAD_FEATURES) + 5
 
 
+def per_pad_load_slots(num_bands: int) -> slice:
+    """Where a per-pad input holds the pad's load features (the paired flag follows them)."""
+    return slice(3 * num_bands, 3 * num_bands + len(LOAD_FEATURES))
+
+
 def pad_joints(channel_names: Sequence[str], joint_names: Sequence[str]) -> tuple[list[str], list[list[str]]]:
     """(the joint that carries each pad, the flexion joints of its finger) from the
     hand's naming (``fN_proximal|intermediate|distal`` on ``fN_j1|j2|j3``); ValueError if a
@@ -258,9 +263,9 @@ class GruSlipDetector(StreamingDetector):
         self.per_pad = PerPadLayout(self.joint_names, pp["own_joint"], pp["finger_joints"]) if pp else None
         if self.per_pad is not None:
             # Efforts fed when no joint state is known: zero change, the training mean effort.
-            at = 3 * fcfg.num_bands + len(LOAD_FEATURES) + 1
-            self._neutral_own_effort = float(net.in_mean[at])
-            self._neutral_load = net.in_mean[3 * fcfg.num_bands : at - 1].numpy().astype(np.float32)
+            self._load_slots = per_pad_load_slots(fcfg.num_bands)
+            self._neutral_own_effort = float(net.in_mean[self._load_slots.stop + 1])  # after the paired flag
+            self._neutral_load = net.in_mean[self._load_slots].numpy().astype(np.float32)
             return
         # Effort fed when no joint state is known: the training mean (normalizes to 0).
         n_le = fcfg.num_channels * fcfg.num_bands
@@ -386,8 +391,7 @@ class GruSlipDetector(StreamingDetector):
             ld, paired = load.features()[None], np.ones(1, np.float32)
         x = self.per_pad.inputs(le[None], eff[None], np.asarray(d_effort, np.float32)[None], ld, paired)[0]
         if load is None and self.uses_load:
-            x[:, 3 * self.feature_config.num_bands : 3 * self.feature_config.num_bands + len(LOAD_FEATURES)] = \
-                self._neutral_load
+            x[:, self._load_slots] = self._neutral_load
         if self._h is None:
             self._h = self._step.initial_state(len(le))
         # ValueError on a non-finite normalized input: the step is refused, the state kept.

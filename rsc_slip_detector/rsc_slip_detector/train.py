@@ -23,7 +23,15 @@ from tqdm import tqdm
 from rsc_description import JOINT_NAMES, PAD_NAMES
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, Hysteresis
-from rsc_slip_detector.gru import PerPadLayout, SlipGRUNet, assemble_inputs, input_size, pad_joints, per_pad_input_size
+from rsc_slip_detector.gru import (
+    PerPadLayout,
+    SlipGRUNet,
+    assemble_inputs,
+    input_size,
+    pad_joints,
+    per_pad_input_size,
+    per_pad_load_slots,
+)
 from rsc_slip_detector.metrics import aggregate, score_trial
 from rsc_slip_detector.trials import FrameSet
 
@@ -118,7 +126,8 @@ def train_gru(
     if cfg.per_pad:
         # Per pad: the load slots (3 features + paired) after the 3 B energy slots; the
         # gain of a channel shifts its own energies and their difference to the median pad.
-        load_at, load_end, jitter_slots = 3 * b, 3 * b + 4, 2 * b
+        slots = per_pad_load_slots(b)
+        load_at, load_end, jitter_slots = slots.start, slots.stop + 1, 2 * b
     else:
         load_at, load_end, jitter_slots = c * b + 2 * num_joints, None, c * b
     neutral_load = mean[load_at:load_end].copy()
