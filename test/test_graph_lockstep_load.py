@@ -1,9 +1,14 @@
-"""Lockstep is load-independent: a trial beside a busy loop on both cores gives the trial run idle.
+"""Lockstep is load-independent: a trial beside a busy loop on both cores gives the trial run idle,
+bit for bit.
 
-Both runs are the whole graph as processes. What must hold (issue 11): nothing the loop
-depends on is lost (no sync timeout, no pairing decided by a wait budget), and the object
-follows the same trajectory. Not asserted: bit-for-bit equality (the runs agree to ~1e-9 m;
-README "What falls short").
+Both runs are the whole graph as processes, each recorded by the recorder node. What must hold
+(issue 11): nothing the loop depends on is lost (no sync timeout, no pairing decided by a wait
+budget), and the two bags are identical, message by message and bit for bit, on every topic,
+log times and wall-clock measurements (compute times) aside. Left out by design, as they are on
+the wall clock: ``/diagnostics``, the parked simulator's repeats of its newest tau_base (each
+stamp is compared once), and the commands the controller issues on its steady-clock liveness
+path (``STAMP_TORQUE_BASE``: following tau_base while no slip state is fresh), which in
+lockstep come only before the controller's first slip state.
 """
 
 from __future__ import annotations
@@ -11,27 +16,51 @@ from __future__ import annotations
 import numpy as np
 from rsc_experiments.experiment import run_trial_graph
 
+from rsc_bag.compare import compare_bags, without_repeats
 from rsc_common.testing import cpu_hog
+from rsc_msgs.msg import TorqueCommand
 
 SCENARIO = "tri_asym_10N"
+CMD, STATUS = "/hand/torque_command", "/controller/status"
 
 
 def _logs(work) -> str:
     return "\n".join(p.read_text(errors="replace") for p in work.glob("*.log"))
 
 
-def test_a_lockstep_trial_beside_a_cpu_hog_follows_the_idle_trajectory(tmp_path):
-    idle = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "idle")
+def _stamp(m: dict) -> int:
+    return m["header"]["stamp"]["sec"] * 10**9 + m["header"]["stamp"]["nanosec"]
+
+
+def _control_path(topics: dict[str, list[dict]]) -> dict[str, list[dict]]:
+    """The slip-driven cycles (a status per command, published together), the tau_base stamps once."""
+    cmds, status = topics[CMD], topics[STATUS]
+    assert len(cmds) == len(status)
+    slip_driven = [c["stamp_source"] == TorqueCommand.STAMP_SLIP_STATE for c in cmds]
+    # The liveness commands all come before the first slip-driven one (the bag keeps publish order).
+    first = slip_driven.index(True)
+    assert all(c["stamp_source"] == TorqueCommand.STAMP_TORQUE_BASE for c in cmds[:first]) and all(slip_driven[first:]), \
+        [(c["stamp_source"], _stamp(c)) for c in cmds if c["stamp_source"] != TorqueCommand.STAMP_SLIP_STATE]
+    topics[CMD] = [c for c, s in zip(cmds, slip_driven) if s]
+    topics[STATUS] = [m for m, s in zip(status, slip_driven) if s]
+    topics["/hand/torque_base"] = without_repeats(topics["/hand/torque_base"])
+    return topics
+
+
+def test_a_lockstep_trial_beside_a_cpu_hog_gives_the_idle_bag_bit_for_bit(tmp_path):
+    idle = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "idle", record=tmp_path / "idle_bag")
     with cpu_hog():
-        loaded = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "loaded")
+        loaded = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "loaded", record=tmp_path / "loaded_bag")
     for r, work in ((idle, tmp_path / "idle"), (loaded, tmp_path / "loaded")):
         assert all(c == 0 for c in r.exit_codes.values()), r.exit_codes
         text = _logs(work)
         assert " 0 sync timeouts" in text, text[-3000:]
-        assert "effort late" not in text and "without a grasp model stamped after it" not in text, text[-3000:]
+        for late in ("effort late", "without a grasp model stamped after it", "without a joint state stamped after it"):
+            assert late not in text, text[-3000:]
         assert r.metrics["arrested"] and r.metrics["max_torque_violation_Nm"] == 0.0
     a, b = idle.collector, loaded.collector
     assert a.bench_t == b.bench_t and len(a.bench_t) == 2000  # every ground-truth step, both runs
-    pos_a, pos_b = np.asarray(a.bench_pos), np.asarray(b.bench_pos)
-    assert np.max(np.abs(pos_a - pos_b)) < 1e-6, np.max(np.abs(pos_a - pos_b))  # [m]
-    assert abs(idle.metrics["travel_mm"] - loaded.metrics["travel_mm"]) < 1e-3
+    assert np.array_equal(np.asarray(a.bench_pos), np.asarray(b.bench_pos))  # the probe's trajectory, exactly
+    assert idle.metrics["travel_mm"] == loaded.metrics["travel_mm"]
+    diffs = compare_bags(tmp_path / "idle_bag", tmp_path / "loaded_bag", skip=("/diagnostics",), select=_control_path)
+    assert not diffs, "\n".join(map(str, diffs))

@@ -16,6 +16,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rsc_bag.writer import BagWriter
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
+from rsc_common.qos import overridable
 
 #: Every topic of the closed-loop graph: (topic, type, qos kind).
 GRAPH_TOPICS: tuple[tuple[str, str, str], ...] = (
@@ -73,7 +74,8 @@ class RecorderNode(Node):
         for topic, typename, kind in topics:
             pkg, _, name = typename.partition("/msg/")
             msg_type = getattr(__import__(f"{pkg}.msg", fromlist=[name]), name)
-            self.create_subscription(msg_type, topic, lambda data, t=topic: self.on_message(t, data), _qos(kind), raw=True)
+            self.create_subscription(msg_type, topic, lambda data, t=topic: self.on_message(t, data), _qos(kind), raw=True,
+                                     qos_overriding_options=overridable())
         self.last_commit = time.monotonic()
         self.create_timer(0.05, self.maybe_commit)
 

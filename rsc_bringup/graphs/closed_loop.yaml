@@ -86,6 +86,7 @@ nodes:
     name: contact_estimator
     respawn: 3   # a dead node is restarted (at most 3 times) and rejoins
     parameters:
+      joint_wait: 30.0   # as effort_wait (stripped in realtime)
       qos_overrides./tactile/pzr/frames.subscription.reliability: reliable
       qos_overrides./tactile/pzr/frames.subscription.durability: transient_local
       qos_overrides./tactile/pzr/frames.subscription.depth: 1000

@@ -63,6 +63,7 @@
     <param name="use_sim_time" value="true"/>
   </node>
   <node pkg="rsc_sensing" exec="contact_estimator" name="contact_estimator" namespace="$(var namespace)" output="screen" respawn="true" respawn_delay="0.0" respawn_max_retries="3">
+    <param name="joint_wait" value="30.0"/>
     <param name="qos_overrides./tactile/pzr/frames.subscription.reliability" value="reliable"/>
     <param name="qos_overrides./tactile/pzr/frames.subscription.durability" value="transient_local"/>
     <param name="qos_overrides./tactile/pzr/frames.subscription.depth" value="1000"/>

@@ -89,6 +89,12 @@ def measure(bag: Path, start: float = 0.0, duration: float | None = None) -> dic
             deliver(topic, data)
             while pending:
                 deliver(*pending.pop(0))
+        # The end of the slice: the frames still waiting for a later joint state leave (in a
+        # running node, its poll timer does that after joint_wait).
+        ledger.run("contact_estimator", PZR, lambda _: nodes["contact_estimator"].flush(), None)
+        ledger.count[("contact_estimator", PZR)] -= 1  # no message of its own
+        while pending:
+            deliver(*pending.pop(0))
         for node in nodes.values():
             node.destroy_node()
     finally:

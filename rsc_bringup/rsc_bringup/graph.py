@@ -318,3 +318,17 @@ def check_parameters(graph: GraphSpec) -> None:
                     f"graph {graph.name!r}: node {n.name} ({n.package}/{n.executable}): unknown parameter "
                     f"{p!r}{did_you_mean(p, declared)}"
                 )
+
+
+def as_streamed(g: GraphSpec) -> GraphSpec:
+    """The graph with its lockstep QoS overrides and waits removed: each node's own QoS, sensor
+    streams best effort, as a hand's driver streams them (what the graph cannot take is
+    lost and counted, not queued)."""
+    for n in g.nodes:
+        n.parameters = {k: v for k, v in n.parameters.items()
+                        if not k.startswith("qos_overrides.") and k not in LOCKSTEP_ONLY}
+    return g
+
+
+#: Parameters closed_loop.yaml sets for lockstep only (long pairing waits cost wall time there).
+LOCKSTEP_ONLY = ("effort_wait", "model_wait", "joint_wait")

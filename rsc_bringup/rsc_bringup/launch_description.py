@@ -24,7 +24,8 @@ from __future__ import annotations
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
-from rsc_bringup.graph import GraphSpec, NodeSpec, load_graph
+from rsc_bag.recorder_node import GRAPH_TOPICS
+from rsc_bringup.graph import GraphSpec, NodeSpec, as_streamed, load_graph
 
 #: Launch arguments: name -> (default, description).
 ARGUMENTS: dict[str, tuple[str, str]] = {
@@ -63,14 +64,38 @@ def resolve(graph_name: str, args: dict[str, str]) -> GraphSpec:
     if args.get("use_sim_time"):
         g.use_sim_time = args["use_sim_time"].strip().lower() == "true"
     if args.get("record"):
-        g.nodes.append(NodeSpec("rsc_bag", "recorder", "recorder",
-                                parameters={"output": args["record"], "use_sim_time": False}))
+        g.nodes.append(recorder_node(args["record"], g))
+    if args.get("time_mode") == "realtime":
+        g = as_streamed(g)
     if args.get("viz", "").strip().lower() == "true":
         g.nodes.append(NodeSpec("rsc_bringup", "grasp_viz", "grasp_viz"))
     if args.get("namespace"):
         for n in g.nodes:
             n.namespace = args["namespace"]
     return g
+
+
+def recorder_node(output: str, g: GraphSpec) -> NodeSpec:
+    """The recorder of graph ``g``'s topics into the bag folder ``output``.
+
+    A topic whose publisher in ``g`` is overridden reliable and transient local (the lockstep
+    graph's) is subscribed alike, so a lockstep bag holds every message the loop saw, from
+    the first (best effort loses some while the recorder writes; a volatile reader misses
+    what its writer sent before they matched). Any other keeps the recorder's own QoS, which
+    matches its publishers. :func:`rsc_bringup.graph.as_streamed` strips the
+    overrides in realtime with the rest. Log times are on the wall clock, as
+    ``ros2 bag record`` does by default: sim time is 0 until the first /clock, which would
+    reorder the bag's first messages.
+    """
+    params: dict[str, Any] = {"output": output, "use_sim_time": False}
+    for topic, _, _ in GRAPH_TOPICS:
+        prefix = f"qos_overrides.{topic}.publisher."
+        for n in g.nodes:
+            if n.parameters.get(prefix + "reliability") == "reliable":
+                params[f"qos_overrides.{topic}.subscription.reliability"] = "reliable"
+            if n.parameters.get(prefix + "durability") == "transient_local":
+                params[f"qos_overrides.{topic}.subscription.durability"] = "transient_local"
+    return NodeSpec("rsc_bag", "recorder", "recorder", parameters=params)
 
 
 def node_parameters(g: GraphSpec, n: NodeSpec) -> dict[str, Any]:

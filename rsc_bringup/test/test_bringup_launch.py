@@ -92,6 +92,20 @@ def test_launch_arguments_are_the_graph_runners_overrides(stand_ins):
     assert nodes["pze_stream"]["parameters"][0].get("use_sim_time", False) is False
     expected = resolve("closed_loop", {"scenario": "distal2_2to6N", "seed": "4", "mode": "uniform"})
     assert expected.node("sim_bridge").parameters["scenario"] == "distal2_2to6N"
+    # Realtime: the lockstep QoS and waits are gone from every node, the recorder's included.
+    for kw in nodes.values():
+        assert not [k for k in kw["parameters"][0] if k.startswith("qos_overrides.") or k.endswith("_wait")], kw["name"]
+
+
+def test_the_recorder_takes_the_qos_of_the_graphs_publishers():
+    """Lockstep: reliable and transient local where the graph's writers are, so the bag holds
+    every message from the first; a graph without overrides keeps the recorder's own QoS."""
+    rec = resolve("closed_loop", {"record": "/tmp/bag"}).node("recorder").parameters
+    for topic in ("/tactile/pze/raw", "/tactile/pze/features", "/joint_states", "/slip/state", "/contacts"):
+        assert rec[f"qos_overrides.{topic}.subscription.reliability"] == "reliable", topic
+        assert rec[f"qos_overrides.{topic}.subscription.durability"] == "transient_local", topic
+    plain = resolve("detection", {"record": "/tmp/bag"}).node("recorder").parameters
+    assert not [k for k in plain if k.startswith("qos_overrides.")], plain
 
 
 @pytest.mark.parametrize("graph", ["closed_loop", "detection"])

@@ -8,7 +8,9 @@ efforts; internal_force_controller: slip states with grasp models):
   ``t - lag``.
 - **When it is final.** One publisher delivers its values in stamp order, so the pairing
   of an item is final as soon as a value stamped *after* ``t - lag`` has arrived: no later
-  message can change it. Until then the item waits.
+  message can change it. Until then the item waits. An item whose pairing instant is at or
+  before the epoch (``t - lag <= 0``: a simulation's first ``lag`` seconds) has no value, since
+  valid stamps are after it; that is final at once.
 - **How long it waits.** At most ``budget`` seconds of the injected clock. Past that, the
   item leaves with the values present and is flagged ``late``. An item does not wait at
   all when the value stream is stale (its newest stamp is more than ``max_age`` before
@@ -110,6 +112,10 @@ class StampedBuffer(Generic[V]):
         """True if the pairing of an item stamped ``t`` is final (a later value arrived)."""
         return self.newest > t - self.lag + STAMP_TOLERANCE
 
+    def before_epoch(self, t: float) -> bool:
+        """True if no valid value can pair with an item stamped ``t`` (its instant is <= 0)."""
+        return t - self.lag <= 0.0
+
     def stale_for(self, t: float) -> bool:
         """True if the stream cannot give an item stamped ``t`` a value (absent or too old)."""
         return t - self.lag - self.newest > self.max_age
@@ -144,8 +150,9 @@ class FramePairer(Generic[F, V]):
         Items held at most; beyond, the oldest leaves as late.
     wait_for_first : bool
         Wait (the budget) for a stream never heard from: True where its first values come
-        with the items' own (joint states with the first PzE chunks); False where they
-        come later by design (the first grasp model follows the first PzR frame).
+        with the items' own (joint states with the first PzE chunks) or, through the lag,
+        before the items that need them (grasp models); False: a silent stream counts as
+        absent from the start, so the first pairings depend on arrival.
     """
 
     def __init__(self, values: StampedBuffer[V], budget: float, clock: Callable[[], float],
@@ -186,7 +193,7 @@ class FramePairer(Generic[F, V]):
             # A stream never heard from is waited for (its first values may be in flight);
             # once one item waited in vain for it, it counts as absent until it speaks.
             absent = not len(vb) and self._gave_up
-            final = vb.covers(stamp) or (len(vb) > 0 and vb.stale_for(stamp)) or absent
+            final = vb.covers(stamp) or (len(vb) > 0 and vb.stale_for(stamp)) or absent or vb.before_epoch(stamp)
             overdue = waited >= self.budget or len(self._pending) > self.max_pending
             if not (final or overdue or flush):
                 break

@@ -49,3 +49,20 @@ def test_before_gives_the_newest_at_or_before_however_old():
     assert b.before(1.005) == (1.0, "b")
     assert b.before(0.98) is None
     assert b.before(3.0) == (1.01, "c") and b.at(3.0) is None  # too old for at(), still found by before()
+
+
+def test_before_its_first_value_a_stream_is_waited_for_except_where_no_value_can_exist():
+    """Stamps start after the epoch: an item whose instant t - lag is <= 0 has no value and
+    leaves at once (a simulation's first slip states, before any grasp model can exist); a
+    later one waits for the stream's first value, so its pairing never depends on whether
+    that value had arrived."""
+    clock = [0.0]
+    buf: StampedBuffer[str] = StampedBuffer(max_age=0.2, lag=0.02)
+    p: FramePairer[int, str] = FramePairer(buf, budget=1.0, clock=lambda: clock[0])
+    out = p.add_frame(1, 0.0063)
+    assert [(x.frame, x.value, x.late) for x in out] == [(1, None, False)]
+    assert p.add_frame(2, 0.0303) == []  # instant 10.3 ms: the first model may be stamped before it
+    buf.put(0.010, "m10")
+    assert p.release() == []  # m10 is its value, final once a later one arrives
+    buf.put(0.020, "m20")
+    assert [(x.frame, x.value, x.late) for x in p.release()] == [(2, "m10", False)]

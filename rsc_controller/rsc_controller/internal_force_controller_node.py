@@ -166,8 +166,7 @@ class InternalForceControllerNode(Node):
         self.models: StampedBuffer[tuple[GraspModelView, Time]] = StampedBuffer(
             max_age=float(self.params["watchdog_timeout"]), lag=MODEL_LAG)
         self.pairer: FramePairer[SlipInput, tuple[GraspModelView, Time]] = FramePairer(
-            self.models, float(self.params["model_wait"]), lambda: steady.now().nanoseconds * 1e-9,
-            wait_for_first=False)
+            self.models, float(self.params["model_wait"]), lambda: steady.now().nanoseconds * 1e-9)
         self._applied_model: GraspModelView | None = None
         self.bases: StampedBuffer[tuple[np.ndarray, int]] = StampedBuffer(
             max_age=float(self.params["watchdog_timeout"]), maxlen=256)
@@ -321,7 +320,14 @@ class InternalForceControllerNode(Node):
         self.counts["torque_base"] += 1
         st = msg.header.stamp
         ns = stamp_to_ns(st)
-        self.bases.put(ns * 1e-9, (tb, ns))  # a duplicate (a parked simulator repeating it) is refused
+        if not self.bases.put(ns * 1e-9, (tb, ns)):
+            # A repeat of the newest (a parked simulator repeats it so that a late reader
+            # gets it) is no new input; an older one must not replace the newest.
+            if ns == self.cycle.tau_base_stamp_ns:
+                self.counts["torque_base_repeats"] += 1
+            else:  # counted under its kind
+                self._warn("reordered_torque_base", f"tau_base skipped: {self.bases.last_refusal}")
+            return
         self.cycle.on_base(tb, ns)
 
     def take_bases(self) -> None:

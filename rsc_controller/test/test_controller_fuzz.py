@@ -183,3 +183,25 @@ def test_controller_survives_generated_inputs(rig):
 
     run()
     check_commands(rig.cmds)
+
+
+def test_a_repeated_or_reordered_tau_base_is_no_new_input(rig):
+    """While no slip state is fresh the controller follows tau_base, one command per new
+    stamp: a parked simulator's repeats of the newest add none, an older one is refused and
+    does not replace it."""
+    t = rig.stamp()
+
+    def follows() -> list[int]:
+        return [stamp_to_ns(c.header.stamp) for c in rig.cmds if c.stamp_source == TorqueCommand.STAMP_TORQUE_BASE]
+
+    rig.bpub.publish(base(t))
+    assert rig.h.wait(lambda: t in follows()), dict(rig.node.counts)
+    taken = rig.node.counts["torque_base"]
+    rig.bpub.publish(base(t))
+    rig.bpub.publish(base(t))
+    rig.bpub.publish(base(t - 5_000_000))
+    assert rig.h.wait(lambda: rig.node.counts["torque_base"] == taken + 3), dict(rig.node.counts)
+    rig.bpub.publish(base(t + 1_000_000))
+    assert rig.h.wait(lambda: t + 1_000_000 in follows()), dict(rig.node.counts)
+    assert follows().count(t) == 1 and t - 5_000_000 not in follows(), follows()
+    assert rig.node.counts["torque_base_repeats"] == 2 and rig.node.counts["reordered_torque_base"] == 1

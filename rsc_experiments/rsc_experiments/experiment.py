@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.graph import GraphSpec, NodeSpec, load_graph
+from rsc_bringup.graph import GraphSpec, NodeSpec, as_streamed, load_graph
+from rsc_bringup.launch_description import recorder_node
 from rsc_bringup.runner import GraphRunner
 from rsc_experiments.collector import GraphCollector
 from rsc_experiments.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
@@ -76,18 +77,6 @@ def time_overrides(time_mode: str, real_time_factor: float = 1.0) -> list[str]:
             f"sim_bridge.real_time_factor={float(real_time_factor)}"]
 
 
-def as_streamed(g: GraphSpec) -> GraphSpec:
-    """The graph with its lockstep QoS overrides and waits removed: each node's own QoS, sensor
-    streams best effort, as a hand's driver streams them (what the graph cannot take is
-    lost and counted, not queued)."""
-    for n in g.nodes:
-        n.parameters = {k: v for k, v in n.parameters.items()
-                        if not k.startswith("qos_overrides.") and k not in LOCKSTEP_ONLY}
-    return g
-
-
-#: Parameters closed_loop.yaml sets for lockstep only (long pairing waits cost wall time there).
-LOCKSTEP_ONLY = ("effort_wait", "model_wait")
 
 
 def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
@@ -115,10 +104,7 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
                                 parameters={"chunk_period": PROTOTYPE_CHUNK, "transmission_delay": PROTOTYPE_TRANSMISSION}))
     if record is not None:
         g.node("sim_bridge").parameters["observers"] = 2  # the probe and the recorder
-        # Log times on the wall clock, as `ros2 bag record` does by default: sim time is 0
-        # until the first /clock, which would reorder the bag's first messages.
-        g.nodes.append(NodeSpec("rsc_bag", "recorder", "recorder",
-                                parameters={"output": str(record), "use_sim_time": False}))
+        g.nodes.append(recorder_node(str(record), g))
     if time_mode == "realtime":
         g = as_streamed(g)
     overrides = [*time_overrides(time_mode, real_time_factor), *(overrides or [])]

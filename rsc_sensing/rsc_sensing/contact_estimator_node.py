@@ -6,8 +6,12 @@ Subscribes ``tactile/pzr/frames`` (rsc_msgs/PzrFrame, sensor QoS) and ``joint_st
 frame's stamp, positions and normals in the palm frame, with the joint positions they were
 computed from (``joint_names``, ``joint_positions``: the grasp model's J uses the same
 configuration). The joint state used is the
-newest one stamped at or before the PzR stamp (rsc_common.pairing.StampedBuffer, the
-policy of every node that pairs streams); if it is older than ``max_joint_state_age``
+newest one stamped at or before the PzR stamp (rsc_common.pairing, the policy of every
+node that pairs streams). A frame waits (at most ``joint_wait`` of steady wall time) until a
+joint state stamped after it has arrived, which makes that choice final whatever the
+arrival order: the contact set depends on stamps only (lockstep runs are bit for bit).
+Past the wait the frame is computed with the joint states present, counted
+(``late_joint_state``) and warned. If the joint state is older than ``max_joint_state_age``
 the kinematics is stale and every pad is dropped (detection state still advances). Pads that cannot be used (missing, wrong size, non-finite
 taxels, unknown name, pitch mismatch, duplicates) are dropped and listed in
 ``dropped_pads`` / ``dropped_reasons``, with a throttled warning.
@@ -15,7 +19,9 @@ taxels, unknown name, pitch mismatch, duplicates) are dropped and listed in
 Joint states come at 1 kHz, PzR frames at ~100 Hz: the joint-state subscription has no
 callback (:class:`Polled`). Its messages wait in the middleware's history, and each PzR
 frame first takes those that arrived into the buffer (checked one by one, malformed ones
-skipped with a warning, as a callback would), then picks the one of its stamp.
+skipped with a warning, as a callback would), then picks the one of its stamp. While a
+frame waits for its joint state, a 1 ms steady timer takes them (it is cancelled when no
+frame waits).
 
 The estimation itself is :class:`rsc_sensing.contact_estimation.ContactEstimator`.
 
@@ -37,6 +43,7 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -45,7 +52,7 @@ from rsc_common.cdr import JOINT_STATE
 from rsc_common.conversions import stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
-from rsc_common.pairing import StampedBuffer
+from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
 from rsc_common.subscriptions import Polled, as_time, decoding, take_all_decoded
@@ -63,10 +70,19 @@ from rsc_sensing.contact_config import ContactEstimatorConfig
 from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator
 from rsc_sensing.pad_load import read_pads
 
+#: [s] period of the joint-state poll while a frame waits (steady clock; 1 kHz joint states).
+JOINT_POLL_PERIOD = 0.001
+
 PARAMS = (
     # reset_after stays the core's default: the node restarts a stream by stamp (restart_after)
     *specs_of(ContactEstimatorConfig, exclude=("reset_after",)),
     ParamSpec("max_joint_state_age", 0.05, "Oldest joint state usable for kinematics [s].", low=0.0, high=10.0),
+    ParamSpec(
+        "joint_wait", 0.005,
+        "Longest wall time a PzR frame waits for a joint state stamped after it (which makes its joint-state "
+        "pairing final); past it the frame is computed with the joint states present and counted late [s].",
+        low=0.0, high=60.0,
+    ),
     ParamSpec("joint_buffer_size", 50, "Joint states kept for time matching [messages].", low=1, high=10000, read_only=True),
     ParamSpec(
         "restart_after", DEFAULT_RESTART_AFTER,
@@ -93,6 +109,9 @@ class ContactEstimatorNode(Node):
         self.estimator = ContactEstimator(config=config)
         self.pad = self.estimator.hand.pad
         self.joints: StampedBuffer[tuple[Time, np.ndarray]] = self._joint_buffer()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.pairer: FramePairer[tuple[PzrFrame, dict, dict], tuple[Time, np.ndarray]] = FramePairer(
+            self.joints, float(self.params["joint_wait"]), lambda: steady.now().nanoseconds * 1e-9)
         self._joint_names = list(JOINT_NAMES)
         self._joint_check = JointStateCheck(
             JOINT_NAMES, joint_position_limits(default_hand().joint_limits(), JOINT_NAMES), JOINT_LIMIT_MARGIN
@@ -114,6 +133,9 @@ class ContactEstimatorNode(Node):
             JointState, "joint_states", decoding(JOINT_STATE, self.on_joints, self._malformed_joints), fresh(joint_qos),
             qos_overriding_options=overridable(), callback_group=Polled(), raw=True,
         )
+        # Runs only while a frame waits for its joint state (polled subscription: no callback).
+        self._joint_poll = self.create_timer(JOINT_POLL_PERIOD, self._poll_joints, clock=steady)
+        self._joint_poll.cancel()
         self.diag = attach_diagnostics(self, ["tactile/pzr/frames", "joint_states"], self._warn)
 
     # -- parameters -----------------------------------------------------------------------
@@ -126,6 +148,7 @@ class ContactEstimatorNode(Node):
         self.params = merged
         self.estimator.set_config(config)
         self._frame_stamps.restart_after = self._joint_stamps.restart_after = float(merged["restart_after"])
+        self.pairer.budget = float(merged["joint_wait"])
         return None
 
     # -- joint states ---------------------------------------------------------------------
@@ -141,8 +164,10 @@ class ContactEstimatorNode(Node):
         self._joint_stamps.accept(msg.header.stamp)
         if self._joint_stamps.restarted is not None:
             self._warn("joint_stamp_restart", f"joint state {self._joint_stamps.restarted}")
-            self.joints = self._joint_buffer()
+            self.joints = self.pairer.values = self._joint_buffer()
         self.joints.put(stamp_to_sec(msg.header.stamp), (msg.header.stamp, checked["position"]))
+        if len(self.pairer):  # a frame waiting for this joint state (also when fed as a callback)
+            self._release(self.pairer.release())
 
     def take_joints(self) -> None:
         """Buffer the joint states that arrived since the last PzR frame."""
@@ -155,9 +180,31 @@ class ContactEstimatorNode(Node):
     def _joint_buffer(self) -> StampedBuffer[tuple[Time, np.ndarray]]:
         return StampedBuffer(max_age=float(self.params["max_joint_state_age"]), maxlen=int(self.params["joint_buffer_size"]))
 
+    def _poll_joints(self) -> None:
+        """While frames wait: take the joint states that arrived (releasing the frames they make
+        final), and the frames past their wait."""
+        self.take_joints()
+        self._release(self.pairer.release())
+
+    def flush(self) -> None:
+        """Compute the frames still waiting for a joint state now (the end of the input), late."""
+        self._release(self.pairer.release(flush=True))
+
+    def _release(self, ready: list[Paired[tuple[PzrFrame, dict, dict], tuple[Time, np.ndarray]]]) -> None:
+        for p in ready:
+            if p.late:  # counted under its kind
+                self._warn("late_joint_state",
+                           f"PzR frame computed without a joint state stamped after it ({p.waited * 1e3:.1f} ms waited, "
+                           f"joint_wait {self.pairer.budget * 1e3:.1f} ms)")
+            self._estimate(*p.frame, p.stamp)
+        if len(self.pairer) == self._joint_poll.is_canceled():
+            if len(self.pairer):
+                self._joint_poll.reset()
+            else:
+                self._joint_poll.cancel()
+
     def _joints_at(self, t: float) -> tuple[np.ndarray | None, Time, str]:
         """The joint positions of the newest joint state stamped at or before ``t``."""
-        self.take_joints()
         if not len(self.joints):
             return None, Time(), "no joint state received"
         limit = float(self.params["max_joint_state_age"])
@@ -184,6 +231,11 @@ class ContactEstimatorNode(Node):
         t = stamp_to_sec(msg.header.stamp)
         pad = self.pad
         pads, rejected = read_pads(msg.pads, self.estimator.pad_names, pad.rows, pad.cols, pad.pitch)
+        self.take_joints()
+        self._release(self.pairer.add_frame((msg, pads, rejected), t))
+
+    def _estimate(self, msg: PzrFrame, pads: dict, rejected: dict, t: float) -> None:
+        """One contact set from a frame whose joint-state pairing is final (or late)."""
         q, q_stamp, q_problem = self._joints_at(t)
         try:
             contacts = self.estimator.update(pads, q, t, q_problem=q_problem)

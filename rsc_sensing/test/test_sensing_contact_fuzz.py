@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from rsc_common.conversions import NSEC_PER_SEC, stamp_to_ns
@@ -81,6 +82,7 @@ class Rig:
         t = self.next_stamp() if msg is None else stamp_to_ns(msg.header.stamp)
         msg = msg or frame(t)
         self.send_joints(joints(t))
+        self.send_joints(joints(t + 1000))  # stamped after the frame: its pairing is final at once
         n0 = len(self.got)
         self.send_frame(msg)
         assert self.h.wait(lambda: any(stamp_to_ns(c.header.stamp) == t for c in self.got[n0:])), self.node.counts
@@ -114,6 +116,33 @@ def test_joint_positions_outside_the_hand_limits_are_refused(rig):
     out = rig.estimate(frame(t))
     check_set(out)
     assert len(out.contacts) == 2 and stamp_to_ns(out.joint_state_stamp) == t
+
+
+def test_a_frame_waits_for_the_joint_state_of_its_stamp_whatever_the_arrival_order():
+    """The contact set depends on stamps only: a frame that arrives before the joint state of
+    its stamp waits for it (not the older one at hand), up to ``joint_wait``."""
+    with InProcess(ContactEstimatorNode, {**PARAMS, "joint_wait": 30.0}) as h:
+        rig = Rig(h)
+        t = rig.next_stamp()
+        rig.send_joints(joints(t - 1_000_000, Q + 0.1))  # the stream is fresh, 1 ms before the frame
+        rig.send_frame(frame(t))
+        assert len(rig.node.pairer) == 1 and not any(stamp_to_ns(c.header.stamp) == t for c in rig.got)
+        rig.send_joints(joints(t, Q))  # the joint state of the frame's stamp, after the frame
+        rig.send_joints(joints(t + 1_000_000, Q - 0.1))  # proves the pairing final
+        assert h.wait(lambda: any(stamp_to_ns(c.header.stamp) == t for c in rig.got))
+        out = next(c for c in rig.got if stamp_to_ns(c.header.stamp) == t)
+        assert stamp_to_ns(out.joint_state_stamp) == t
+        np.testing.assert_array_equal(out.joint_positions, Q)
+        assert rig.node.counts["late_joint_state"] == 0
+        # Past the budget, the frame is computed with what is there, counted late.
+        h.node.set_parameters([Parameter("joint_wait", value=0.01)])
+        t2 = rig.next_stamp()
+        rig.send_joints(joints(t2, Q))
+        rig.send_frame(frame(t2))
+        assert h.wait(lambda: any(stamp_to_ns(c.header.stamp) == t2 for c in rig.got))
+        out = next(c for c in rig.got if stamp_to_ns(c.header.stamp) == t2)
+        assert stamp_to_ns(out.joint_state_stamp) == t2 and len(out.contacts) == 2
+        assert rig.node.counts["late_joint_state"] == 1 and len(rig.node.pairer) == 0
 
 
 def test_bad_frame_stamps_are_dropped(rig):
