@@ -14,9 +14,9 @@ lockstep come only before the controller's first slip state.
 from __future__ import annotations
 
 import numpy as np
+from rsc_bag.compare import compare_bags, without_repeats
 from rsc_experiments.experiment import run_trial_graph
 
-from rsc_bag.compare import compare_bags, without_repeats
 from rsc_common.testing import cpu_hog
 from rsc_msgs.msg import TorqueCommand
 
@@ -41,8 +41,8 @@ def _control_path(topics: dict[str, list[dict]]) -> dict[str, list[dict]]:
     first = slip_driven.index(True)
     assert all(c["stamp_source"] == TorqueCommand.STAMP_TORQUE_BASE for c in cmds[:first]) and all(slip_driven[first:]), \
         [(c["stamp_source"], _stamp(c)) for c in cmds if c["stamp_source"] != TorqueCommand.STAMP_SLIP_STATE]
-    topics[CMD] = [c for c, s in zip(cmds, slip_driven) if s]
-    topics[STATUS] = [m for m, s in zip(status, slip_driven) if s]
+    topics[CMD] = [c for c, s in zip(cmds, slip_driven, strict=True) if s]
+    topics[STATUS] = [m for m, s in zip(status, slip_driven, strict=True) if s]
     topics["/hand/torque_base"] = without_repeats(topics["/hand/torque_base"])
     return topics
 

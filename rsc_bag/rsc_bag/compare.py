@@ -48,7 +48,7 @@ def difference(a: Any, b: Any, path: str = "") -> str | None:
     if isinstance(a, list):
         if len(a) != len(b):
             return f"{path}: {len(a)} vs {len(b)} elements"
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             d = difference(x, y, f"{path}[{i}]")
             if d:
                 return d
@@ -87,7 +87,7 @@ def compare_bags(a: str | Path, b: str | Path, skip: Iterable[str] = (),
     out = []
     for topic in sorted(set(ma) | set(mb)):
         x, y = ma.get(topic, []), mb.get(topic, [])
-        first = next(((i, d) for i, (u, v) in enumerate(zip(x, y)) if (d := difference(u, v))), None)
+        first = next(((i, d) for i, (u, v) in enumerate(zip(x, y, strict=False)) if (d := difference(u, v))), None)
         if first is not None:
             out.append(TopicDifference(topic, len(x), len(y), first[0], first[1]))
         elif len(x) != len(y):

@@ -25,6 +25,7 @@ from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from rsc_bag.recorder_node import GRAPH_TOPICS
+
 from rsc_bringup.graph import GraphSpec, NodeSpec, as_streamed, load_graph
 
 #: Launch arguments: name -> (default, description).

@@ -7,7 +7,9 @@ frame, stamped with the frame's sensor stamp. Frames and joint states are paired
 frame is the newest joint state stamped at or before it, and a frame waits (at most
 ``effort_wait`` of wall time) until a later joint state proves that pairing final, so a
 decision never depends on which stream DDS delivered first. A frame decided without that
-proof says so in its status. PzR frames (``tactile/pzr/frames``) give each pad's contact
+proof says so in its status. Joint states come at 1 kHz and have no callback: each feature
+frame first takes those that arrived, and while a frame waits a 1 ms steady timer takes
+them (it is cancelled when none waits). PzR frames (``tactile/pzr/frames``) give each pad's contact
 state and normal load (:mod:`rsc_sensing.pad_load`); a frame reads those of the newest PzR
 frame stamped at or before ``t - PZR_LAG``: pads that touch nothing are gated out, and the
 GRU reads the loads. A missing, corrupt or mismatched model file stops the node at start
@@ -49,7 +51,7 @@ from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR_STREAM, fresh, overridable
-from rsc_common.subscriptions import decoding, take_pending
+from rsc_common.subscriptions import Polled, decoding, take_pending
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
     JointStateCheck,
@@ -84,6 +86,9 @@ from rsc_slip_detector.detector import (
 )
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
 from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream, Paired
+
+#: [s] period of the joint-state poll while a frame waits for its effort (steady clock).
+JOINT_POLL_PERIOD = 0.001
 
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
@@ -269,9 +274,11 @@ class SlipDetectorNode(Node):
         )
         self.pub = self.create_publisher(SlipState, "slip/state", fresh(RELIABLE), qos_overriding_options=overridable())
         # Taken as bytes and decoded straight into arrays (rsc_common.cdr): ~40 us less per message.
+        # No callback (Polled): the 1 kHz joint states wait in the middleware's history and are
+        # taken when a feature frame comes (625/s), and by the poll timer while a frame waits.
         self._js_sub = self.create_subscription(
             JointState, "joint_states", decoding(JOINT_STATE, self.on_joints, self._malformed_joints),
-            fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True,
+            fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True, callback_group=Polled(),
         )
         self.create_subscription(
             PzeFeatures, "tactile/pze/features", self.on_features, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
@@ -280,8 +287,10 @@ class SlipDetectorNode(Node):
             PzrFrame, "tactile/pzr/frames", self.on_pzr, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
         # Frames held for their effort are released by the joint state that makes their
-        # pairing final, or by this timer once they waited effort_wait (steady wall time).
-        self._expiry = self.create_timer(max(self.params["effort_wait"], 1e-3), self._expire, clock=steady)
+        # pairing final, or once they waited effort_wait (steady wall time): this timer takes
+        # the joint states while a frame waits, and is cancelled when none does.
+        self._joint_poll = self.create_timer(JOINT_POLL_PERIOD, self._poll_joints, clock=steady)
+        self._joint_poll.cancel()
         self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states", "tactile/pzr/frames"], self._warn,
                                        self._findings)
 
@@ -360,13 +369,24 @@ class SlipDetectorNode(Node):
             self._warn("pzr_pads", f"{len(rejected)} PzR pad(s) ignored, e.g. {name}: {rejected[name]}")
         self.counters["pzr_frames"] += 1
 
-    def _expire(self) -> None:
-        if len(self.pairer) and self.pairer.oldest_wait() >= self.pairer.budget:
-            # Before deciding without a final pairing, take the joint states already
-            # delivered (the executor serves timers first, one message per subscription).
-            take_pending(self._js_sub)
-            for p in self.pairer.release():
-                self._decide(p)
+    def take_joints(self) -> None:
+        """Handle the joint states that arrived (polled subscription), deciding the frames they make final."""
+        take_pending(self._js_sub)
+
+    def _poll_joints(self) -> None:
+        """While frames wait: take the joint states that arrived (deciding the frames they make
+        final), then decide those past effort_wait."""
+        self.take_joints()
+        for p in self.pairer.release():
+            self._decide(p)
+        self._poll_while_waiting()
+
+    def _poll_while_waiting(self) -> None:
+        if len(self.pairer) == self._joint_poll.is_canceled():
+            if len(self.pairer):
+                self._joint_poll.reset()
+            else:
+                self._joint_poll.cancel()
 
     def validate_features(self, msg: PzeFeatures) -> Reason | None:
         """Why a frame must be dropped (None: use it). Checks only; the stamp is accepted later."""
@@ -441,9 +461,10 @@ class SlipDetectorNode(Node):
                                         status_message="; ".join(m for m in (note, frame.status_message) if m))
         # Joint states already delivered first: a lagging node must not make a frame wait
         # for efforts that are queued behind it.
-        take_pending(self._js_sub)
+        self.take_joints()
         for p in self.pairer.add_frame((frame, msg), frame.stamp):
             self._decide(p)
+        self._poll_while_waiting()
 
     def _decide(self, paired: Paired) -> None:
         frame, msg = paired.frame

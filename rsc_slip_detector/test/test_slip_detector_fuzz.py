@@ -73,7 +73,9 @@ class Rig:
     def send_joints(self, msg: JointState) -> None:
         self.j_sent += 1
         self.jpub.publish(msg)
-        assert self.h.wait(lambda: self.j_handled[0] >= self.j_sent), "joint state never reached the node"
+        # Polled: the node takes its joint states when a frame comes (or while one waits).
+        assert self.h.wait(lambda: (self.node.take_joints(), self.j_handled[0] >= self.j_sent)[1]), \
+            "joint state never reached the node"
 
     def next_stamp(self) -> int:
         last = max(self.node._frame_stamps.last_ns or 0, int(self.node.efforts.newest * 1e9) if len(self.node.efforts) else 0)
