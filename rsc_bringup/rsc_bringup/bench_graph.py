@@ -5,7 +5,8 @@ A recorded bag's sensor topics (``tactile/pze/raw`` PzeChunk, ``joint_states``,
 the WALL clock at x1, x2, x4, ... into the five product nodes (pze_stream,
 slip_detector, contact_estimator, grasp_model, internal_force_controller: the
 ``closed_loop`` graph minus sim_bridge, ``use_sim_time`` false, no /clock, the nodes'
-own QoS (the graph file's lockstep ``qos_overrides`` dropped; ``--set`` adds any)), started as
+own QoS and pairing waits (the graph file's lockstep ``qos_overrides`` and ``effort_wait`` /
+``model_wait`` / ``joint_wait`` dropped; ``--set`` adds any)), started as
 separate processes (:class:`rsc_bringup.runner.GraphRunner`) and, second mode, composed
 on one executor in one process (:func:`rsc_bringup.composed.run_composed`, through
 ``rsc graph run --composed``). Every (mode, rate) run starts a fresh graph in a ROS
@@ -81,7 +82,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rsc_bringup.graph import GraphSpec, load_graph
+from rsc_bringup.graph import GraphSpec, as_streamed, load_graph
 
 RAW, JOINTS, PZR, BASE = "/tactile/pze/raw", "/joint_states", "/tactile/pzr/frames", "/hand/torque_base"
 FEATURES, SLIP, CONTACTS, MODEL, CMD = (
@@ -191,12 +192,12 @@ def bench_graph_spec(overrides: list[str] | None = None) -> GraphSpec:
     the nodes' own QoS: the graph file's ``qos_overrides`` serve the lockstep simulator
     (which waits for the graph); a hand does not wait. ``overrides`` (``node.param=value``)
     apply last."""
-    g = load_graph("closed_loop")
+    g = as_streamed(load_graph("closed_loop"))  # no lockstep QoS, no lockstep waits (effort_wait, ...)
     g.nodes = [n for n in g.nodes if n.name != "sim_bridge"]
     g.name, g.use_sim_time = "bench_graph", False
     for n in g.nodes:
         n.required = False
-        n.parameters = {k: v for k, v in n.parameters.items() if k != "use_sim_time" and not k.startswith("qos_overrides.")}
+        n.parameters = {k: v for k, v in n.parameters.items() if k != "use_sim_time"}
     g.connections = [c for c in dict.fromkeys([*g.connections, JOINTS])]
     return g.with_overrides(overrides or [])
 

@@ -15,7 +15,16 @@ from pathlib import Path
 
 import numpy as np
 
-from rsc_bringup.bench_graph import CMD, PRIME_ROOM_NS, RAW, cdr_stamp_ns, expected_features, load_recording
+from rsc_bringup.bench_graph import (
+    CMD,
+    PRIME_ROOM_NS,
+    RAW,
+    bench_graph_spec,
+    cdr_stamp_ns,
+    expected_features,
+    load_recording,
+)
+from rsc_bringup.graph import LOCKSTEP_ONLY
 
 ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "closed_loop_tri_asym_10N_seed0"
@@ -34,6 +43,16 @@ def test_recording_slice_is_in_play_order_with_chunks_due_after_their_samples() 
     assert rec.due_ns[i] - cdr_stamp_ns(rec.raw[i]) == 1_000_000
     assert expected_features(500) == (500 - 64) // 16 + 1
     assert CMD == "/hand/torque_command"
+
+
+def test_the_bench_graph_runs_the_nodes_as_a_hand_would_not_as_lockstep() -> None:
+    """No simulator, no /clock, the nodes' own QoS and pairing budgets: the lockstep graph's
+    30 s waits would queue frames behind a late input instead of deciding them late."""
+    g = bench_graph_spec()
+    assert "sim_bridge" not in [n.name for n in g.nodes] and not g.use_sim_time
+    for n in g.nodes:
+        bad = [k for k in n.parameters if k.startswith("qos_overrides.") or k in LOCKSTEP_ONLY or k == "use_sim_time"]
+        assert not bad, (n.name, bad)
 
 
 def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path) -> None:
