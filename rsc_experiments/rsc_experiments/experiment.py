@@ -155,14 +155,18 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
     dt = float(bridge.get("time_step", 0.001))
     tr = set_trial_context(col.trace(time_step=dt), col.c.status_t, col.c.status_alpha,
                            g.node("internal_force_controller").parameters, scenario, seed)
+    figures = bridge_log_figures(runner.log_dir / "sim_bridge.log")
+    # The bench protocol (fixture release at ~0.3 s) starts as much later as the bench was
+    # held for the graph: the watchdog while held is the graph coming up, not a fault.
+    released = 0.3 + (figures["bench_held_ms"] or 0.0) * 1e-3
     timing = {
         "clock": "wall (simulator realtime)" if bridge.get("time_mode") == "realtime" else "lockstep (sim waits for the graph)",
         "real_time_factor_requested": float(bridge.get("real_time_factor", 1.0)) if bridge.get("time_mode") == "realtime" else None,
         "real_time_factor_achieved": col.realtime_factor(),
         "delivery": col.delivery(dt),
-        "watchdog_s_after_release": col.watchdog_s(after=0.3),
+        "watchdog_s_after_release": col.watchdog_s(after=released),
         "sensor_to_command_wall_ms": col.sensor_to_command_ms(),
-        **bridge_log_figures(runner.log_dir / "sim_bridge.log"),
+        **figures,
     }
     return TrialResult(scenario, seed, config, trial_metrics(tr), tr, col.series(), col.hop_timing_ms(),
                        col.compute_ms(), runner.exit_codes, time.monotonic() - t0, record, col.c, timing,
