@@ -61,6 +61,9 @@ def test_a_lockstep_trial_beside_a_cpu_hog_gives_the_idle_bag_bit_for_bit(tmp_pa
     a, b = idle.collector, loaded.collector
     assert a.bench_t == b.bench_t and len(a.bench_t) == 2000  # every ground-truth step, both runs
     assert np.array_equal(np.asarray(a.bench_pos), np.asarray(b.bench_pos))  # the probe's trajectory, exactly
-    assert idle.metrics["travel_mm"] == loaded.metrics["travel_mm"]
+    # Every figure of the trial, the reaction latency included (the step at which the bench
+    # applied the reacting command, a stamp fact), equal: NaN where undefined in both.
+    same = {k: v for k, v in idle.metrics.items() if v == loaded.metrics[k] or (v != v and loaded.metrics[k] != loaded.metrics[k])}
+    assert set(same) == set(idle.metrics), {k: (idle.metrics[k], loaded.metrics[k]) for k in idle.metrics if k not in same}
     diffs = compare_bags(tmp_path / "idle_bag", tmp_path / "loaded_bag", skip=("/diagnostics",), select=_control_path)
     assert not diffs, "\n".join(map(str, diffs))

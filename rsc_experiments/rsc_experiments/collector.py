@@ -37,6 +37,7 @@ class Collected:
     bench_normals: list[np.ndarray] = field(default_factory=list)
     bench_net_force: list[np.ndarray] = field(default_factory=list)  # contact forces on the object [N]
     bench_recv: list[float] = field(default_factory=list)  # wall time received [s, perf_counter]
+    bench_applied: list[float] = field(default_factory=list)  # stamp of the newest command the hand applied [s]
     slip_t: list[float] = field(default_factory=list)
     slip_flag: list[bool] = field(default_factory=list)
     slip_prob: list[float] = field(default_factory=list)
@@ -102,6 +103,7 @@ class GraphCollector:
         c = self.c
         c.bench_t.append(stamp_to_sec(m.header.stamp))
         c.bench_recv.append(time.perf_counter())
+        c.bench_applied.append(stamp_to_sec(m.applied_command_stamp))
         p, q = m.object_pose.position, m.object_pose.orientation
         c.bench_pos.append(np.array([p.x, p.y, p.z]))
         c.bench_quat.append(np.array([q.x, q.y, q.z, q.w]))
@@ -203,7 +205,13 @@ class GraphCollector:
         react_stamp = react_applied = None
         if i is not None:
             react_stamp = c.status_t[i]
-            react_applied = max(react_stamp, c.status_recv_sim[i]) + time_step
+            # The step at which the hand applied it (the bench says which command it applied):
+            # a stamp fact, so lockstep runs give the same figure. A bench without that
+            # field (zero throughout): when the probe received the status, plus a step.
+            applied = np.asarray(c.bench_applied)[order] if len(c.bench_applied) == len(c.bench_t) else np.zeros(0)
+            hit = np.flatnonzero(applied >= react_stamp - 1e-9) if applied.size and applied.max() > 0 else np.zeros(0, int)
+            react_applied = (float(t[hit[0]]) if hit.size
+                             else max(react_stamp, c.status_recv_sim[i]) + time_step)
         return TrialTrace(
             t=t,
             slipping=slipping,

@@ -15,3 +15,8 @@ bool slipping                       # any contact slipping (> 1 mm/s)
 rsc_msgs/ContactTruth[] contacts
 string scenario                     # scenario name
 uint32 seed
+# Stamp of the newest torque command the hand had applied when this step ran (zero: none
+# yet; a recording without a graph never sets it). A command "reaches the hand" at the
+# first step whose stamp here is at or after its own: deterministic in lockstep, the true
+# application time on the wall clock.
+builtin_interfaces/Time applied_command_stamp

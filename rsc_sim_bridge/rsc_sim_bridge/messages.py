@@ -103,7 +103,8 @@ def pzr_frame(T: Types, out: StepOutput, hand: HandSpec) -> Any:
     return T("rsc_msgs/msg/PzrFrame")(header=header(T, out.t), pads=pads)
 
 
-def bench_state(T: Types, out: StepOutput, scenario: str, seed: int) -> Any:
+def bench_state(T: Types, out: StepOutput, scenario: str, seed: int, applied_stamp: float = 0.0) -> Any:
+    """``applied_stamp`` [s]: the newest torque command applied before this step (0: none)."""
     Contact = T("rsc_msgs/msg/ContactTruth")
     contacts = [
         Contact(
@@ -139,6 +140,7 @@ def bench_state(T: Types, out: StepOutput, scenario: str, seed: int) -> Any:
         contacts=contacts,
         scenario=scenario,
         seed=int(seed),
+        applied_command_stamp=time_msg(T, max(0.0, applied_stamp)),
     )
 
 

@@ -590,7 +590,8 @@ class SimBridgeNode(Node):
         if out.pzr is not None:
             msgs.append(("/tactile/pzr/frames", self.pzr_pub, M.pzr_frame(T, out, self.sim.hand)))
         if k % p["bench_every"] == 0:
-            msgs.append(("/bench/state", self.bench_pub, M.bench_state(T, out, self.sim.scenario.name, self.sim.seed)))
+            msgs.append(("/bench/state", self.bench_pub, M.bench_state(T, out, self.sim.scenario.name, self.sim.seed,
+                                                                      self.applied_stamp)))
         if k % p["base_every"] == 0:
             R.base.header.stamp = stamp
             R.base.effort = T.f64(out.tau_base)
