@@ -79,6 +79,29 @@ def time_overrides(time_mode: str, real_time_factor: float = 1.0) -> list[str]:
 
 
 
+#: The nodes' wall-clock budgets at their defaults (a test checks them against the nodes). In
+#: a slow-motion realtime run (x F < 1) each is scaled by 1 / F, so that it spans the sensor
+#: time it spans on a hand at x1: a 50 ms watchdog is five grasp-model periods at x1 but 1.25
+#: at x0.25, where one late model tripped it; a 5 ms joint-state wait is five joint-state
+#: periods at x1 but 1.25 at x0.25.
+WALL_BUDGETS: dict[tuple[str, str], float] = {
+    ("slip_detector", "effort_wait"): 0.01,
+    ("contact_estimator", "joint_wait"): 0.005,
+    ("internal_force_controller", "model_wait"): 0.02,
+    ("internal_force_controller", "watchdog_timeout"): 0.05,
+}
+
+
+def slow_motion_budgets(g: GraphSpec, real_time_factor: float) -> GraphSpec:
+    """``WALL_BUDGETS`` scaled by 1 / F where F < 1 and the graph does not set them itself."""
+    if real_time_factor >= 1.0:
+        return g
+    for (node, param), default in WALL_BUDGETS.items():
+        params = g.node(node).parameters
+        params.setdefault(param, default / real_time_factor)
+    return g
+
+
 def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
                 overrides: list[str] | None = None, time_mode: str = "lockstep",
                 real_time_factor: float = 1.0) -> GraphSpec:
@@ -106,7 +129,7 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         g.node("sim_bridge").parameters["observers"] = 2  # the probe and the recorder
         g.nodes.append(recorder_node(str(record), g))
     if time_mode == "realtime":
-        g = as_streamed(g)
+        g = slow_motion_budgets(as_streamed(g), real_time_factor)
     overrides = [*time_overrides(time_mode, real_time_factor), *(overrides or [])]
     if overrides:
         g = g.with_overrides(overrides)
