@@ -44,6 +44,7 @@ from rsc_common.health import ERROR, OK, WARN
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
+from rsc_common.subscriptions import take_pending
 from rsc_common.validation import check_stamp
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
@@ -541,6 +542,10 @@ class SimBridgeNode(Node):
                         break
             else:
                 self._hold_until_live()
+                # A hand applies the newest command at every control step: when behind, the
+                # pacer asks for several steps in one callback, so take the commands that
+                # arrived between them (else one burst of steps applies none of them).
+                take_pending(self.cmd_sub)
             self._apply_and_step()
         if self.pacer.slips > slips:
             self._warn("behind", f"behind real time x{self.params['real_time_factor']:g} at t = {self.sim.t:.3f} s: "
