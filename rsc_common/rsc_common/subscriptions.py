@@ -46,6 +46,20 @@ def take_pending(sub: Subscription, callback: Callable[[Any], None] | None = Non
     return n
 
 
+#: [s] period of a poll timer while something waits for a polled stream (1 kHz streams).
+POLL_PERIOD = 0.001
+
+
+def run_timer_while(timer: Any, active: bool) -> None:
+    """Keep ``timer`` running while ``active``, cancelled otherwise (a timer that has work only
+    sometimes: each wake-up of an idle one costs a callback)."""
+    if active == timer.is_canceled():
+        if active:
+            timer.reset()
+        else:
+            timer.cancel()
+
+
 class Polled(CallbackGroup):
     """A callback group the executor never runs: its subscriptions are taken on demand.
 

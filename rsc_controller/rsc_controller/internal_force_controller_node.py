@@ -53,7 +53,7 @@ from rsc_common.node_runtime import clock_seconds, run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import LATCHED, RELIABLE, fresh, overridable
-from rsc_common.subscriptions import Polled, decoding, take_all_decoded, take_pending
+from rsc_common.subscriptions import Polled, decoding, run_timer_while, take_all_decoded, take_pending
 from rsc_common.validation import StampOrder, check_range, check_stamp, first_problem
 from rsc_common.warnings import ThrottledWarner
 from rsc_controller.controller import MODES, GraspModelView, InternalForceController
@@ -352,11 +352,7 @@ class InternalForceControllerNode(Node):
         self._follow_while_stale()
 
     def _follow_while_stale(self) -> None:
-        if self.cycle.following == self.follow_timer.is_canceled():
-            if self.cycle.following:
-                self.follow_timer.reset()
-            else:
-                self.follow_timer.cancel()
+        run_timer_while(self.follow_timer, self.cycle.following)
 
     # -- output ---------------------------------------------------------------------------
     def _publish(self, cyc: Cycle) -> None:

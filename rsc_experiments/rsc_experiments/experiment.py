@@ -77,8 +77,6 @@ def time_overrides(time_mode: str, real_time_factor: float = 1.0) -> list[str]:
             f"sim_bridge.real_time_factor={float(real_time_factor)}"]
 
 
-
-
 #: The nodes' wall-clock budgets at their defaults (a test checks them against the nodes). In
 #: a slow-motion realtime run (x F < 1) each is scaled by 1 / F, so that it spans the sensor
 #: time it spans on a hand at x1: a 50 ms watchdog is five grasp-model periods at x1 but 1.25

@@ -55,7 +55,7 @@ from rsc_common.node_runtime import run_node
 from rsc_common.pairing import FramePairer, Paired, StampedBuffer
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR, fresh, overridable
-from rsc_common.subscriptions import Polled, as_time, decoding, take_all_decoded
+from rsc_common.subscriptions import POLL_PERIOD, Polled, as_time, decoding, run_timer_while, take_all_decoded
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
     JOINT_LIMIT_MARGIN,
@@ -69,9 +69,6 @@ from rsc_msgs.msg import Contact, ContactSet, PzrFrame
 from rsc_sensing.contact_config import ContactEstimatorConfig
 from rsc_sensing.contact_estimation import PALM_FRAME, ContactEstimator
 from rsc_sensing.pad_load import read_pads
-
-#: [s] period of the joint-state poll while a frame waits (steady clock; 1 kHz joint states).
-JOINT_POLL_PERIOD = 0.001
 
 PARAMS = (
     # reset_after stays the core's default: the node restarts a stream by stamp (restart_after)
@@ -134,7 +131,7 @@ class ContactEstimatorNode(Node):
             qos_overriding_options=overridable(), callback_group=Polled(), raw=True,
         )
         # Runs only while a frame waits for its joint state (polled subscription: no callback).
-        self._joint_poll = self.create_timer(JOINT_POLL_PERIOD, self._poll_joints, clock=steady)
+        self._joint_poll = self.create_timer(POLL_PERIOD, self._poll_joints, clock=steady)
         self._joint_poll.cancel()
         self.diag = attach_diagnostics(self, ["tactile/pzr/frames", "joint_states"], self._warn)
 
@@ -197,11 +194,7 @@ class ContactEstimatorNode(Node):
                            f"PzR frame computed without a joint state stamped after it ({p.waited * 1e3:.1f} ms waited, "
                            f"joint_wait {self.pairer.budget * 1e3:.1f} ms)")
             self._estimate(*p.frame, p.stamp)
-        if len(self.pairer) == self._joint_poll.is_canceled():
-            if len(self.pairer):
-                self._joint_poll.reset()
-            else:
-                self._joint_poll.cancel()
+        run_timer_while(self._joint_poll, len(self.pairer) > 0)
 
     def _joints_at(self, t: float) -> tuple[np.ndarray | None, Time, str]:
         """The joint positions of the newest joint state stamped at or before ``t``."""

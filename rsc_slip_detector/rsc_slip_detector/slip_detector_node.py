@@ -51,7 +51,7 @@ from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.qos import RELIABLE, SENSOR_STREAM, fresh, overridable
-from rsc_common.subscriptions import Polled, decoding, take_pending
+from rsc_common.subscriptions import POLL_PERIOD, Polled, decoding, run_timer_while, take_pending
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
     JointStateCheck,
@@ -86,9 +86,6 @@ from rsc_slip_detector.detector import (
 )
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
 from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream, Paired
-
-#: [s] period of the joint-state poll while a frame waits for its effort (steady clock).
-JOINT_POLL_PERIOD = 0.001
 
 PARAMS = (
     ParamSpec("detector", "gru", "Which detector decides.", choices=("gru", "baseline"), read_only=True),
@@ -289,7 +286,7 @@ class SlipDetectorNode(Node):
         # Frames held for their effort are released by the joint state that makes their
         # pairing final, or once they waited effort_wait (steady wall time): this timer takes
         # the joint states while a frame waits, and is cancelled when none does.
-        self._joint_poll = self.create_timer(JOINT_POLL_PERIOD, self._poll_joints, clock=steady)
+        self._joint_poll = self.create_timer(POLL_PERIOD, self._poll_joints, clock=steady)
         self._joint_poll.cancel()
         self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states", "tactile/pzr/frames"], self._warn,
                                        self._findings)
@@ -382,11 +379,7 @@ class SlipDetectorNode(Node):
         self._poll_while_waiting()
 
     def _poll_while_waiting(self) -> None:
-        if len(self.pairer) == self._joint_poll.is_canceled():
-            if len(self.pairer):
-                self._joint_poll.reset()
-            else:
-                self._joint_poll.cancel()
+        run_timer_while(self._joint_poll, len(self.pairer) > 0)
 
     def validate_features(self, msg: PzeFeatures) -> Reason | None:
         """Why a frame must be dropped (None: use it). Checks only; the stamp is accepted later."""
