@@ -21,8 +21,12 @@ def _root() -> Path:
 @exits_on_config_error("rsc train-detector")
 def train_detector(argv: list[str]) -> int:
     """Generate simulator trials, train the GRU slip detector, tune, evaluate, write model + report."""
+    from rsc_experiments.training_run import PLANS, run_training
+
     ap = argparse.ArgumentParser(prog="rsc train-detector", description=train_detector.__doc__)
     ap.add_argument("--quick", action="store_true", help="small run for CI (a few minutes on 2 cores)")
+    ap.add_argument("--plan", choices=sorted(PLANS), help="trial counts and training settings "
+                    "(default: quick with --quick, else full)")
     ap.add_argument("--out", help="output folder (default: the package's models/ for a full run, "
                     "build/train-detector-quick for --quick)")
     ap.add_argument("--seed", type=int, default=0)
@@ -31,14 +35,12 @@ def train_detector(argv: list[str]) -> int:
     ap.add_argument("--workers", type=int, default=2, help="processes generating trials")
     ap.add_argument("--cache", help="folder caching the generated trial features (reused when identical)")
     args = ap.parse_args(argv)
-    from rsc_experiments.training_run import run_training
-
     out = Path(args.out) if args.out else (
         _root() / "build" / "train-detector-quick" if args.quick else _root() / "rsc_slip_detector" / "models"
     )
     t0 = time.perf_counter()
     rep = run_training(out, quick=args.quick, seed=args.seed, source=args.source, workers=args.workers,
-                       cache=Path(args.cache) if args.cache else None)
+                       cache=Path(args.cache) if args.cache else None, plan_name=args.plan)
     summary = {
         "out": str(out),
         "wall_s": time.perf_counter() - t0,

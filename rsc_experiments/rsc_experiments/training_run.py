@@ -57,6 +57,15 @@ PLANS = {
                      train=TrainConfig(epochs=6, hidden_size=48, num_layers=2, batch_size=48)),
     "full": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
                     n_val_shipped=40, train=TrainConfig(epochs=30, hidden_size=48, num_layers=2, batch_size=48)),
+    # Whole-hand model (version 2) on the same trials, with each slip event's first 30 ms
+    # weighted 4x in the loss (onset emphasis); 20 epochs (the general model's validation
+    # loss stopped falling after ~15 of 30).
+    "hand": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
+                    n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16,
+                                                        per_pad=False, onset_weight=4.0)),
+    "quick-hand": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
+                          train=TrainConfig(epochs=6, hidden_size=64, num_layers=2, batch_size=16, per_pad=False,
+                                            onset_weight=4.0)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
@@ -137,11 +146,14 @@ def run_training(
     progress: bool = True,
     plan: RunPlan | None = None,
     cache: Path | None = None,
+    plan_name: str | None = None,
 ) -> dict:
-    """The whole pipeline; returns the report (also written to ``out``)."""
+    """The whole pipeline; returns the report (also written to ``out``). ``plan_name``
+    picks one of :data:`PLANS` (else ``quick`` or ``full``); ``plan`` overrides both."""
     t_start = time.perf_counter()
     torch.set_num_threads(1)
-    plan = plan or PLANS["quick" if quick else "full"]
+    plan_name = plan_name or ("quick" if quick else "full")
+    plan = plan or PLANS[plan_name]
     fcfg = feature_config or FeatureConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -177,7 +189,7 @@ def run_training(
     provenance = {
         "source": source,
         "seed": seed,
-        "plan": "quick" if quick else "full",
+        "plan": plan_name,
         "trials": {"train": len(train_sets), "val": len(val_sets), **{k: len(v) for k, v in eval_sets.items()}},
         "train_config": asdict(tcfg),
         "best_val_loss": history["best_val_loss"],

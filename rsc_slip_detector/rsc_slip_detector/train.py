@@ -3,8 +3,11 @@
 Sequences are whole trials, cut into consecutive chunks trained with truncated
 back-propagation through time while the hidden state is carried across the chunks of a
 trial (as in streaming, where the state starts at zero at the trial start). Loss: binary
-cross-entropy per pad and frame. The hysteresis thresholds are then chosen on the
-validation trials (never on the held-out test trials).
+cross-entropy per pad and frame, with the first ``onset_window_s`` of each pad's slip event
+weighted ``onset_weight`` times (a long slip has many frames that are easy once it is
+flagged; the frames that decide the onset delay and a brief re-slip are few). The
+hysteresis thresholds are then chosen on the validation trials (never on the held-out test
+trials).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from rsc_slip_detector.gru import (
     per_pad_input_size,
     per_pad_load_slots,
 )
-from rsc_slip_detector.metrics import aggregate, score_trial
+from rsc_slip_detector.metrics import MERGE_GAP, aggregate, score_trial, truth_events
 from rsc_slip_detector.trials import FrameSet
 
 
@@ -49,6 +52,8 @@ class TrainConfig:
     gain_jitter: float = 0.3  # [log10 units] per-trial, per-channel feature offset (sensor gain)
     pzr_dropout: float = 0.1  # share of training trials fed without pad loads (a PzR stream that is down)
     per_pad: bool = True  # one GRU with shared weights per pad (model version 3), else one for the hand (2)
+    onset_weight: float = 1.0  # loss weight of a pad's slip frames within onset_window_s of its event onset
+    onset_window_s: float = 0.030
     seed: int = 0
 
 
@@ -74,12 +79,30 @@ def gate(p: np.ndarray, fs: FrameSet) -> np.ndarray:
     return np.where(valid[:, None] & ~recent, 0.0, p)
 
 
-def _weight(fs: FrameSet) -> np.ndarray:
-    """Loss weight per frame, shape (F, 1): 0 before the trial's scoring start."""
-    return (fs.stamp >= fs.trial.score_start).astype(np.float32)[:, None]
+def _weight(fs: FrameSet, onset_weight: float = 1.0, onset_window_s: float = 0.030) -> np.ndarray:
+    """Loss weight per frame and pad, shape (F, C): 0 before the trial's scoring start;
+    ``onset_weight`` on a pad's slip frames within ``onset_window_s`` of the onset of each
+    of its slip events (the pad's truth merged as the scoring merges it, 50 ms)."""
+    w = np.repeat((fs.stamp >= fs.trial.score_start).astype(np.float32)[:, None], fs.labels.shape[1], axis=1)
+    if onset_weight != 1.0:
+        w *= onset_emphasis(fs.stamp, fs.labels, onset_weight, onset_window_s)
+    return w
 
 
-def pad_sequences(fs: FrameSet, layout: PerPadLayout) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def onset_emphasis(stamp: np.ndarray, labels: np.ndarray, weight: float, window_s: float) -> np.ndarray:
+    """(F, C) factors: ``weight`` where pad c slips within ``window_s`` after the onset of
+    one of its events, else 1."""
+    out = np.ones(labels.shape, np.float32)
+    for c in range(labels.shape[1]):
+        for on, _off in truth_events(stamp, labels[:, c], MERGE_GAP):
+            near = (stamp >= on) & (stamp < on + window_s) & labels[:, c]
+            out[near, c] = weight
+    return out
+
+
+def pad_sequences(
+    fs: FrameSet, layout: PerPadLayout, onset_weight: float = 1.0, onset_window_s: float = 0.030
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The training sequences of a per-pad model in one trial: (inputs (F, input_size),
     labels (F, 1), loss weights (F, 1)) of each pad that touches the object at some frame
     (or slips). A pad that touches nothing is gated to 0 in the detector whatever the
@@ -90,7 +113,7 @@ def pad_sequences(fs: FrameSet, layout: PerPadLayout) -> list[tuple[np.ndarray, 
     recent = load[:, :, 2] > 0.5
     live = ~valid[:, None] | recent  # (F, C): what the gate lets through
     touches = (valid[:, None] & recent).any(axis=0) | y.any(axis=0)
-    w = _weight(fs) * live
+    w = _weight(fs, onset_weight, onset_window_s) * live
     return [(x[:, c], y[:, c : c + 1], w[:, c : c + 1]) for c in np.flatnonzero(touches)]
 
 
@@ -139,12 +162,12 @@ def train_gru(
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
     if layout is not None:
         # Each touching pad of each trial is one sequence (the network runs per pad).
-        data = [seq for s in train_sets for seq in pad_sequences(s, layout)]
-        val = [seq for s in val_sets for seq in pad_sequences(s, layout)]
+        data = [seq for s in train_sets for seq in pad_sequences(s, layout, cfg.onset_weight, cfg.onset_window_s)]
+        val = [seq for s in val_sets for seq in pad_sequences(s, layout, cfg.onset_weight, cfg.onset_window_s)]
         c_out = 1
     else:
-        data = [(*_xy(s), _weight(s)) for s in train_sets]
-        val = [(*_xy(s), _weight(s)) for s in val_sets]
+        data = [(*_xy(s), _weight(s, cfg.onset_weight, cfg.onset_window_s)) for s in train_sets]
+        val = [(*_xy(s), _weight(s, cfg.onset_weight, cfg.onset_window_s)) for s in val_sets]
         c_out = c
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
@@ -159,7 +182,7 @@ def train_gru(
             t_max = max(x.shape[0] for x, _, _ in batch)
             xb = np.zeros((len(batch), t_max, data[0][0].shape[1]), np.float32)
             yb = np.zeros((len(batch), t_max, c_out), np.float32)
-            mb = np.zeros((len(batch), t_max, 1), np.float32)
+            mb = np.zeros((len(batch), t_max, c_out), np.float32)
             for k, (x, y, w) in enumerate(batch):
                 xb[k, : len(x)] = x
                 if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this sequence
@@ -179,7 +202,7 @@ def train_gru(
                 logits, h = net(xt[:, sl], h)
                 h = h.detach()
                 m = mt[:, sl]
-                n = float(m.sum()) * c_out
+                n = float(m.sum())
                 if n == 0:
                     continue
                 loss = (loss_fn(logits, yt[:, sl]) * m).sum() / n
@@ -213,7 +236,7 @@ def validation_loss(
     for x, y, w in val:
         logits, _ = net(torch.from_numpy(x)[None])
         total += float((loss_fn(logits[0], torch.from_numpy(y)) * torch.from_numpy(w)).sum())
-        n += float(w.sum()) * c
+        n += float(w.sum())
     return total / max(n, 1.0)
 
 

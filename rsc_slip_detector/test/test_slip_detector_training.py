@@ -1,0 +1,48 @@
+"""The training loss's onset emphasis (ROS-free)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rsc_slip_detector.train import onset_emphasis
+
+
+def _labels(stamp: np.ndarray, spans: list[tuple[float, float]]) -> np.ndarray:
+    out = np.zeros(stamp.shape, bool)
+    for a, b in spans:
+        out |= (stamp >= a) & (stamp < b)
+    return out
+
+
+def test_each_event_onset_is_weighted_and_chatter_is_one_event():
+    stamp = np.arange(0.0, 1.0, 0.0016)
+    # Pad 0: an event at 0.2 s with a re-slip 20 ms after its end (the same event, as the
+    # scoring merges it), and a new event at 0.6 s. Pad 1: slips at 0.41 s only. Pad 2: never.
+    pad0 = _labels(stamp, [(0.2, 0.3), (0.32, 0.4), (0.6, 0.62)])
+    pad1 = _labels(stamp, [(0.41, 0.9)])
+    labels = np.stack([pad0, pad1, np.zeros_like(pad0)], axis=1)
+    w = onset_emphasis(stamp, labels, 4.0, 0.03)
+
+    heavy = w == 4.0
+    assert np.all(w[~heavy] == 1.0)
+    assert not heavy[:, 2].any()
+    # Only slip frames are weighted, and only within 30 ms of an event's onset.
+    assert np.all(labels[heavy])
+    for c, onsets in ((0, (0.2, 0.6)), (1, (0.41,))):
+        first = [int(np.argmax(labels[:, c] & (stamp >= on - 1e-9))) for on in onsets]  # onset frames
+        assert all(heavy[k, c] for k in first)
+        t = stamp[heavy[:, c]]
+        near = np.zeros(t.shape, bool)
+        for k in first:
+            near |= (t >= stamp[k]) & (t < stamp[k] + 0.03)
+        assert near.all()
+        assert len(t) == sum(int(np.sum((stamp >= stamp[k]) & (stamp < stamp[k] + 0.03) & labels[:, c])) for k in first)
+    # The chatter re-slip at 0.32 s is not a new onset; the late frames of the long slip are plain.
+    assert not heavy[(stamp >= 0.32) & (stamp < 0.35), 0].any()
+    assert not heavy[(stamp >= 0.45), 1].any()
+
+
+def test_weight_one_changes_nothing():
+    stamp = np.arange(0.0, 0.5, 0.0016)
+    labels = _labels(stamp, [(0.1, 0.2)])[:, None]
+    assert np.all(onset_emphasis(stamp, labels, 1.0, 0.03) == 1.0)
