@@ -63,6 +63,15 @@ PLANS = {
     "hand": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
                     n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16,
                                                         per_pad=False, onset_weight=4.0)),
+    # The per-pad model (version 3) with the same onset emphasis, 20 epochs.
+    "pad": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
+                   n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=48, num_layers=2, batch_size=48,
+                                                       onset_weight=4.0)),
+    # The hand model with light pads (touching below 5 N: the distal grasps) weighted 3x too.
+    "hand-light": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
+                          n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16,
+                                                              per_pad=False, onset_weight=4.0, light_load_n=5.0,
+                                                              light_load_weight=3.0)),
     "quick-hand": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
                           train=TrainConfig(epochs=6, hidden_size=64, num_layers=2, batch_size=16, per_pad=False,
                                             onset_weight=4.0)),

@@ -54,6 +54,8 @@ class TrainConfig:
     per_pad: bool = True  # one GRU with shared weights per pad (model version 3), else one for the hand (2)
     onset_weight: float = 1.0  # loss weight of a pad's slip frames within onset_window_s of its event onset
     onset_window_s: float = 0.030
+    light_load_n: float = 0.0  # [N] a touching pad loaded below this ...
+    light_load_weight: float = 1.0  # ... has all its frames weighted this much (its PzE signature is weak)
     seed: int = 0
 
 
@@ -79,13 +81,21 @@ def gate(p: np.ndarray, fs: FrameSet) -> np.ndarray:
     return np.where(valid[:, None] & ~recent, 0.0, p)
 
 
-def _weight(fs: FrameSet, onset_weight: float = 1.0, onset_window_s: float = 0.030) -> np.ndarray:
+def _weight(fs: FrameSet, cfg: TrainConfig | None = None) -> np.ndarray:
     """Loss weight per frame and pad, shape (F, C): 0 before the trial's scoring start;
-    ``onset_weight`` on a pad's slip frames within ``onset_window_s`` of the onset of each
-    of its slip events (the pad's truth merged as the scoring merges it, 50 ms)."""
+    ``cfg.onset_weight`` on a pad's slip frames within ``cfg.onset_window_s`` of the onset
+    of each of its slip events (the pad's truth merged as the scoring merges it, 50 ms);
+    ``cfg.light_load_weight`` on every frame of a pad that touches with less than
+    ``cfg.light_load_n`` of normal force (PzR, as the detector sees it)."""
+    cfg = cfg or TrainConfig()
     w = np.repeat((fs.stamp >= fs.trial.score_start).astype(np.float32)[:, None], fs.labels.shape[1], axis=1)
-    if onset_weight != 1.0:
-        w *= onset_emphasis(fs.stamp, fs.labels, onset_weight, onset_window_s)
+    if cfg.onset_weight != 1.0:
+        w *= onset_emphasis(fs.stamp, fs.labels, cfg.onset_weight, cfg.onset_window_s)
+    if cfg.light_load_weight != 1.0 and cfg.light_load_n > 0.0:
+        load, valid = fs.load_features()
+        force = np.expm1(load[:, :, 0])
+        light = valid[:, None] & (load[:, :, 2] > 0.5) & (force < cfg.light_load_n)
+        w *= np.where(light, np.float32(cfg.light_load_weight), np.float32(1.0))
     return w
 
 
@@ -101,7 +111,7 @@ def onset_emphasis(stamp: np.ndarray, labels: np.ndarray, weight: float, window_
 
 
 def pad_sequences(
-    fs: FrameSet, layout: PerPadLayout, onset_weight: float = 1.0, onset_window_s: float = 0.030
+    fs: FrameSet, layout: PerPadLayout, cfg: TrainConfig | None = None
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The training sequences of a per-pad model in one trial: (inputs (F, input_size),
     labels (F, 1), loss weights (F, 1)) of each pad that touches the object at some frame
@@ -113,7 +123,7 @@ def pad_sequences(
     recent = load[:, :, 2] > 0.5
     live = ~valid[:, None] | recent  # (F, C): what the gate lets through
     touches = (valid[:, None] & recent).any(axis=0) | y.any(axis=0)
-    w = _weight(fs, onset_weight, onset_window_s) * live
+    w = _weight(fs, cfg) * live
     return [(x[:, c], y[:, c : c + 1], w[:, c : c + 1]) for c in np.flatnonzero(touches)]
 
 
@@ -162,12 +172,12 @@ def train_gru(
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
     if layout is not None:
         # Each touching pad of each trial is one sequence (the network runs per pad).
-        data = [seq for s in train_sets for seq in pad_sequences(s, layout, cfg.onset_weight, cfg.onset_window_s)]
-        val = [seq for s in val_sets for seq in pad_sequences(s, layout, cfg.onset_weight, cfg.onset_window_s)]
+        data = [seq for s in train_sets for seq in pad_sequences(s, layout, cfg)]
+        val = [seq for s in val_sets for seq in pad_sequences(s, layout, cfg)]
         c_out = 1
     else:
-        data = [(*_xy(s), _weight(s, cfg.onset_weight, cfg.onset_window_s)) for s in train_sets]
-        val = [(*_xy(s), _weight(s, cfg.onset_weight, cfg.onset_window_s)) for s in val_sets]
+        data = [(*_xy(s), _weight(s, cfg)) for s in train_sets]
+        val = [(*_xy(s), _weight(s, cfg)) for s in val_sets]
         c_out = c
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)

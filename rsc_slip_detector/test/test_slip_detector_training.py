@@ -46,3 +46,40 @@ def test_weight_one_changes_nothing():
     stamp = np.arange(0.0, 0.5, 0.0016)
     labels = _labels(stamp, [(0.1, 0.2)])[:, None]
     assert np.all(onset_emphasis(stamp, labels, 1.0, 0.03) == 1.0)
+
+
+class _FakeFrames:
+    """What ``train._weight`` reads of a FrameSet: stamps, labels, the trial's scoring
+    start and the PzR load features."""
+
+    def __init__(self, stamp, labels, force, touching):
+        self.stamp, self.labels = stamp, labels
+        self.trial = type("T", (), {"score_start": 0.2})()
+        self._load = np.stack([np.log1p(force), np.zeros_like(force), touching.astype(np.float32)], axis=2)
+
+    def load_features(self):
+        return self._load.astype(np.float32), np.ones(len(self.stamp), bool)
+
+
+def test_loss_weights_start_at_scoring_and_emphasize_light_pads_and_onsets():
+    from rsc_slip_detector.train import TrainConfig, _weight
+
+    stamp = np.arange(0.0, 0.6, 0.0016)
+    labels = np.zeros((len(stamp), 3), bool)
+    labels[(stamp >= 0.3) & (stamp < 0.5), 1] = True
+    force = np.zeros((len(stamp), 3), np.float32)
+    force[:, 0], force[:, 1] = 3.0, 8.0  # pad 0 light, pad 1 firm, pad 2 touches nothing
+    touching = force > 0
+    fs = _FakeFrames(stamp, labels, force, touching)
+
+    plain = _weight(fs)
+    assert plain.shape == (len(stamp), 3)
+    assert np.all(plain[stamp < 0.2] == 0) and np.all(plain[stamp >= 0.2] == 1)
+
+    w = _weight(fs, TrainConfig(onset_weight=4.0, light_load_n=5.0, light_load_weight=3.0))
+    late = stamp >= 0.2
+    assert np.all(w[~late] == 0)
+    assert np.all(w[late, 0] == 3.0)  # light and touching: every frame
+    assert np.all(w[late, 2] == 1.0)  # touches nothing: not light, plain
+    onset = late & (stamp >= 0.3) & (stamp < 0.33)
+    assert np.all(w[onset, 1] == 4.0) and np.all(w[late & ~onset, 1] == 1.0)
