@@ -17,7 +17,7 @@ from tqdm import tqdm
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
 from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDetector
-from rsc_slip_detector.factors import against_targets, per_factor, summary
+from rsc_slip_detector.factors import against_targets, per_event_travel, per_factor, summary
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.metrics import aggregate, score_trial
 from rsc_slip_detector.train import pick_setting, score_sets, setting_summary
@@ -64,10 +64,12 @@ def evaluate(
         prob = np.array([d.probability for d in dec], float).reshape(len(dec), len(det.channel_names))
         scores.append(score_trial(fs.stamp, flags, tr.truth_t, tr.truth_slip, tr.scenario, t_start=tr.score_start,
                                   pad_probability=prob, on_threshold=det.decision_config.on_threshold,
-                                  pad_names=det.channel_names, pad_truth=tr.slip_speed, pad_truth_t=tr.truth_t))
+                                  pad_names=det.channel_names, pad_truth=tr.slip_speed, pad_truth_t=tr.truth_t,
+                                  truth_speed=np.asarray(tr.slip_speed).max(axis=1)))
     rep = aggregate(scores, det.name)
     rep["summary"] = summary(scores, det.name)
     rep["summary"]["targets"] = against_targets(rep["summary"])
+    rep["per_event_travel"] = per_event_travel(scores)
     factors = [fs.trial.info.get("factors") for fs in sets]
     if sets and all(factors):
         rep["per_factor"] = per_factor(scores, factors, det.name)

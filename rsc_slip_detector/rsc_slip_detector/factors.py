@@ -11,6 +11,7 @@ of one group; :func:`against_targets` says which targets of issue 12 a row meets
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -79,6 +80,34 @@ def _groups(values: list) -> list[tuple[str, list[int]]]:
         members = [k for k in idx if lo <= float(values[k]) <= hi and (j == 2 or float(values[k]) < hi)]
         if members:
             out.append((f"{lo:.3g}..{hi:.3g}", members))
+    return out
+
+
+#: [mm] edges of the event-travel bins of :func:`per_event_travel`.
+TRAVEL_BINS_MM = (0.0, 0.01, 0.05, 0.2, 1.0, float("inf"))
+
+
+def per_event_travel(scores: Sequence[TrialScore]) -> dict[str, dict]:
+    """{travel bin: events, recall, onset median / p95 [ms]} over the events of ``scores``
+    that carry their travel (scored with ``truth_speed``): how far the object moved
+    during an event, so the misses can be told apart (a 5 um creep that lasts 3 ms, or a
+    millimetre slip)."""
+    travel = np.array([x * 1e3 for s in scores for x in s.event_travel])
+    hit = np.array([h for s in scores for h in s.event_detected], bool)
+    delay = np.array([np.nan if d is None else d * 1e3 for s in scores for d in s.event_onset_delay])
+    out: dict[str, dict] = {}
+    for lo, hi in itertools.pairwise(TRAVEL_BINS_MM):
+        m = (travel >= lo) & (travel < hi)
+        if not m.any():
+            continue
+        d = delay[m & hit]
+        label = f">= {lo:g} mm" if hi == float("inf") else f"{lo:g}-{hi:g} mm"
+        out[label] = {
+            "events": int(m.sum()),
+            "recall": float(hit[m].mean()),
+            "onset_median_ms": float(np.median(d)) if d.size else None,
+            "onset_p95_ms": float(np.percentile(d, 95)) if d.size else None,
+        }
     return out
 
 

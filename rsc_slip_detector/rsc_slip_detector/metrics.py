@@ -109,6 +109,11 @@ class TrialScore:
     flag_on_no_slip_fraction: float | None = None  # flag_on_no_slip_s / outside_events_s (None if 0 / 0)
     stuck_from_start: bool = False  # on at t_start and on for > STUCK_FRACTION of the scored time
     false_alarms_per_pad: dict[str, int] | None = None  # {pad: count}; None when not scored per pad
+    # Per scored event, when the truth slip speed is given: its travel [m] (speed integrated
+    # over the event), whether it was detected, and its onset delay [s] (None if missed).
+    event_travel: list[float] = field(default_factory=list)
+    event_detected: list[bool] = field(default_factory=list)
+    event_onset_delay: list[float | None] = field(default_factory=list)
 
 
 #: A flag on at t_start and on for more than this fraction of the scored time is stuck.
@@ -167,6 +172,7 @@ def score_trial(
     pad_names: Sequence[str] | None = None,
     pad_truth: np.ndarray | None = None,
     pad_truth_t: np.ndarray | None = None,
+    truth_speed: np.ndarray | None = None,
 ) -> TrialScore:
     """Score one trial's decisions against its ground truth (see module docstring).
 
@@ -190,6 +196,9 @@ def score_trial(
         Per-pad truth: bool (slipping) or the slip speed [m/s] (slipping above 1 mm/s).
     pad_truth_t : ndarray, shape (k',), optional
         [s] stamps of ``pad_truth`` (default: ``decision_t``).
+    truth_speed : ndarray, shape (k,), optional
+        [m/s] the grasp's slip speed at ``truth_t`` (fastest pad); with it, each event's
+        travel, detection and onset delay are kept (``event_travel`` ...).
     """
     dec_t = np.asarray(decision_t, dtype=float)
     s0 = max(float(dec_t[0]), t_start) if dec_t.size else t_start
@@ -206,8 +215,17 @@ def score_trial(
     s = TrialScore(events=len(ev), duration=max(span, 0.0), scenario=scenario)
     s.scored_s = s.duration
     matched = [False] * len(det)
+    speed = None if truth_speed is None else np.asarray(truth_speed, dtype=float)
+    if speed is not None and speed.shape != np.shape(truth_t):
+        raise ValueError(f"truth_speed must have the shape of truth_t {np.shape(truth_t)}, got {speed.shape}")
     for on, off in ev:
         hits = [j for j, (a, b) in enumerate(det) if a <= off + tolerance and b >= on - tolerance]
+        if speed is not None:
+            tt = np.asarray(truth_t, dtype=float)
+            inside = (tt >= on) & (tt <= off)
+            s.event_travel.append(float(np.trapezoid(speed[inside], tt[inside])) if inside.sum() > 1 else 0.0)
+            s.event_detected.append(bool(hits))
+            s.event_onset_delay.append(det[hits[0]][0] - on if hits else None)
         if not hits:
             continue
         s.detected += 1

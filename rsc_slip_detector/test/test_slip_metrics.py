@@ -154,3 +154,32 @@ def test_tuning_never_picks_a_setting_whose_flag_stays_on_without_slip():
     # Nothing quiet: fewest false alarms first, then the least flag-on time.
     assert pick_setting([stuck, storm])["params"]["name"] == "stuck"
     assert pick_setting([_setting(1.0, 3.0, 0.2, name="a"), _setting(1.0, 3.0, 0.05, name="b")])["params"]["name"] == "b"
+
+
+def test_event_travel_is_kept_per_event_and_binned():
+    from rsc_slip_detector.factors import per_event_travel
+
+    t = np.arange(0.0, 2.0, 0.001)
+    speed = np.zeros_like(t)
+    speed[(t >= 0.5) & (t < 0.51)] = 0.002  # 2 mm/s for 10 ms: 20 um
+    speed[(t >= 1.0) & (t < 1.5)] = 0.01  # 10 mm/s for 0.5 s: 5 mm
+    slipping = speed > 0.001
+    dec_t = np.arange(0.0, 2.0, 0.0016)
+    flag = (dec_t >= 1.004) & (dec_t < 1.6)  # the long slip flagged 4 ms late, the short one missed
+    s = score_trial(dec_t, flag, t, slipping, t_start=0.2, truth_speed=speed)
+    assert s.events == 2 and s.detected == 1
+    np.testing.assert_allclose(s.event_travel, [18e-6, 4.99e-3], rtol=0.02)  # trapezoid over the slipping samples
+    assert s.event_detected == [False, True]
+    assert s.event_onset_delay[0] is None and abs(s.event_onset_delay[1] - 0.0048) < 1e-9
+
+    bins = per_event_travel([s, s])
+    assert bins["0.01-0.05 mm"] == {"events": 2, "recall": 0.0, "onset_median_ms": None, "onset_p95_ms": None}
+    assert bins[">= 1 mm"]["events"] == 2 and bins[">= 1 mm"]["recall"] == 1.0
+    assert abs(bins[">= 1 mm"]["onset_median_ms"] - 4.8) < 1e-6
+    assert set(bins) == {"0.01-0.05 mm", ">= 1 mm"}
+
+
+def test_truth_speed_of_the_wrong_shape_is_refused():
+    t = np.arange(0.0, 1.0, 0.001)
+    with pytest.raises(ValueError, match="truth_speed"):
+        score_trial(t, np.zeros_like(t, bool), t, np.zeros_like(t, bool), truth_speed=np.zeros(3))
