@@ -20,7 +20,7 @@ import pickle
 import platform
 import subprocess
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -49,32 +49,27 @@ class RunPlan:
     n_val_shipped: int = 0  # ... and to the validation split
 
 
+# Per-pad models (the default): each touching pad of a trial is one sequence, so a batch
+# holds 48 of them (~16 trials), at about the cost per epoch of the whole-hand model's 16
+# trials with 64 hidden units.
+_QUICK = RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
+                 train=TrainConfig(epochs=6, hidden_size=48, num_layers=2, batch_size=48))
+_FULL = RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250, n_val_shipped=40,
+                train=TrainConfig(epochs=30, hidden_size=48, num_layers=2, batch_size=48))
+# Whole-hand model (version 2) with each slip event's first 30 ms weighted 4x in the loss
+# (onset emphasis); 20 epochs (the general model's validation loss stopped falling after
+# ~15 of 30).
+_HAND = TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16, per_pad=False, onset_weight=4.0)
+
 PLANS = {
-    # Per-pad models (the default): each touching pad of a trial is one sequence, so a
-    # batch holds 48 of them (~16 trials), at about the cost per epoch of the whole-hand
-    # model's 16 trials with 64 hidden units.
-    "quick": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
-                     train=TrainConfig(epochs=6, hidden_size=48, num_layers=2, batch_size=48)),
-    "full": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
-                    n_val_shipped=40, train=TrainConfig(epochs=30, hidden_size=48, num_layers=2, batch_size=48)),
-    # Whole-hand model (version 2) on the same trials, with each slip event's first 30 ms
-    # weighted 4x in the loss (onset emphasis); 20 epochs (the general model's validation
-    # loss stopped falling after ~15 of 30).
-    "hand": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
-                    n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16,
-                                                        per_pad=False, onset_weight=4.0)),
+    "quick": _QUICK,
+    "full": _FULL,
+    "hand": replace(_FULL, train=_HAND),
     # The per-pad model (version 3) with the same onset emphasis, 20 epochs.
-    "pad": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
-                   n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=48, num_layers=2, batch_size=48,
-                                                       onset_weight=4.0)),
+    "pad": replace(_FULL, train=replace(_FULL.train, epochs=20, onset_weight=4.0)),
     # The hand model with light pads (touching below 5 N: the distal grasps) weighted 3x too.
-    "hand-light": RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_train_shipped=250,
-                          n_val_shipped=40, train=TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16,
-                                                              per_pad=False, onset_weight=4.0, light_load_n=5.0,
-                                                              light_load_weight=3.0)),
-    "quick-hand": RunPlan(n_train=40, n_val=10, n_test=20, n_ood=10, n_shipped=10, n_train_shipped=10, n_val_shipped=4,
-                          train=TrainConfig(epochs=6, hidden_size=64, num_layers=2, batch_size=16, per_pad=False,
-                                            onset_weight=4.0)),
+    "hand-light": replace(_FULL, train=replace(_HAND, light_load_n=5.0, light_load_weight=3.0)),
+    "quick-hand": replace(_QUICK, train=replace(_HAND, epochs=6)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.

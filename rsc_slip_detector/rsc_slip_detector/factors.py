@@ -93,8 +93,8 @@ def per_event_travel(scores: Sequence[TrialScore]) -> dict[str, dict]:
     during an event, so the misses can be told apart (a 5 um creep that lasts 3 ms, or a
     millimetre slip)."""
     travel = np.array([x * 1e3 for s in scores for x in s.event_travel])
-    hit = np.array([h for s in scores for h in s.event_detected], bool)
     delay = np.array([np.nan if d is None else d * 1e3 for s in scores for d in s.event_onset_delay])
+    hit = ~np.isnan(delay)
     out: dict[str, dict] = {}
     for lo, hi in itertools.pairwise(TRAVEL_BINS_MM):
         m = (travel >= lo) & (travel < hi)

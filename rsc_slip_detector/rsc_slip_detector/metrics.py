@@ -110,9 +110,8 @@ class TrialScore:
     stuck_from_start: bool = False  # on at t_start and on for > STUCK_FRACTION of the scored time
     false_alarms_per_pad: dict[str, int] | None = None  # {pad: count}; None when not scored per pad
     # Per scored event, when the truth slip speed is given: its travel [m] (speed integrated
-    # over the event), whether it was detected, and its onset delay [s] (None if missed).
+    # over the event) and its onset delay [s] (None: missed).
     event_travel: list[float] = field(default_factory=list)
-    event_detected: list[bool] = field(default_factory=list)
     event_onset_delay: list[float | None] = field(default_factory=list)
 
 
@@ -198,7 +197,7 @@ def score_trial(
         [s] stamps of ``pad_truth`` (default: ``decision_t``).
     truth_speed : ndarray, shape (k,), optional
         [m/s] the grasp's slip speed at ``truth_t`` (fastest pad); with it, each event's
-        travel, detection and onset delay are kept (``event_travel`` ...).
+        travel and onset delay are kept (``event_travel``, ``event_onset_delay``).
     """
     dec_t = np.asarray(decision_t, dtype=float)
     s0 = max(float(dec_t[0]), t_start) if dec_t.size else t_start
@@ -215,16 +214,15 @@ def score_trial(
     s = TrialScore(events=len(ev), duration=max(span, 0.0), scenario=scenario)
     s.scored_s = s.duration
     matched = [False] * len(det)
+    tt = np.asarray(truth_t, dtype=float)
     speed = None if truth_speed is None else np.asarray(truth_speed, dtype=float)
-    if speed is not None and speed.shape != np.shape(truth_t):
-        raise ValueError(f"truth_speed must have the shape of truth_t {np.shape(truth_t)}, got {speed.shape}")
+    if speed is not None and speed.shape != tt.shape:
+        raise ValueError(f"truth_speed must have the shape of truth_t {tt.shape}, got {speed.shape}")
     for on, off in ev:
         hits = [j for j, (a, b) in enumerate(det) if a <= off + tolerance and b >= on - tolerance]
         if speed is not None:
-            tt = np.asarray(truth_t, dtype=float)
             inside = (tt >= on) & (tt <= off)
             s.event_travel.append(float(np.trapezoid(speed[inside], tt[inside])) if inside.sum() > 1 else 0.0)
-            s.event_detected.append(bool(hits))
             s.event_onset_delay.append(det[hits[0]][0] - on if hits else None)
         if not hits:
             continue

@@ -74,10 +74,15 @@ def _xy(fs: FrameSet, layout: PerPadLayout | None = None) -> tuple[np.ndarray, n
     return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
 
 
+def _recent(load: np.ndarray) -> np.ndarray:
+    """(F, C) bool: the pad touches now or did within the hold (the "recent contact" feature)."""
+    return load[:, :, 2] > 0.5
+
+
 def gate(p: np.ndarray, fs: FrameSet) -> np.ndarray:
     """Contact gating of per-pad probabilities (F, C), as :class:`StreamingDetector` does it."""
     load, valid = fs.load_features()
-    recent = load[:, :, 2] > 0.5
+    recent = _recent(load)
     return np.where(valid[:, None] & ~recent, 0.0, p)
 
 
@@ -94,7 +99,7 @@ def _weight(fs: FrameSet, cfg: TrainConfig | None = None) -> np.ndarray:
     if cfg.light_load_weight != 1.0 and cfg.light_load_n > 0.0:
         load, valid = fs.load_features()
         force = np.expm1(load[:, :, 0])
-        light = valid[:, None] & (load[:, :, 2] > 0.5) & (force < cfg.light_load_n)
+        light = valid[:, None] & _recent(load) & (force < cfg.light_load_n)
         w *= np.where(light, np.float32(cfg.light_load_weight), np.float32(1.0))
     return w
 
@@ -120,7 +125,7 @@ def pad_sequences(
     0 there, as before the trial's scoring start)."""
     x, y = _xy(fs, layout)
     load, valid = fs.load_features()
-    recent = load[:, :, 2] > 0.5
+    recent = _recent(load)
     live = ~valid[:, None] | recent  # (F, C): what the gate lets through
     touches = (valid[:, None] & recent).any(axis=0) | y.any(axis=0)
     w = _weight(fs, cfg) * live

@@ -169,8 +169,7 @@ def test_event_travel_is_kept_per_event_and_binned():
     s = score_trial(dec_t, flag, t, slipping, t_start=0.2, truth_speed=speed)
     assert s.events == 2 and s.detected == 1
     np.testing.assert_allclose(s.event_travel, [18e-6, 4.99e-3], rtol=0.02)  # trapezoid over the slipping samples
-    assert s.event_detected == [False, True]
-    assert s.event_onset_delay[0] is None and abs(s.event_onset_delay[1] - 0.0048) < 1e-9
+    assert s.event_onset_delay[0] is None and abs(s.event_onset_delay[1] - 0.0048) < 1e-9  # missed, detected
 
     bins = per_event_travel([s, s])
     assert bins["0.01-0.05 mm"] == {"events": 2, "recall": 0.0, "onset_median_ms": None, "onset_p95_ms": None}
