@@ -9,7 +9,9 @@ own QoS and pairing waits (the graph file's lockstep ``qos_overrides`` and ``eff
 ``model_wait`` / ``joint_wait`` dropped; ``--set`` adds any)), started as
 separate processes (:class:`rsc_bringup.runner.GraphRunner`) and, second mode, composed
 on one executor in one process (:func:`rsc_bringup.composed.run_composed`, through
-``rsc graph run --composed``). Every (mode, rate) run starts a fresh graph in a ROS
+``rsc graph run --composed``), and, third mode (``fused``), as four processes without
+pze_stream: slip_detector with ``pze_input: raw`` makes the feature frames from the raw
+chunks in its own process (no feature topic; its frames are counted by their slip states). Every (mode, rate) run starts a fresh graph in a ROS
 domain of its own (domain_coordinator) with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
 
 Playing. Message i is due at ``w0 + (t_i - t_0) / F`` (wall, monotonic), t_i its bag
@@ -98,6 +100,11 @@ NODE_INPUTS = {
     "grasp_model": (CONTACTS,),
     "internal_force_controller": (MODEL, SLIP, BASE),
 }
+#: The same without pze_stream: slip_detector takes the raw chunks (``pze_input: raw``).
+FUSED_NODE_INPUTS = {**{k: v for k, v in NODE_INPUTS.items() if k != "pze_stream"}, "slip_detector": (RAW, JOINTS)}
+#: The modes: five processes; the five nodes composed in one process; four processes,
+#: slip_detector featurizing the raw chunks in its own process (no pze_stream).
+MODES = ("processes", "composed", "fused")
 P99_TARGET_MS = 10.0
 #: Header stamps below this are the priming's; a slice that starts earlier is shifted.
 PRIME_ROOM_NS = 2_000_000_000
@@ -187,13 +194,18 @@ def load_recording(bag: Path, start: float = 0.0, duration: float | None = None)
     return rec
 
 
-def bench_graph_spec(overrides: list[str] | None = None) -> GraphSpec:
+def bench_graph_spec(overrides: list[str] | None = None, fused: bool = False) -> GraphSpec:
     """``closed_loop`` without sim_bridge, on the wall clock (nothing publishes /clock), with
     the nodes' own QoS: the graph file's ``qos_overrides`` serve the lockstep simulator
-    (which waits for the graph); a hand does not wait. ``overrides`` (``node.param=value``)
-    apply last."""
+    (which waits for the graph); a hand does not wait. ``fused``: without pze_stream,
+    slip_detector with ``pze_input: raw``. ``overrides`` (``node.param=value``) apply last."""
     g = as_streamed(load_graph("closed_loop"))  # no lockstep QoS, no lockstep waits (effort_wait, ...)
-    g.nodes = [n for n in g.nodes if n.name != "sim_bridge"]
+    g.nodes = [n for n in g.nodes if n.name != "sim_bridge" and not (fused and n.name == "pze_stream")]
+    if fused:
+        for n in g.nodes:
+            if n.name == "slip_detector":
+                n.parameters = {**n.parameters, "pze_input": "raw"}
+        g.connections = [c for c in g.connections if c != FEATURES]
     g.name, g.use_sim_time = "bench_graph", False
     for n in g.nodes:
         n.required = False
@@ -245,7 +257,7 @@ def _stats(values_ms: list[float]) -> dict[str, float]:
 class Probe:
     """Publishers of the played topics and raw, deep subscriptions to the graph's outputs."""
 
-    def __init__(self, node: Any, depth: int) -> None:
+    def __init__(self, node: Any, depth: int, fused: bool = False) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
@@ -263,8 +275,14 @@ class Probe:
         deep_be = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.got: dict[str, list[tuple[int, int]]] = {t: [] for t in (FEATURES, SLIP, CONTACTS, MODEL, CMD)}
         self.subs = []
-        for topic, typ, qos in ((FEATURES, PzeFeatures, deep_be), (SLIP, SlipState, deep), (CONTACTS, ContactSet, deep),
-                                (MODEL, GraspModel, deep), (CMD, TorqueCommand, deep)):
+        #: Fused: no feature topic (slip_detector makes its frames in its own process).
+        self.fused = fused
+        self.node_inputs = FUSED_NODE_INPUTS if fused else NODE_INPUTS
+        outputs = [(SLIP, SlipState, deep), (CONTACTS, ContactSet, deep), (MODEL, GraspModel, deep),
+                   (CMD, TorqueCommand, deep)]
+        if not fused:
+            outputs.insert(0, (FEATURES, PzeFeatures, deep_be))
+        for topic, typ, qos in outputs:
             self.subs.append(node.create_subscription(typ, topic, self._recorder(self.got[topic]), qos, raw=True))
 
     @staticmethod
@@ -278,7 +296,7 @@ class Probe:
         """What keeps the play from starting (empty when ready)."""
         node = self.node
         out = []
-        for name, topics in NODE_INPUTS.items():
+        for name, topics in self.node_inputs.items():
             for t in topics:
                 if not any(i.node_name == name for i in node.get_subscriptions_info_by_topic(t)):
                     out.append(f"{name} has no subscription on {t}")
@@ -326,7 +344,8 @@ def play(rec: Recording, pubs: dict[str, Any], rate: float) -> tuple[np.ndarray,
     }
 
 
-def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]]) -> dict[str, Any]:
+def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]],
+            fused: bool = False) -> dict[str, Any]:
     """Counts, drops and latencies of one run (see the module docstring)."""
     chunk_sent = sent_ns[rec.chunk_index]
     stamps = rec.chunk_stamp_ns.tolist()
@@ -353,10 +372,12 @@ def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, 
     topics: dict[str, dict[str, int | None]] = {
         k: {"expected": expected[k], "received": received[k], "dropped": max(0, expected[k] - received[k])} for k in expected
     }
+    if fused:  # no feature topic: its frames are counted by their slip states
+        topics["features"] = {"expected": None, "received": None, "dropped": None}
     topics["grasp_models"] = {"expected": None, "received": sum(1 for st, _ in got[MODEL] if st >= rec.first_stamp_ns),
                               "dropped": None}
     hop = {}
-    for name, d in (("features", feats), ("slip_states", slips)):
+    for name, d in (("slip_states", slips),) if fused else (("features", feats), ("slip_states", slips)):
         st = _stats([v for s, r in d.items() if (v := since_chunk(s, r)) is not None])
         hop[name] = {"p50": st["p50"], "p99": st["p99"]}
     return {
@@ -378,7 +399,7 @@ def _drain(spin: Callable[[], None], probe: Probe, rec: Recording, expected: dic
     def complete() -> bool:
         got = probe.got
         slips = {st for st, _ in got[SLIP] if st >= t0}
-        return (len({st for st, _ in got[FEATURES] if st >= t0}) >= expected[FEATURES]
+        return ((probe.fused or len({st for st, _ in got[FEATURES] if st >= t0}) >= expected[FEATURES])
                 and len(slips) >= expected[SLIP]
                 and len({st for st, _ in got[CONTACTS] if st >= t0}) >= expected[CONTACTS]
                 and len({st for st, _ in got[CMD] if st in slips}) >= expected[CMD])
@@ -444,7 +465,7 @@ def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callabl
         m.data = array.array("f", bytes(4 * n * c))
         return m
 
-    want = [FEATURES, SLIP, CONTACTS if PZR in first else None, MODEL if PZR in first else None,
+    want = [None if probe.fused else FEATURES, SLIP, CONTACTS if PZR in first else None, MODEL if PZR in first else None,
             CMD if BASE in first else None]
     want = [w for w in want if w is not None]
 
@@ -495,11 +516,11 @@ def run_once(mode: str, rate: float, rec: Recording, graph: GraphSpec, log_dir: 
     expected = {FEATURES: n_feat, SLIP: n_feat, CONTACTS: rec.counts[PZR], CMD: n_feat}
     report: dict[str, Any] = {"rate": rate}
     load0 = os.getloadavg()
-    if mode == "processes":
+    if mode in ("processes", "fused"):
         runner = GraphRunner(graph, log_dir, isolate=True)
         holder: dict[str, Probe] = {}
         try:
-            runner.start(before_launch=lambda node: holder.setdefault("probe", Probe(node, depth)))
+            runner.start(before_launch=lambda node: holder.setdefault("probe", Probe(node, depth, mode == "fused")))
             probe = holder["probe"]
 
             def alive() -> None:
@@ -570,7 +591,7 @@ def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, in
     main1 = {n: cpu_seconds(p, main_thread=True) for n, p in pids.items()}
     _drain(spin, probe, rec, expected)
     out = dict(pace)
-    out.update(analyse(rec, sent_ns, probe.got))
+    out.update(analyse(rec, sent_ns, probe.got, probe.fused))
     cpu = {n: round(cpu1[n] - cpu0[n], 3) for n in cpu0}
     out["cpu_s"] = cpu
     wall = pace["play_wall_s"]
@@ -601,7 +622,8 @@ def _table(report: dict[str, Any]) -> str:
                 continue
             lat = {k: (v if v is not None and np.isfinite(v) else float("nan")) for k, v in r["latency_ms"].items()}
             t = r["topics"]
-            drops = "/".join(str(t[k]["dropped"]) for k in ("features", "slip_states", "contacts", "commands"))
+            drops = "/".join(str(t[k]["dropped"] if t[k]["dropped"] is not None else "-")
+                             for k in ("features", "slip_states", "contacts", "commands"))
             cpu = sum(v for n, v in r["cpu_percent"].items() if n != "player")
             lines.append(f"{mode:<10} {key:>5} {r['achieved_rate']:>6.2f} {lat['p50']:>7.2f} {lat['p95']:>7.2f} "
                          f"{lat['p99']:>7.2f} {lat['max']:>7.1f}  {drops:<18} {cpu:>6.0f}  {'yes' if r['ok'] else 'no'}")
@@ -631,7 +653,9 @@ def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="rsc bench graph", description=main.__doc__)
     ap.add_argument("--bag", default=DEFAULT_BAG, help=f"rosbag2 folder with the sensor topics (default {DEFAULT_BAG})")
     ap.add_argument("--rates", default="1,2,4,8", help="comma-separated play rates (x bag time)")
-    ap.add_argument("--modes", default="processes,composed", help="processes, composed or both")
+    ap.add_argument("--modes", default="processes,composed,fused",
+                    help="comma-separated: processes (five node processes), composed (one process), fused "
+                         "(four processes: slip_detector takes the raw PzE, no pze_stream)")
     ap.add_argument("--start", type=float, default=0.0, help="[s] bag time to start at, from its first message")
     ap.add_argument("--duration", type=float, default=None, help="[s] bag time to play (default: all)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE", help="parameter override")
@@ -646,8 +670,8 @@ def main(argv: list[str]) -> int:
     modes = [m.strip() for m in a.modes.split(",") if m.strip()]
     if not rates or any(r <= 0 for r in rates):
         ap.error("--rates must be positive")
-    if not modes or any(m not in ("processes", "composed") for m in modes):
-        ap.error("--modes: processes and/or composed")
+    if not modes or any(m not in MODES for m in modes):
+        ap.error(f"--modes: a comma-separated choice of {', '.join(MODES)}")
     if a.duration is not None and a.duration <= 0:
         ap.error("--duration must be > 0")
     bag = Path(a.bag)
@@ -655,7 +679,7 @@ def main(argv: list[str]) -> int:
         bag = Path(os.environ["RSC_ROOT"]) / bag
     try:
         rec = load_recording(bag, a.start, a.duration)
-        graph = bench_graph_spec(a.set)
+        graphs = {m: bench_graph_spec(a.set, fused=m == "fused") for m in modes}
     except (OSError, ValueError, KeyError) as exc:
         print(f"rsc bench graph: {exc}", file=sys.stderr)
         return 2
@@ -679,7 +703,7 @@ def main(argv: list[str]) -> int:
             key = f"{rate:g}"
             print(f"[bench graph] {mode} x{key}: {span:.2f} s of bag ...", file=sys.stderr, flush=True)
             try:
-                r = run_once(mode, rate, rec, graph, log_root / f"{mode}_x{key}", a.connect_timeout)
+                r = run_once(mode, rate, rec, graphs[mode], log_root / f"{mode}_x{key}", a.connect_timeout)
             except RuntimeError as exc:
                 r, failed = {"rate": rate, "error": str(exc)}, True
             if "error" not in r:

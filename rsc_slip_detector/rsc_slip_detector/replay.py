@@ -7,7 +7,9 @@ ROS mode starts the real ``pze_stream`` and ``slip_detector`` executables (resol
 ``slip/state`` and scores it against the bag's ``bench/state`` ground truth.
 ``--fast`` (default) paces the player on the echo: after each PzE chunk it waits for
 the slip states of the frames that chunk completes, so nothing is lost or reordered;
-``--rate R`` plays at R x bag time instead.
+``--rate R`` plays at R x bag time instead. ``--pze-input raw`` starts ``slip_detector``
+alone with ``pze_input: raw`` (it featurizes the chunks in its own process): the same
+decisions again (tested).
 
 Offline mode (``--offline``) runs the same cores (PzeFeatureExtractor, the detector,
 the stamp pairing of :mod:`rsc_slip_detector.pairing`) on the same messages, without ROS processes; both modes give the same
@@ -179,8 +181,12 @@ class ReplaySession:
     """
 
     def __init__(self, detector_kind: str, config: FeatureConfig, log_dir: Path | None = None,
-                 extra_args: list[str] | None = None, timeout: float = 30.0) -> None:
+                 extra_args: list[str] | None = None, timeout: float = 30.0, pze_input: str = "features") -> None:
+        if pze_input not in ("features", "raw"):
+            raise ValueError(f"pze_input must be 'features' or 'raw', got {pze_input!r}")
         self.detector_kind, self.config, self.timeout = detector_kind, config, timeout
+        #: ``raw``: no pze_stream process; slip_detector featurizes the chunks itself.
+        self.pze_input = pze_input
         self.extra_args = list(extra_args or [])
         self.log_dir = Path(log_dir) if log_dir else None
         self.procs: list = []
@@ -209,8 +215,12 @@ class ReplaySession:
                        "-p", f"band_edges_hz:={list(config.band_edges_hz)}"]
         # effort_wait 1 s: a replay reproduces the decisions, so a frame waits for the joint
         # state after it also when the player or the machine stalls past the live 10 ms.
-        det_args = [*overrides(FEATURES, "subscription"), *overrides(JOINTS, "subscription"), *overrides(PZR, "subscription"),
+        det_args = [*overrides(JOINTS, "subscription"), *overrides(PZR, "subscription"),
                     "-p", f"detector:={self.detector_kind}", "-p", "effort_wait:=1.0", *self.extra_args]
+        if self.pze_input == "raw":
+            det_args += [*overrides(RAW, "subscription"), "-p", "pze_input:=raw"]
+        else:
+            det_args += overrides(FEATURES, "subscription")
         log_dir = self.log_dir
         if log_dir:
             log_dir.mkdir(parents=True, exist_ok=True)
@@ -225,8 +235,9 @@ class ReplaySession:
         self.pzr_pub = self.node.create_publisher(PzrFrame, PZR, qos)
         self.node.create_subscription(SlipState, SLIP, self.got.append, qos)
         try:
-            self.procs.append(start_node("rsc_sensing", "pze_stream", stream_args,
-                                         log_path=log_dir / "pze_stream.log" if log_dir else None))
+            if self.pze_input == "features":
+                self.procs.append(start_node("rsc_sensing", "pze_stream", stream_args,
+                                             log_path=log_dir / "pze_stream.log" if log_dir else None))
             self.procs.append(start_node("rsc_slip_detector", "slip_detector", det_args,
                                          log_path=log_dir / "slip_detector.log" if log_dir else None))
             ok = wait_for(lambda: self.raw_pub.get_subscription_count() > 0 and self.js_pub.get_subscription_count() > 0
@@ -391,9 +402,10 @@ def ros_decisions(
     extra_args: list[str] | None = None,
     timeout: float = 30.0,
     max_ahead: int = 40,
+    pze_input: str = "features",
 ) -> tuple[list[tuple[int, bool, float]], dict]:
     """Play the bag into the real nodes once; (stamp ns, slip, max p) per received slip state."""
-    session = ReplaySession(detector_kind, config, log_dir, extra_args, timeout)
+    session = ReplaySession(detector_kind, config, log_dir, extra_args, timeout, pze_input)
     with session:
         out, info = session.play(data, rate, max_ahead)
     info["exit_codes"] = session.info["exit_codes"]
@@ -424,6 +436,9 @@ def main(argv: list[str]) -> int:
     pace.add_argument("--fast", action="store_true", help="as fast as the nodes answer (default)")
     ap.add_argument("--detector", choices=("gru", "baseline"), default="gru")
     ap.add_argument("--offline", action="store_true", help="run the cores without ROS processes")
+    ap.add_argument("--pze-input", choices=("features", "raw"), default="features",
+                    help="features: pze_stream and slip_detector processes (default); raw: slip_detector alone, "
+                         "featurizing the chunks in its own process (its pze_input parameter)")
     ap.add_argument("--model", help="GRU model file (default: the shipped one)")
     ap.add_argument("--json", help="write the report here")
     ap.add_argument("--log-dir", help="node logs (default: build/replay-logs)")
@@ -441,8 +456,10 @@ def main(argv: list[str]) -> int:
         root = Path(os.environ.get("RSC_ROOT", "."))
         extra = ["-p", f"model_path:={Path(args.model).resolve()}"] if args.model else []
         decisions, info = ros_decisions(data, args.detector, det.feature_config, args.rate,
-                                        Path(args.log_dir) if args.log_dir else root / "build" / "replay-logs", extra)
+                                        Path(args.log_dir) if args.log_dir else root / "build" / "replay-logs", extra,
+                                        pze_input=args.pze_input)
         info["mode"] = "ros"
+        info["pze_input"] = args.pze_input
     rep = score(data, decisions, det.name)
     rep.update({"bag": str(args.bag), "scenario": data.scenario, "seed": data.seed, "replay": info,
                 "wall_s": time.perf_counter() - t0,

@@ -15,6 +15,14 @@ frame stamped at or before ``t - PZR_LAG``: pads that touch nothing are gated ou
 GRU reads the loads. A missing, corrupt or mismatched model file stops the node at start
 (exit code 2, reason on stderr).
 
+``pze_input: raw`` (read-only; default ``features``): the node takes the raw PzE chunks
+(``tactile/pze/raw``) itself and makes the feature frames in its own process with the
+``pze_stream`` core (:class:`rsc_sensing.pze_intake.PzeChunkIntake`, the model's feature
+layout, ``max_bridge_gap``), handing each to the same decision path by a call: the same
+frames and decisions as the two nodes, without the feature topic's DDS hop and one process
+fewer (issue 11: the product's CPU per message). No ``pze_stream`` node then runs; the
+frames are published on ``tactile/pze/features`` only with ``publish_features: true``.
+
 Input validation (rsc_common.validation), at the top of each callback. A feature frame is
 dropped, with a throttled warning per field that names the field and the value, when its
 array lengths disagree with num_channels / num_bands, its stamp is invalid (nanosec >=
@@ -45,12 +53,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from rsc_common.cdr import JOINT_STATE
+from rsc_common.cdr import JOINT_STATE, PZE_CHUNK
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
-from rsc_common.qos import RELIABLE, SENSOR_STREAM, fresh, overridable
+from rsc_common.qos import RELIABLE, SENSOR, SENSOR_STREAM, fresh, overridable
 from rsc_common.subscriptions import POLL_PERIOD, Polled, decoding, run_timer_while, take_pending
 from rsc_common.validation import (
     DEFAULT_RESTART_AFTER,
@@ -66,7 +74,7 @@ from rsc_common.validation import (
 )
 from rsc_common.warnings import ThrottledWarner
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES, default_hand
-from rsc_msgs.msg import PzeFeatures, PzrFrame, SlipState
+from rsc_msgs.msg import PzeChunk, PzeFeatures, PzrFrame, SlipState
 from rsc_sensing.pze_features import (
     CONTINUITY_CODES,
     CONTINUITY_GAP,
@@ -75,6 +83,7 @@ from rsc_sensing.pze_features import (
     FeatureConfig,
     FeatureFrame,
 )
+from rsc_sensing.pze_intake import MAX_BRIDGE_GAP_DOC, MAX_BRIDGE_GAP_S, PzeChunkIntake, stream_values
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
 from rsc_slip_detector.detector import (
     STATUS_DEGRADED,
@@ -121,6 +130,21 @@ PARAMS = (
         high=3600.0,
     ),
     ParamSpec("log_interval", 2.0, "Minimum time between two identical warnings [s].", low=0.0, high=3600.0),
+    ParamSpec(
+        "pze_input",
+        "features",
+        "What PzE input the node takes: 'features' (frames from pze_stream) or 'raw' (the raw chunks, featurized "
+        "in this process with the pze_stream core and the model's feature layout: no pze_stream node runs).",
+        choices=("features", "raw"),
+        read_only=True,
+    ),
+    ParamSpec("max_bridge_gap", MAX_BRIDGE_GAP_S, f"With pze_input 'raw': {MAX_BRIDGE_GAP_DOC}", low=0.0, high=0.2),
+    ParamSpec(
+        "publish_features",
+        False,
+        "With pze_input 'raw': publish the frames made here on tactile/pze/features too (recording, viewers).",
+        read_only=True,
+    ),
 )
 
 #: [log10(V^2)] accepted log band energies: pze_stream's floor is log10(ENERGY_FLOOR) = -14
@@ -277,9 +301,36 @@ class SlipDetectorNode(Node):
             JointState, "joint_states", decoding(JOINT_STATE, self.on_joints, self._malformed_joints),
             fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True, callback_group=Polled(),
         )
-        self.create_subscription(
-            PzeFeatures, "tactile/pze/features", self.on_features, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
-        )
+        self.intake: PzeChunkIntake | None = None
+        self.features_pub = None
+        if self.params["pze_input"] == "raw":
+            # pze_stream's core in this process: its frames go to on_features by a call.
+            cfg = self.detector.feature_config if self.detector is not None else FeatureConfig()
+            #: The PzE stream's refusals and continuity faults, by kind (pze_stream's counts).
+            self.pze_counts: Counter[str] = Counter()
+            pze_warn = ThrottledWarner(
+                self, lambda: self.params["log_interval"], self.pze_counts, with_count=False,
+                now=lambda: self.get_clock().now().nanoseconds * 1e-9,
+            )
+            try:
+                self.intake = PzeChunkIntake(
+                    stream_values(cfg, self.params["max_bridge_gap"], self.params["restart_after"]), pze_warn)
+            except ValueError as exc:
+                raise ParameterRefused(f"parameter 'pze_input' (raw): the feature layout {cfg.to_dict()}: {exc}") from exc
+            if self.params["publish_features"]:
+                self.features_pub = self.create_publisher(
+                    PzeFeatures, "tactile/pze/features", fresh(SENSOR), qos_overriding_options=overridable())
+            # Taken as bytes and decoded straight into a float32 array (rsc_common.cdr).
+            self.create_subscription(
+                PzeChunk, "tactile/pze/raw", decoding(PZE_CHUNK, self.on_chunk, self.intake.malformed_bytes),
+                fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True,
+            )
+            self.get_logger().info(f"PzE input raw, featurized here: {self.intake.describe()}")
+        else:
+            self.create_subscription(
+                PzeFeatures, "tactile/pze/features", self.on_features, fresh(SENSOR_STREAM),
+                qos_overriding_options=overridable()
+            )
         self.create_subscription(
             PzrFrame, "tactile/pzr/frames", self.on_pzr, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
@@ -288,8 +339,10 @@ class SlipDetectorNode(Node):
         # the joint states while a frame waits, and is cancelled when none does.
         self._joint_poll = self.create_timer(POLL_PERIOD, self._poll_joints, clock=steady)
         self._joint_poll.cancel()
-        self.diag = attach_diagnostics(self, ["tactile/pze/features", "joint_states", "tactile/pzr/frames"], self._warn,
-                                       self._findings)
+        inputs = ["tactile/pze/features", "joint_states", "tactile/pzr/frames"]
+        if self.intake is not None:
+            inputs.insert(0, "tactile/pze/raw")
+        self.diag = attach_diagnostics(self, inputs, self._warn, self._findings)
 
     @staticmethod
     def _decision(values: dict[str, Any]) -> DecisionConfig:
@@ -311,6 +364,8 @@ class SlipDetectorNode(Node):
         self.pairer.budget = float(merged["effort_wait"])
         self._frame_stamps.restart_after = float(merged["restart_after"])
         self._pzr_stamps.restart_after = float(merged["restart_after"])
+        if self.intake is not None:
+            self.intake.reconfigure({k: merged[k] for k in ("max_bridge_gap", "restart_after") if k in changes})
         return None
 
     def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
@@ -380,6 +435,15 @@ class SlipDetectorNode(Node):
 
     def _poll_while_waiting(self) -> None:
         run_timer_while(self._joint_poll, len(self.pairer) > 0)
+
+    def on_chunk(self, msg: PzeChunk) -> None:
+        """A raw PzE chunk (``pze_input: raw``): its frames, made here, decided as pze_stream's would be."""
+        assert self.intake is not None
+        self.diag.health.received("tactile/pze/raw", stamp_to_sec(msg.header.stamp))
+        for out in self.intake.take(msg):
+            if self.features_pub is not None:
+                self.features_pub.publish(out)
+            self.on_features(out)
 
     def validate_features(self, msg: PzeFeatures) -> Reason | None:
         """Why a frame must be dropped (None: use it). Checks only; the stamp is accepted later."""

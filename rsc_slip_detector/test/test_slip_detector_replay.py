@@ -78,6 +78,29 @@ def test_live_equals_offline_on_every_bag_at_every_pace(hog, tmp_path):
     assert session.info["exit_codes"] == [0, 0], session.info
 
 
+def test_raw_input_detector_alone_equals_offline_beside_a_cpu_hog(tmp_path):
+    """``pze_input: raw`` (slip_detector featurizes the chunks itself, no pze_stream
+    process) gives the offline decisions on every shipped bag, echo-paced and at x1,
+    beside a busy loop on both cores; its malformed-chunk handling is pze_stream's."""
+    det = make_detector("gru")
+    with cpu_hog(True), ReplaySession("gru", det.feature_config, log_dir=tmp_path, pze_input="raw") as session:
+        assert len(session.procs) == 1  # slip_detector alone
+        for bag in BAGS:
+            data = read_bag(bag)
+            offline = offline_decisions(data, det)
+            for rate in (None, 1.0):
+                ros, info = session.play(data, rate)
+                what = f"{bag.name} at {'echo pace' if rate is None else f'x{rate:g}'}: {info}"
+                assert info["lost_frames"] == 0 and info["late_effort_frames"] == 0, what
+                assert [(ns, s) for ns, s, _ in ros] == [(ns, s) for ns, s, _ in offline], what
+                np.testing.assert_allclose([p for *_, p in ros], [p for *_, p in offline], rtol=0, atol=1e-6,
+                                           err_msg=what)
+    assert session.info["exit_codes"] == [0], session.info
+    log = (tmp_path / "slip_detector.log").read_text()
+    # The primer's one-channel chunk is refused by the in-process stream, as by pze_stream.
+    assert "chunk has 1 channels, expected 12" in log, log
+
+
 def test_replay_command_offline_writes_the_issue_json_keys(tmp_path):
     out = tmp_path / "r.json"
     bag = BAGS[0]
