@@ -55,6 +55,34 @@ def test_the_bench_graph_runs_the_nodes_as_a_hand_would_not_as_lockstep() -> Non
         assert not bad, (n.name, bad)
 
 
+def test_the_fused_bench_graph_has_no_pze_stream_and_a_raw_input_detector() -> None:
+    g = bench_graph_spec(fused=True)
+    assert "pze_stream" not in [n.name for n in g.nodes] and "/tactile/pze/features" not in g.connections
+    det = next(n for n in g.nodes if n.name == "slip_detector")
+    assert det.parameters["pze_input"] == "raw"
+    assert [n.name for n in bench_graph_spec().nodes if n.name != "pze_stream"] == [n.name for n in g.nodes]
+
+
+def test_fused_mode_runs_the_four_processes_with_every_slip_state_answered(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    cmd = [sys.executable, "-m", "rsc_bringup.cli", "bench", "graph", "--bag", str(BAG), "--rates", "0.5",
+           "--modes", "fused", "--start", "0.3", "--duration", "0.3", "--json", str(out),
+           "--log-dir", str(tmp_path / "logs")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy(), timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = json.loads(out.read_text())["runs"]["fused"]["0.5"]
+    assert "error" not in run, run.get("error")
+    assert set(run["cpu_s"]) == {"slip_detector", "contact_estimator", "grasp_model", "internal_force_controller",
+                                 "player"}
+    assert run["topics"]["features"] == {"expected": None, "received": None, "dropped": None}
+    assert set(run["hops_ms"]) == {"slip_states"}
+    # The frames made inside the detector: one slip state per hop of the slice's samples.
+    slips = run["topics"]["slip_states"]
+    assert slips["expected"] == expected_features(3000) and slips["received"] > 0
+    assert run["topics"]["commands"]["received"] > 0
+    assert all(code == 0 for code in run["exit_codes"].values()), run["exit_codes"]
+
+
 def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path) -> None:
     out = tmp_path / "bench.json"
     env = os.environ.copy()
