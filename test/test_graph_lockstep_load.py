@@ -14,6 +14,7 @@ lockstep come only before the controller's first slip state.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from rsc_bag.compare import compare_bags, without_repeats
 from rsc_experiments.experiment import run_trial_graph
 
@@ -47,17 +48,26 @@ def _control_path(topics: dict[str, list[dict]]) -> dict[str, list[dict]]:
     return topics
 
 
-def test_a_lockstep_trial_beside_a_cpu_hog_gives_the_idle_bag_bit_for_bit(tmp_path):
-    idle = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "idle", record=tmp_path / "idle_bag")
-    with cpu_hog():
-        loaded = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "loaded", record=tmp_path / "loaded_bag")
-    for r, work in ((idle, tmp_path / "idle"), (loaded, tmp_path / "loaded")):
-        assert all(c == 0 for c in r.exit_codes.values()), r.exit_codes
-        text = _logs(work)
-        assert " 0 sync timeouts" in text, text[-3000:]
-        for late in ("effort late", "without a grasp model stamped after it", "without a joint state stamped after it"):
-            assert late not in text, text[-3000:]
-        assert r.metrics["arrested"] and r.metrics["max_torque_violation_Nm"] == 0.0
+def _check_clean(r, work) -> None:
+    """Nothing lost, no pairing decided by a wait budget, the slip arrested within limits."""
+    assert all(c == 0 for c in r.exit_codes.values()), r.exit_codes
+    text = _logs(work)
+    assert " 0 sync timeouts" in text, text[-3000:]
+    for late in ("effort late", "without a grasp model stamped after it", "without a joint state stamped after it"):
+        assert late not in text, text[-3000:]
+    assert r.metrics["arrested"] and r.metrics["max_torque_violation_Nm"] == 0.0
+
+
+@pytest.fixture(scope="module")
+def idle_run(tmp_path_factory):
+    """The default graph's trial on the idle machine, recorded: (result, work dir, bag)."""
+    root = tmp_path_factory.mktemp("idle")
+    r = run_trial_graph(SCENARIO, 0, "integrated", root / "work", record=root / "bag")
+    _check_clean(r, root / "work")
+    return r, root / "bag"
+
+
+def _same_trial(idle, loaded, idle_bag, loaded_bag) -> None:
     a, b = idle.collector, loaded.collector
     assert a.bench_t == b.bench_t and len(a.bench_t) == 2000  # every ground-truth step, both runs
     assert np.array_equal(np.asarray(a.bench_pos), np.asarray(b.bench_pos))  # the probe's trajectory, exactly
@@ -65,5 +75,23 @@ def test_a_lockstep_trial_beside_a_cpu_hog_gives_the_idle_bag_bit_for_bit(tmp_pa
     # applied the reacting command, a stamp fact), equal: NaN where undefined in both.
     same = {k: v for k, v in idle.metrics.items() if v == loaded.metrics[k] or (v != v and loaded.metrics[k] != loaded.metrics[k])}
     assert set(same) == set(idle.metrics), {k: (idle.metrics[k], loaded.metrics[k]) for k in idle.metrics if k not in same}
-    diffs = compare_bags(tmp_path / "idle_bag", tmp_path / "loaded_bag", skip=("/diagnostics",), select=_control_path)
+    diffs = compare_bags(idle_bag, loaded_bag, skip=("/diagnostics",), select=_control_path)
     assert not diffs, "\n".join(map(str, diffs))
+
+
+def test_a_lockstep_trial_beside_a_cpu_hog_gives_the_idle_bag_bit_for_bit(idle_run, tmp_path):
+    idle, idle_bag = idle_run
+    with cpu_hog():
+        loaded = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "loaded", record=tmp_path / "loaded_bag")
+    _check_clean(loaded, tmp_path / "loaded")
+    _same_trial(idle, loaded, idle_bag, tmp_path / "loaded_bag")
+
+
+def test_the_raw_input_layout_gives_the_two_node_bag_bit_for_bit(idle_run, tmp_path):
+    """Without pze_stream (slip_detector on the raw PzE, publishing its frames for the
+    recorder): the same trial, every topic, the feature frames included, bit for bit."""
+    idle, idle_bag = idle_run
+    raw = run_trial_graph(SCENARIO, 0, "integrated", tmp_path / "raw", record=tmp_path / "raw_bag", pze_input="raw")
+    _check_clean(raw, tmp_path / "raw")
+    assert "pze_stream" not in raw.exit_codes and not (tmp_path / "raw" / "pze_stream.log").exists()
+    _same_trial(idle, raw, idle_bag, tmp_path / "raw_bag")

@@ -84,7 +84,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rsc_bringup.graph import GraphSpec, as_streamed, load_graph
+from rsc_bringup.graph import GraphSpec, as_fused, as_streamed, load_graph
 
 RAW, JOINTS, PZR, BASE = "/tactile/pze/raw", "/joint_states", "/tactile/pzr/frames", "/hand/torque_base"
 FEATURES, SLIP, CONTACTS, MODEL, CMD = (
@@ -200,12 +200,9 @@ def bench_graph_spec(overrides: list[str] | None = None, fused: bool = False) ->
     (which waits for the graph); a hand does not wait. ``fused``: without pze_stream,
     slip_detector with ``pze_input: raw``. ``overrides`` (``node.param=value``) apply last."""
     g = as_streamed(load_graph("closed_loop"))  # no lockstep QoS, no lockstep waits (effort_wait, ...)
-    g.nodes = [n for n in g.nodes if n.name != "sim_bridge" and not (fused and n.name == "pze_stream")]
     if fused:
-        for n in g.nodes:
-            if n.name == "slip_detector":
-                n.parameters = {**n.parameters, "pze_input": "raw"}
-        g.connections = [c for c in g.connections if c != FEATURES]
+        g = as_fused(g)
+    g.nodes = [n for n in g.nodes if n.name != "sim_bridge"]
     g.name, g.use_sim_time = "bench_graph", False
     for n in g.nodes:
         n.required = False

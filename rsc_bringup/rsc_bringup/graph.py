@@ -330,5 +330,35 @@ def as_streamed(g: GraphSpec) -> GraphSpec:
     return g
 
 
+#: The PzE layouts of the graph: two nodes (pze_stream -> tactile/pze/features ->
+#: slip_detector), or slip_detector alone on the raw chunks (:func:`as_fused`).
+PZE_INPUTS = ("features", "raw")
+
+
+def as_fused(g: GraphSpec, publish_features: bool = False) -> GraphSpec:
+    """The graph without pze_stream: slip_detector takes ``tactile/pze/raw`` and makes the
+    feature frames in its own process (``pze_input: raw``, the same frames and decisions;
+    one process and the feature topic's ~1 600 messages a second fewer). pze_stream's QoS
+    overrides of the raw input move to slip_detector (and of its output, which slip_detector
+    then publishes, with ``publish_features``); the bridge waits for the raw chunks' reader
+    instead of the features'."""
+    stream = g.node("pze_stream")
+    det = g.node("slip_detector")
+    g.nodes = [n for n in g.nodes if n is not stream]
+    feat, raw = "/tactile/pze/features", "/tactile/pze/raw"
+    moved = {k: v for k, v in stream.parameters.items()
+             if k.startswith(f"qos_overrides.{raw}.") or (publish_features and k.startswith(f"qos_overrides.{feat}."))}
+    det.parameters = {**{k: v for k, v in det.parameters.items() if not k.startswith(f"qos_overrides.{feat}.")},
+                      **moved, "pze_input": "raw", "publish_features": bool(publish_features)}
+    if not publish_features:
+        g.connections = [c for c in g.connections if c != feat]
+    for n in g.nodes:
+        waits = n.parameters.get("wait_for_subscribers")
+        if isinstance(waits, list):
+            n.parameters["wait_for_subscribers"] = list(dict.fromkeys(
+                raw.lstrip("/") if w.lstrip("/") == feat.lstrip("/") else w for w in waits))
+    return g
+
+
 #: Parameters closed_loop.yaml sets for lockstep only (long pairing waits cost wall time there).
 LOCKSTEP_ONLY = ("effort_wait", "model_wait", "joint_wait")

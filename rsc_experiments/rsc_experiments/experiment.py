@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from rsc_bringup.graph import GraphSpec, NodeSpec, as_streamed, load_graph
+from rsc_bringup.graph import PZE_INPUTS, GraphSpec, NodeSpec, as_fused, as_streamed, load_graph
 from rsc_bringup.launch_description import recorder_node
 from rsc_bringup.runner import GraphRunner
 from rsc_experiments.collector import GraphCollector
@@ -102,8 +102,11 @@ def slow_motion_budgets(g: GraphSpec, real_time_factor: float) -> GraphSpec:
 
 def trial_graph(scenario: str, seed: int, config: str, record: Path | None = None,
                 overrides: list[str] | None = None, time_mode: str = "lockstep",
-                real_time_factor: float = 1.0) -> GraphSpec:
-    """The closed-loop graph of one trial."""
+                real_time_factor: float = 1.0, pze_input: str = "features") -> GraphSpec:
+    """The closed-loop graph of one trial (``pze_input: raw``: without pze_stream,
+    :func:`rsc_bringup.graph.as_fused`; a recorded trial then keeps the feature topic)."""
+    if pze_input not in PZE_INPUTS:
+        raise ValueError(f"pze_input must be one of {PZE_INPUTS}, got {pze_input!r}")
     if config not in CONFIGS:
         raise ValueError(f"unknown configuration {config!r}; choose from {sorted(CONFIGS)}")
     cfg = CONFIGS[config]
@@ -123,6 +126,8 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
         g.node("sim_bridge").parameters["sync_slack"] = PROTOTYPE_CHUNK + PROTOTYPE_TRANSMISSION + 0.1
         g.nodes.append(NodeSpec("rsc_bringup", "latency_emulator", "latency_emulator",
                                 parameters={"chunk_period": PROTOTYPE_CHUNK, "transmission_delay": PROTOTYPE_TRANSMISSION}))
+    if pze_input == "raw":
+        g = as_fused(g, publish_features=record is not None)
     if record is not None:
         g.node("sim_bridge").parameters["observers"] = 2  # the probe and the recorder
         g.nodes.append(recorder_node(str(record), g))
@@ -141,14 +146,15 @@ def trial_graph(scenario: str, seed: int, config: str, record: Path | None = Non
 def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, record: Path | None = None,
                     overrides: list[str] | None = None, timeout: float = 600.0,
                     kill: tuple[str, float] | None = None, time_mode: str = "lockstep",
-                    real_time_factor: float = 1.0, prefixes: dict[str, str] | None = None) -> TrialResult:
+                    real_time_factor: float = 1.0, prefixes: dict[str, str] | None = None,
+                    pze_input: str = "features") -> TrialResult:
     """Run one closed-loop trial as separate processes; see the module docstring.
 
     ``kill = (node, sim_time)`` SIGKILLs that node once the simulation passes sim_time
     (fault injection); its exit code is then not required to be 0. ``prefixes`` maps node
     names to a command prefix (``ip netns exec hand``: that node on another host).
     """
-    g = trial_graph(scenario, seed, config, record, overrides, time_mode, real_time_factor)
+    g = trial_graph(scenario, seed, config, record, overrides, time_mode, real_time_factor, pze_input)
     for name, prefix in (prefixes or {}).items():
         g.node(name).prefix = prefix
     t0 = time.monotonic()
@@ -279,7 +285,8 @@ def summarize_config(results: list[TrialResult]) -> dict[str, Any]:
 def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Path,
                progress: bool = True, time_mode: str = "lockstep",
                real_time_factor: float = 1.0,
-               overrides: list[str] | None = None) -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
+               overrides: list[str] | None = None,
+               pze_input: str = "features") -> tuple[dict[str, Any], dict[str, list[TrialResult]]]:
     """Every (configuration, seed) trial of an online scenario; JSON-ready summary."""
     from tqdm import tqdm
 
@@ -288,9 +295,12 @@ def run_online(scenario: str, configs: list[str], seeds: list[int], work_dir: Pa
     jobs = [(c, s) for c in configs for s in seeds]
     for c, s in tqdm(jobs, desc=f"{scenario} ({time_mode})", unit="trial", disable=not progress):
         results[c].append(run_trial_graph(scenario, s, c, work_dir / f"{time_mode}_{c}_{s}", time_mode=time_mode,
-                                          real_time_factor=real_time_factor, overrides=overrides))
+                                          real_time_factor=real_time_factor, overrides=overrides,
+                                          pze_input=pze_input))
     mode = ("graph: one process per node, lockstep simulation" if time_mode == "lockstep" else
             f"graph: one process per node, simulator on the wall clock x{real_time_factor:g}")
+    if pze_input == "raw":
+        mode += "; slip_detector on the raw PzE (pze_input raw), no pze_stream"
     return online_summary(scenario, seeds, results, mode), results
 
 

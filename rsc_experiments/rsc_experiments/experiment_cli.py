@@ -87,6 +87,9 @@ def experiment(argv: list[str]) -> int:
                     help="graph loop: lockstep (the simulator waits for the graph: deterministic) or realtime "
                          "(the simulator on the wall clock, as a hand: the graph must keep up)")
     ap.add_argument("--real-time-factor", type=float, default=1.0, help="realtime: sim seconds per wall second")
+    ap.add_argument("--pze-input", choices=("features", "raw"), default="features",
+                    help="online graph loop: features (pze_stream and slip_detector, default) or raw (slip_detector "
+                         "featurizes the raw PzE in its own process: one process fewer, no feature topic)")
     ap.add_argument("--kill-at", type=float, default=1.1, help="faults: sim time of the kill [s]")
     ap.add_argument("--duration", type=float, default=6.0,
                     help="faults: trial duration [s] (long enough for the node to restart and rejoin)")
@@ -131,7 +134,7 @@ def experiment(argv: list[str]) -> int:
         try:
             data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds,
                                  a.work_dir / a.name, time_mode=a.time, real_time_factor=a.real_time_factor,
-                                 overrides=graph_overrides)
+                                 overrides=graph_overrides, pze_input=a.pze_input)
         except GraphError as exc:
             code = _refused("rsc experiment", exc)
             if code is None:
