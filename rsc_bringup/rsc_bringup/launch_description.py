@@ -13,7 +13,8 @@ generated, checked by a test to equal the rendering of the current YAML).
 
 Launch arguments: ``scenario``, ``seed``, ``mode`` (the controller's), ``namespace``,
 ``use_sim_time``, ``record`` (a bag folder: adds the recorder node), ``time_mode``
-(``lockstep`` | ``realtime``), ``viz`` (adds the grasp_viz node).
+(``lockstep`` | ``realtime``), ``viz`` (adds the grasp_viz node), ``pze_input`` (``raw``:
+no pze_stream, slip_detector featurizes the raw PzE itself, :func:`rsc_bringup.graph.as_fused`).
 
 ``launch`` and ``launch_ros`` are imported only inside :func:`generate` (they are not
 installable as wheels here; on a full Jazzy install they are).
@@ -26,7 +27,7 @@ from xml.sax.saxutils import quoteattr
 
 from rsc_bag.recorder_node import GRAPH_TOPICS
 
-from rsc_bringup.graph import GraphSpec, NodeSpec, as_streamed, load_graph
+from rsc_bringup.graph import PZE_INPUTS, GraphSpec, NodeSpec, as_fused, as_streamed, load_graph
 
 #: Launch arguments: name -> (default, description).
 ARGUMENTS: dict[str, tuple[str, str]] = {
@@ -38,6 +39,8 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     "record": ("", "Record the graph's topics into this bag folder; empty: no recording."),
     "time_mode": ("", "lockstep or realtime; empty: the graph's."),
     "viz": ("false", "true: add the grasp_viz node (MarkerArray on viz/grasp for RViz / Foxglove)."),
+    "pze_input": ("", "raw: no pze_stream; slip_detector featurizes the raw PzE in its own process (one process "
+                      "fewer, the same decisions); features or empty: the graph's two nodes."),
 }
 
 
@@ -64,6 +67,11 @@ def resolve(graph_name: str, args: dict[str, str]) -> GraphSpec:
     g = g.with_overrides(overrides_from(args, g))
     if args.get("use_sim_time"):
         g.use_sim_time = args["use_sim_time"].strip().lower() == "true"
+    pze_input = args.get("pze_input", "").strip()
+    if pze_input and pze_input not in PZE_INPUTS:
+        raise ValueError(f"launch argument pze_input must be one of {PZE_INPUTS} or empty, got {pze_input!r}")
+    if pze_input == "raw" and {"pze_stream", "slip_detector"} <= {n.name for n in g.nodes}:
+        g = as_fused(g, publish_features=bool(args.get("record")))  # a bag keeps the feature topic
     if args.get("record"):
         g.nodes.append(recorder_node(args["record"], g))
     if args.get("time_mode") == "realtime":

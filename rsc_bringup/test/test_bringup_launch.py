@@ -109,6 +109,21 @@ def test_the_recorder_takes_the_qos_of_the_graphs_publishers():
 
 
 @pytest.mark.parametrize("graph", ["closed_loop", "detection"])
+def test_pze_input_raw_launches_the_detector_on_the_raw_pze_without_pze_stream(stand_ins, graph):
+    nodes = {n.kwargs["name"]: n.kwargs for n in _launch_nodes(graph, pze_input="raw", record="/tmp/bag")}
+    assert "pze_stream" not in nodes and "slip_detector" in nodes
+    det = nodes["slip_detector"]["parameters"][0]
+    assert det["pze_input"] == "raw" and det["publish_features"] is True  # recorded: the bag keeps the frames
+    # The recorder still finds the frames' writer (now slip_detector) with the graph's QoS.
+    rec = resolve(graph, {"pze_input": "raw", "record": "/tmp/bag"})
+    two = resolve(graph, {"record": "/tmp/bag"})
+    assert rec.node("recorder").parameters == two.node("recorder").parameters
+    assert not resolve(graph, {"pze_input": "raw"}).node("slip_detector").parameters["publish_features"]
+    with pytest.raises(ValueError, match="pze_input"):
+        resolve(graph, {"pze_input": "chunks"})
+
+
+@pytest.mark.parametrize("graph", ["closed_loop", "detection"])
 def test_xml_launch_is_the_rendering_of_the_graph_yaml(graph):
     path = LAUNCH_DIR / f"{graph}.launch.xml"
     assert path.read_text() == xml_launch(graph), (
