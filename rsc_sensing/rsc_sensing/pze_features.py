@@ -325,6 +325,7 @@ class PzeFeatureExtractor:
         )
         self._sos_zi = signal.sosfilt_zi(self._sos)  # (sections, 2), unit-step steady state
         self._win = np.hanning(c.window_samples + 2)[1:-1]  # strictly positive Hann taps
+        self._taps = np.arange(c.window_samples)  # offsets of a window's samples from its first
         # One-sided band power [V^2]: 2 |X_k|^2 / (N sum w^2) summed over the band's bins.
         self._scale = 2.0 / (c.window_samples * float(np.sum(self._win**2)))
         self._cum_w2 = np.concatenate([[0.0], np.cumsum(self._win**2)])  # window power of taps [0, k)
@@ -477,7 +478,8 @@ class PzeFeatureExtractor:
         self._expected = first + n
 
         bad = ~np.isfinite(x)
-        if bad.any():
+        any_bad = bool(bad.any())
+        if any_bad:
             nbad = int(bad.sum())
             self.counters.invalid_samples += nbad
             chans = sorted(set(np.nonzero(bad)[1].tolist()))
@@ -492,11 +494,14 @@ class PzeFeatureExtractor:
         y, self._zi = sosfilt_columns(self._sos, x, self._zi)
         self._raw_tail = np.concatenate([self._raw_tail, x])[-c.window_samples:]
 
-        # Newest non-finite sample index up to each row, per channel.
-        idx = np.arange(first, first + n, dtype=np.int64)
-        last_bad_rows = np.maximum.accumulate(np.where(bad, idx[:, None], -1), axis=0)
-        last_bad_rows = np.maximum(last_bad_rows, self._last_bad[None, :])
-        self._last_bad = last_bad_rows[-1].copy()
+        # Newest non-finite sample index up to each row, per channel (a clean chunk, the
+        # usual case, changes nothing: every row holds the previous chunk's).
+        last_bad_rows = None
+        if any_bad:
+            idx = np.arange(first, first + n, dtype=np.int64)
+            last_bad_rows = np.maximum.accumulate(np.where(bad, idx[:, None], -1), axis=0)
+            last_bad_rows = np.maximum(last_bad_rows, self._last_bad[None, :])
+            self._last_bad = last_bad_rows[-1].copy()
 
         w = c.window_samples
         ext = np.concatenate([self._hist, y], axis=0)
@@ -513,7 +518,9 @@ class PzeFeatureExtractor:
         if ends.size == 0:
             return []
         starts = ends - w + 1 - ext0
-        windows = np.lib.stride_tricks.sliding_window_view(ext, w, axis=0)[starts]  # (F, C, w)
+        # (F, C, w): the window of each frame (a gather, not sliding_window_view: ~20 us less
+        # per chunk of Python around the same values).
+        windows = ext[starts[:, None] + self._taps].transpose(0, 2, 1)
         spec = np.fft.rfft(windows * self._win, axis=-1)
         power = (spec.real**2 + spec.imag**2) * self._scale  # (F, C, K)
         energy = power @ self._bands  # (F, C, B)
@@ -531,7 +538,8 @@ class PzeFeatureExtractor:
             total = self._cum_w2[-1]
             energy[gappy] *= (total / (total - lost[gappy]))[:, None, None]
         log_e = np.log10(energy + ENERGY_FLOOR).astype(np.float32)
-        valid = last_bad_rows[ends - first] < (ends - w + 1)[:, None]  # (F, C)
+        newest_bad = self._last_bad[None, :] if last_bad_rows is None else last_bad_rows[ends - first]
+        valid = newest_bad < (ends - w + 1)[:, None]  # (F, C)
 
         frames: list[FeatureFrame] = []
         for k, e in enumerate(ends.tolist()):
