@@ -87,7 +87,7 @@ class PzeChunkIntake:
         self.values = dict(values)
         config = feature_config_from(self.values)
         self.extractor = PzeFeatureExtractor(config, bridge_samples_from(self.values), reorder_samples_from(self.values))
-        self._warn = warn
+        self.warn = warn  # where refusals and continuity faults go
         self.channel_names: list[str] | None = None
         #: Chunks dropped by input validation or as undecodable bytes.
         self.malformed = 0
@@ -133,7 +133,7 @@ class PzeChunkIntake:
     def malformed_bytes(self, exc: Exception) -> None:
         """A chunk whose bytes did not decode (rsc_common.cdr.CdrError naming the field)."""
         self.malformed += 1
-        self._warn("malformed_chunk", f"malformed PzE chunk skipped ({self.malformed} so far): {exc}")
+        self.warn("malformed_chunk", f"malformed PzE chunk skipped ({self.malformed} so far): {exc}")
 
     def validate(self, msg: PzeChunk) -> Reason | None:
         """Why ``msg`` must be dropped (None: process it). Checks only, no state change."""
@@ -158,20 +158,30 @@ class PzeChunkIntake:
 
     def take(self, msg: PzeChunk) -> list[PzeFeatures]:
         """The feature messages of the frames that end in ``msg`` (none if it is refused)."""
+        out = []
+        for f in self.take_frames(msg):
+            try:
+                out.append(self.to_msg(f, msg.header.frame_id))
+            except ValueError as exc:  # a stamp past the int32 seconds of the message
+                self.warn("output_stamp", f"feature frame ending at index {f.last_sample_index} not published: {exc}")
+        return out
+
+    def take_frames(self, msg: PzeChunk) -> list[FeatureFrame]:
+        """The frames that end in ``msg`` (none if it is refused), before any message."""
         why = self.validate(msg)
         if why is not None:
             self.malformed += 1
             what = "malformed PzE chunk skipped" if why.field in ("data", "channel_names") else "PzE chunk dropped"
-            self._warn(f"invalid_{why.field}", f"{what} ({self.malformed} so far): {why}")
+            self.warn(f"invalid_{why.field}", f"{what} ({self.malformed} so far): {why}")
             return []
         n, c = int(msg.num_samples), int(msg.num_channels)
         ex = self.extractor
         if self.stamps.restarted is not None:
-            self._warn("stamp_restart", f"PzE {self.stamps.restarted}")
+            self.warn("stamp_restart", f"PzE {self.stamps.restarted}")
             ex.reset(str(self.stamps.restarted))
         names = list(msg.channel_names)
         if self.channel_names is not None and names != self.channel_names and c == ex.config.num_channels:
-            self._warn("layout", f"PzE channel names changed from {self.channel_names} to {names}; stream restarted")
+            self.warn("layout", f"PzE channel names changed from {self.channel_names} to {names}; stream restarted")
             ex.reset("channel names changed")
         if c == ex.config.num_channels:
             self.channel_names = names
@@ -186,14 +196,8 @@ class PzeChunkIntake:
                 text += f" (bridged gaps so far: {counters.bridged_gaps}, {counters.bridged_samples} samples)"
             elif ev.code == CONTINUITY_GAP:
                 text += f" (max_bridge_gap {self.values['max_bridge_gap']} s; restarts so far: {counters.gaps})"
-            self._warn(f"continuity{ev.code}", text)
-        out = []
-        for f in frames:
-            try:
-                out.append(self.to_msg(f, msg.header.frame_id))
-            except ValueError as exc:  # a stamp past the int32 seconds of the message
-                self._warn("output_stamp", f"feature frame ending at index {f.last_sample_index} not published: {exc}")
-        return out
+            self.warn(f"continuity{ev.code}", text)
+        return frames
 
     def to_msg(self, f: FeatureFrame, frame_id: str) -> PzeFeatures:
         """The message of a frame (ValueError if its stamp cannot be a message stamp)."""

@@ -302,6 +302,7 @@ class SlipDetectorNode(Node):
             fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True, callback_group=Polled(),
         )
         self.intake: PzeChunkIntake | None = None
+        self._raw_fields: dict[str, Any] | None = None  # the layout of the frames made here
         self.features_pub = None
         if self.params["pze_input"] == "raw":
             # pze_stream's core in this process: its frames go to on_features by a call.
@@ -437,13 +438,39 @@ class SlipDetectorNode(Node):
         run_timer_while(self._joint_poll, len(self.pairer) > 0)
 
     def on_chunk(self, msg: PzeChunk) -> None:
-        """A raw PzE chunk (``pze_input: raw``): its frames, made here, decided as pze_stream's would be."""
-        assert self.intake is not None
+        """A raw PzE chunk (``pze_input: raw``): its frames, made here, decided as pze_stream's
+        would be, without the message in between: each frame gets the stamp its message would
+        carry (ns), and the checks of a feature message that its construction does not
+        already guarantee (stamp order, energy range)."""
+        intake = self.intake
+        assert intake is not None
         self.diag.health.received("tactile/pze/raw", stamp_to_sec(msg.header.stamp))
-        for out in self.intake.take(msg):
+        for f in intake.take_frames(msg):
+            try:
+                stamp = sec_to_stamp(f.stamp)
+            except ValueError as exc:  # a stamp past the int32 seconds of a message
+                intake.warn("output_stamp", f"feature frame ending at index {f.last_sample_index} not decided: {exc}")
+                continue
+            t = stamp_to_sec(stamp)
             if self.features_pub is not None:
-                self.features_pub.publish(out)
-            self.on_features(out)
+                self.features_pub.publish(intake.to_msg(f, msg.header.frame_id))
+            self.diag.health.received("tactile/pze/features", t)
+            why = self._frame_stamps.check(stamp) or check_range(
+                f.log_energy, "log_energy", LOG_ENERGY_MIN, LOG_ENERGY_MAX, unit="log10(V^2)")
+            if why is not None:
+                self._skip_frame(why)
+                continue
+            if self._raw_fields is None:
+                cfg = intake.config
+                self._raw_fields = {"sample_rate": float(cfg.sample_rate), "num_channels": cfg.num_channels,
+                                    "window_samples": cfg.window_samples, "hop_samples": cfg.hop_samples,
+                                    "band_edges_hz": tuple(float(e) for e in cfg.band_edges_hz)}
+            self._take_frame(dataclasses.replace(f, stamp=t), self._raw_fields, stamp, msg.header.frame_id,
+                             intake.channel_names or [])
+
+    def _skip_frame(self, why: Reason) -> None:
+        self.counters["skipped_frames"] += 1
+        self._warn(f"invalid_{why.field}", f"feature frame skipped ({self.counters['skipped_frames']} so far): {why}")
 
     def validate_features(self, msg: PzeFeatures) -> Reason | None:
         """Why a frame must be dropped (None: use it). Checks only; the stamp is accepted later."""
@@ -462,21 +489,25 @@ class SlipDetectorNode(Node):
             why = check_names(msg.channel_names, "channel_names")
         return why
 
-    def _channel_order(self, msg: PzeFeatures) -> tuple[np.ndarray | None, Reason | None]:
+    def _channel_order(self, channel_names: Any) -> tuple[np.ndarray | None, Reason | None]:
         """Index of the detector's pads in the frame's channels (by name)."""
         assert self.detector is not None
         if self._channels is None or self._channels.configured != tuple(self.detector.channel_names):
             self._channels = NameMap(self.detector.channel_names, "channel_names")
-        return self._channels.index(msg.channel_names)
+        return self._channels.index(channel_names)
 
     def on_features(self, msg: PzeFeatures) -> None:
         self.diag.health.received("tactile/pze/features", stamp_to_sec(msg.header.stamp))
         why = self.validate_features(msg)
         if why is not None:
-            self.counters["skipped_frames"] += 1
-            self._warn(f"invalid_{why.field}", f"feature frame skipped ({self.counters['skipped_frames']} so far): {why}")
+            self._skip_frame(why)
             return
         frame, fields = frame_from_msg(msg)  # lengths checked above: cannot raise
+        self._take_frame(frame, fields, msg.header.stamp, msg.header.frame_id, msg.channel_names)
+
+    def _take_frame(self, frame: FeatureFrame, fields: dict[str, Any], stamp: Time, frame_id: str,
+                    channel_names: Any) -> None:
+        """A checked frame (its ``stamp`` as a message stamp, ``fields`` its layout) into the pairing."""
         if self.detector is None or (
             self.params["detector"] == "baseline" and not layout_matches(self.detector.feature_config, fields)
         ):
@@ -484,7 +515,7 @@ class SlipDetectorNode(Node):
                 cfg = FeatureConfig(**fields)
                 # The configured pads when the layout has one channel per pad; else the
                 # names of the first frame (checked: no duplicates).
-                names = list(PAD_NAMES) if cfg.num_channels == len(PAD_NAMES) else list(msg.channel_names)
+                names = list(PAD_NAMES) if cfg.num_channels == len(PAD_NAMES) else list(channel_names)
                 self.detector = BaselineSlipDetector(
                     cfg, self.baseline_params, self.baseline_decision, channel_names=names
                 )
@@ -501,15 +532,14 @@ class SlipDetectorNode(Node):
                 f"the model's {self.detector.feature_config.to_dict()} (fix pze_stream's parameters or the model)",
             )
             return
-        order, why = self._channel_order(msg)
+        order, why = self._channel_order(channel_names)
         if why is not None:
-            self.counters["skipped_frames"] += 1
-            self._warn(f"invalid_{why.field}", f"feature frame skipped ({self.counters['skipped_frames']} so far): {why}")
+            self._skip_frame(why)
             return
         assert order is not None
         if not np.array_equal(order, np.arange(order.size)):
             frame = dataclasses.replace(frame, log_energy=frame.log_energy[order], channel_valid=frame.channel_valid[order])
-        self._frame_stamps.accept(msg.header.stamp)
+        self._frame_stamps.accept(stamp)
         if self._frame_stamps.restarted is not None and frame.continuity not in (CONTINUITY_GAP, CONTINUITY_RESET):
             # A new stream that pze_stream did not flag (its stamps went back): reset too.
             note = str(self._frame_stamps.restarted)
@@ -519,18 +549,18 @@ class SlipDetectorNode(Node):
         # Joint states already delivered first: a lagging node must not make a frame wait
         # for efforts that are queued behind it.
         self.take_joints()
-        for p in self.pairer.add_frame((frame, msg), frame.stamp):
+        for p in self.pairer.add_frame((frame, stamp, frame_id), frame.stamp):
             self._decide(p)
         self._poll_while_waiting()
 
     def _decide(self, paired: Paired) -> None:
-        frame, msg = paired.frame
+        frame, stamp, frame_id = paired.frame
         assert self.detector is not None
         load = self.pad_loads.at(frame.stamp)
         pzr_late = load is not None and not self.pad_loads.covers(frame.stamp)
         try:
             decision = self.detector.step(frame, paired.effort, frame.stamp, load)
-            out = decision_to_msg(decision, msg.header.stamp, msg.header.frame_id, list(self.detector.channel_names))
+            out = decision_to_msg(decision, stamp, frame_id, list(self.detector.channel_names))
         except ValueError as exc:  # validated input never gets here; a callback must not raise
             self.counters["skipped_frames"] += 1
             self._warn("step", f"feature frame at {frame.stamp:.6f} s not decided: {exc}")

@@ -16,7 +16,7 @@ from rsc_common.fuzz import InProcess, field_values, messages, mutations, non_fi
 from rsc_common.params import ParameterRefused
 from rsc_common.validation import MAX_STAMP_SEC
 from rsc_description.hand import JOINT_NAMES, PAD_NAMES
-from rsc_msgs.msg import PzeFeatures, PzrFrame, SlipState, TaxelPad
+from rsc_msgs.msg import PzeChunk, PzeFeatures, PzrFrame, SlipState, TaxelPad
 from rsc_sensing.pze_features import FeatureConfig, FeatureFrame
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.slip_detector_node import SlipDetectorNode
@@ -305,3 +305,96 @@ def test_slip_detector_survives_generated_frames_and_joint_states(rig):
         assert hidden_finite(rig.node)
 
     run()
+
+
+# -- pze_input: raw (the chunks featurized in the node) ---------------------------------------
+RAW_PARAMS = {**reliable_overrides(("/tactile/pze/raw", "subscription"), ("/joint_states", "subscription"),
+                                   ("/tactile/pzr/frames", "subscription")), "pze_input": "raw"}
+
+
+def raw_chunk(first: int, n: int, stamp_ns: int) -> PzeChunk:
+    m = PzeChunk()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, NSEC_PER_SEC)
+    m.header.frame_id = "palm"
+    m.sample_rate = CFG.sample_rate
+    m.first_sample_index = first
+    m.num_channels, m.num_samples = C, n
+    m.channel_names = list(PAD_NAMES)
+    m.data = RNG.normal(0.0, 1e-3, n * C).astype(np.float32).tolist()
+    return m
+
+
+def test_raw_input_survives_generated_chunks_and_keeps_deciding():
+    """The stream core inside the detector refuses what pze_stream refuses (counted in
+    ``pze_counts``), and after any generated chunk the next valid one gives finite slip states."""
+    with InProcess(SlipDetectorNode, RAW_PARAMS) as h:
+        node: SlipDetectorNode = h.node
+        assert node.intake is not None and node.features_pub is None
+        pub = h.publisher(PzeChunk, "tactile/pze/raw")
+        jpub = h.publisher(JointState, "joint_states")
+        got: list[SlipState] = h.collect(SlipState, "slip/state")
+        handled = h.count_calls("tactile/pze/raw")
+        sent = [0]
+        assert h.wait(lambda: pub.get_subscription_count() > 0 and jpub.get_subscription_count() > 0
+                      and node.pub.get_subscription_count() > 0)
+
+        def send(msg: PzeChunk) -> None:
+            sent[0] += 1
+            pub.publish(msg)
+            assert h.wait(lambda: handled[0] >= sent[0]), "chunk never reached the node"
+
+        def decide() -> list[SlipState]:
+            """A valid 160-sample chunk that goes on with (or restarts) the stream; its slip states."""
+            ex = node.intake.extractor
+            e = ex.expected_index
+            first = e if e is not None and e < 2**62 else 0
+            last = max(node.intake.stamps.last_ns or 0, node._frame_stamps.last_ns or 0,
+                       int(node.efforts.newest * 1e9) if len(node.efforts) else 0)
+            t = last + 2_000_000
+            if t > (MAX_STAMP_SEC - 10) * NSEC_PER_SEC:
+                t = 10 * NSEC_PER_SEC  # far before: the streams restart
+            end_ns = t + 159 * 100_000
+            for ts in (t, end_ns + 1_000_000):  # the efforts of its frames, and one after them
+                jpub.publish(joints(ts))
+            n0 = len(got)
+            send(raw_chunk(first, 160, t))
+            # Its last frame ends within one hop (16 samples) of its last sample.
+            ok = h.wait(lambda: any(stamp_to_ns(s.header.stamp) > end_ns - 17 * 100_000 for s in got[n0:]), 10.0)
+            assert ok, (first, t, node.pze_counts, node.counters)
+            return got[n0:]
+
+        decide()
+        bad = raw_chunk(10**6, 10, 1)
+        bad.data = bad.data[:-1]  # inconsistent length: refused by name
+        send(bad)
+        nan = raw_chunk(node.intake.extractor.expected_index, 10, (node.intake.stamps.last_ns or 0) + 1_000_000)
+        nan.data[7] = float("nan")  # zeroed, the channel flagged invalid for a window
+        send(nan)
+        assert node.pze_counts["invalid_data"] == 1
+        states = decide()
+        assert all(non_finite_fields(s) == [] for s in states) and hidden_finite(node)
+
+        def base() -> PzeChunk:
+            e = node.intake.extractor.expected_index
+            return raw_chunk(e if e is not None and e < 2**62 else 0, 10, (node.intake.stamps.last_ns or 0) + 1_000_000)
+
+        chunks = st.one_of(
+            messages(PzeChunk, names=PAD_NAMES, max_size=48),
+            mutations(base, ["header.stamp.sec", "header.stamp.nanosec", "first_sample_index", "sample_rate",
+                             "num_channels", "num_samples", "channel_names", "data"], names=PAD_NAMES, max_size=48),
+            mutations(base, ["data"], overrides={"data": st.lists(field_values("float32"), min_size=10 * C,
+                                                                  max_size=10 * C)}),
+        )
+
+        @settings(max_examples=120, deadline=None, derandomize=True, database=None,
+                  suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+        @given(data=st.data())
+        def run(data: st.DataObject) -> None:
+            n0 = len(got)
+            send(data.draw(chunks))
+            decide()
+            for s in got[n0:]:
+                check_state(s)
+            assert hidden_finite(node)
+
+        run()
