@@ -65,17 +65,23 @@ def test_live_equals_offline_on_every_bag_at_every_pace(hog, tmp_path):
     beside a busy loop on both cores, every shipped bag gives the offline decisions."""
     det = make_detector("gru")
     with cpu_hog(hog), ReplaySession("gru", det.feature_config, log_dir=tmp_path) as session:
-        for bag in BAGS:
-            data = read_bag(bag)
-            offline = offline_decisions(data, det)
-            for rate in (None, 1.0, 2.0):
-                ros, info = session.play(data, rate)
-                what = f"{bag.name} at {'echo pace' if rate is None else f'x{rate:g}'}: {info}"
-                assert info["lost_frames"] == 0 and info["late_effort_frames"] == 0, what
-                assert [(ns, s) for ns, s, _ in ros] == [(ns, s) for ns, s, _ in offline], what
-                np.testing.assert_allclose([p for *_, p in ros], [p for *_, p in offline], rtol=0, atol=1e-6,
-                                           err_msg=what)
+        _assert_live_equals_offline(session, det, (None, 1.0, 2.0))
     assert session.info["exit_codes"] == [0, 0], session.info
+
+
+def _assert_live_equals_offline(session: ReplaySession, det, rates) -> None:
+    """Every shipped bag through ``session`` at each pace (None: echo) gives ``det``'s offline
+    decisions, nothing lost, every effort pairing final."""
+    for bag in BAGS:
+        data = read_bag(bag)
+        offline = offline_decisions(data, det)
+        for rate in rates:
+            ros, info = session.play(data, rate)
+            what = f"{bag.name} at {'echo pace' if rate is None else f'x{rate:g}'}: {info}"
+            assert info["lost_frames"] == 0 and info["late_effort_frames"] == 0, what
+            assert [(ns, s) for ns, s, _ in ros] == [(ns, s) for ns, s, _ in offline], what
+            np.testing.assert_allclose([p for *_, p in ros], [p for *_, p in offline], rtol=0, atol=1e-6,
+                                       err_msg=what)
 
 
 def test_raw_input_detector_alone_equals_offline_beside_a_cpu_hog(tmp_path):
@@ -85,16 +91,7 @@ def test_raw_input_detector_alone_equals_offline_beside_a_cpu_hog(tmp_path):
     det = make_detector("gru")
     with cpu_hog(True), ReplaySession("gru", det.feature_config, log_dir=tmp_path, pze_input="raw") as session:
         assert len(session.procs) == 1  # slip_detector alone
-        for bag in BAGS:
-            data = read_bag(bag)
-            offline = offline_decisions(data, det)
-            for rate in (None, 1.0):
-                ros, info = session.play(data, rate)
-                what = f"{bag.name} at {'echo pace' if rate is None else f'x{rate:g}'}: {info}"
-                assert info["lost_frames"] == 0 and info["late_effort_frames"] == 0, what
-                assert [(ns, s) for ns, s, _ in ros] == [(ns, s) for ns, s, _ in offline], what
-                np.testing.assert_allclose([p for *_, p in ros], [p for *_, p in offline], rtol=0, atol=1e-6,
-                                           err_msg=what)
+        _assert_live_equals_offline(session, det, (None, 1.0))
     assert session.info["exit_codes"] == [0], session.info
     log = (tmp_path / "slip_detector.log").read_text()
     # The primer's one-channel chunk is refused by the in-process stream, as by pze_stream.
