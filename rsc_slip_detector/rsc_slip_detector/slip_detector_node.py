@@ -155,6 +155,8 @@ LOG_ENERGY_MAX = 100.0
 EFFORT_BOUND_FACTOR = 10.0
 
 _DECISION_PARAMS = tuple(s.name for s in specs_of(DecisionConfig))
+#: Prefix of the warning kinds of the PzE stream run here (``pze_input: raw``).
+PZE_KIND = "pze_"
 
 
 class ModelRefused(ParameterRefused):
@@ -305,17 +307,14 @@ class SlipDetectorNode(Node):
         self._raw_fields: dict[str, Any] | None = None  # the layout of the frames made here
         self.features_pub = None
         if self.params["pze_input"] == "raw":
-            # pze_stream's core in this process: its frames go to on_features by a call.
+            # pze_stream's core in this process: its frames go to the pairing by a call. Its
+            # refusals and continuity faults are this node's warnings, as "pze_<kind>" (so
+            # /diagnostics lists them too).
             cfg = self.detector.feature_config if self.detector is not None else FeatureConfig()
-            #: The PzE stream's refusals and continuity faults, by kind (pze_stream's counts).
-            self.pze_counts: Counter[str] = Counter()
-            pze_warn = ThrottledWarner(
-                self, lambda: self.params["log_interval"], self.pze_counts, with_count=False,
-                now=lambda: self.get_clock().now().nanoseconds * 1e-9,
-            )
             try:
                 self.intake = PzeChunkIntake(
-                    stream_values(cfg, self.params["max_bridge_gap"], self.params["restart_after"]), pze_warn)
+                    stream_values(cfg, self.params["max_bridge_gap"], self.params["restart_after"]),
+                    lambda kind, text: self._warn(f"{PZE_KIND}{kind}", text))
             except ValueError as exc:
                 raise ParameterRefused(f"parameter 'pze_input' (raw): the feature layout {cfg.to_dict()}: {exc}") from exc
             if self.params["publish_features"]:
@@ -373,9 +372,14 @@ class SlipDetectorNode(Node):
         """The decision counters for /diagnostics (the frames decided without a final
         effort or PzR pairing are those whose decision may differ from offline)."""
         c = self.counters
-        return [], {"frames decided": c["frames"], "late efforts": c["late_efforts"], "late PzR": c["late_pzr"],
-                    "state resets": c["resets"], "skipped frames": c["skipped_frames"],
-                    "skipped joint states": c["skipped_joint_states"], "skipped PzR frames": c["skipped_pzr_frames"]}
+        values = {"frames decided": c["frames"], "late efforts": c["late_efforts"], "late PzR": c["late_pzr"],
+                  "state resets": c["resets"], "skipped frames": c["skipped_frames"],
+                  "skipped joint states": c["skipped_joint_states"], "skipped PzR frames": c["skipped_pzr_frames"]}
+        if self.intake is not None:  # the PzE stream run here (pze_input: raw)
+            k = self.intake.extractor.counters
+            values.update({"PzE chunks": k.chunks, "PzE chunks refused": self.intake.malformed,
+                           "PzE gaps bridged": k.bridged_gaps, "PzE gaps restarted": k.gaps})
+        return [], values
 
     def _malformed_joints(self, exc: Exception) -> None:
         self.counters["skipped_joint_states"] += 1
@@ -467,6 +471,11 @@ class SlipDetectorNode(Node):
                                     "band_edges_hz": tuple(float(e) for e in cfg.band_edges_hz)}
             self._take_frame(dataclasses.replace(f, stamp=t), self._raw_fields, stamp, msg.header.frame_id,
                              intake.channel_names or [])
+
+    @property
+    def pze_counts(self) -> Counter[str]:
+        """The PzE stream's warnings by pze_stream's kind (``pze_input: raw``; else empty)."""
+        return Counter({k[len(PZE_KIND):]: v for k, v in self.counts.items() if k.startswith(PZE_KIND)})
 
     def _skip_frame(self, why: Reason) -> None:
         self.counters["skipped_frames"] += 1

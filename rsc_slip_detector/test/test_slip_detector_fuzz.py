@@ -371,6 +371,10 @@ def test_raw_input_survives_generated_chunks_and_keeps_deciding():
         nan.data[7] = float("nan")  # zeroed, the channel flagged invalid for a window
         send(nan)
         assert node.pze_counts["invalid_data"] == 1
+        # Warned as this node's "pze_" kinds, so /diagnostics lists them, with the stream's counters.
+        assert node._warn.kinds["pze_invalid_data"] == 1
+        _, values = node._findings()
+        assert values["PzE chunks refused"] == 1 and values["PzE chunks"] >= 2
         states = decide()
         assert all(non_finite_fields(s) == [] for s in states) and hidden_finite(node)
 
