@@ -34,16 +34,23 @@ def _stamp(m: dict) -> int:
 
 
 def _control_path(topics: dict[str, list[dict]]) -> dict[str, list[dict]]:
-    """The slip-driven cycles (a status per command, published together), the tau_base stamps once."""
+    """The slip-driven cycles (a status per command, published together, with its stamp), the
+    tau_base stamps once.
+
+    The liveness cycles come at start-up, on the steady clock, some before the recorder has
+    matched the (volatile) status writer: their statuses may be missing from a bag, while
+    their commands, latched, are there. They are left out on both topics; a slip-driven
+    cycle's stamp (a PzE frame's: 6.3 ms + k x 1.6 ms) is never a tau_base stamp (whole ms)."""
     cmds, status = topics[CMD], topics[STATUS]
-    assert len(cmds) == len(status)
     slip_driven = [c["stamp_source"] == TorqueCommand.STAMP_SLIP_STATE for c in cmds]
     # The liveness commands all come before the first slip-driven one (the bag keeps publish order).
     first = slip_driven.index(True)
     assert all(c["stamp_source"] == TorqueCommand.STAMP_TORQUE_BASE for c in cmds[:first]) and all(slip_driven[first:]), \
         [(c["stamp_source"], _stamp(c)) for c in cmds if c["stamp_source"] != TorqueCommand.STAMP_SLIP_STATE]
-    topics[CMD] = [c for c, s in zip(cmds, slip_driven, strict=True) if s]
-    topics[STATUS] = [m for m, s in zip(status, slip_driven, strict=True) if s]
+    topics[CMD] = cmds[first:]
+    stamps = {_stamp(c) for c in topics[CMD]}
+    topics[STATUS] = [m for m in status if _stamp(m) in stamps]
+    assert [_stamp(m) for m in topics[STATUS]] == [_stamp(c) for c in topics[CMD]]  # one status per command
     topics["/hand/torque_base"] = without_repeats(topics["/hand/torque_base"])
     return topics
 
