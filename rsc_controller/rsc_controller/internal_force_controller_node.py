@@ -84,6 +84,13 @@ PARAMS = (
         low=0.0, high=60.0,
     ),
     ParamSpec("warn_period", 2.0, "Shortest interval between two warnings of one kind [s].", low=0.0, high=3600.0),
+    ParamSpec(
+        "status_period", 0.0,
+        "Shortest sensor-time interval between two controller/status messages of slip-driven cycles (0: one per "
+        "cycle); a status still goes out at once when the slip flag or the watchdog changes, on a watchdog or "
+        "tau_base cycle, and when the stamps restart. The commands are never thinned [s].",
+        low=0.0, high=1.0,
+    ),
     *specs_of(IntensityParams),
 )
 
@@ -155,6 +162,8 @@ class InternalForceControllerNode(Node):
         # One message of each kind, refilled every cycle (publish serializes at once).
         self._cmd = TorqueCommand(joint_names=list(self.joint_names))
         self._status = ControllerStatus(joint_names=list(self.joint_names))
+        # The last status published: (stamp [ns], slip flag, watchdog) (status_period).
+        self._status_sent: tuple[int, bool, bool] | None = None
         self.cmd_pub = self.create_publisher(TorqueCommand, "hand/torque_command", fresh(RELIABLE), qos_overriding_options=overridable())
         self.status_pub = self.create_publisher(ControllerStatus, "controller/status", fresh(RELIABLE),
                                                 qos_overriding_options=overridable())
@@ -351,6 +360,17 @@ class InternalForceControllerNode(Node):
             self._publish(cyc)
         self._follow_while_stale()
 
+    def _status_due(self, cyc: Cycle) -> bool:
+        """Whether this cycle publishes its status (``status_period``; sensor time, so the
+        statuses of a lockstep trial do not depend on the machine)."""
+        period_ns = round(float(self.params["status_period"]) * 1e9)
+        last = self._status_sent
+        if period_ns <= 0 or last is None or cyc.cause != SLIP_STATE or cyc.tripped:
+            return True
+        stamp, slip, watchdog = last
+        return (cyc.stamp_ns - stamp >= period_ns or cyc.stamp_ns < stamp
+                or bool(cyc.out.slip) != slip or bool(cyc.out.watchdog_active) != watchdog)
+
     def _follow_while_stale(self) -> None:
         run_timer_while(self.follow_timer, self.cycle.following)
 
@@ -375,6 +395,10 @@ class InternalForceControllerNode(Node):
                                 else TorqueCommand.STAMP_TORQUE_BASE)
             self.cmd_pub.publish(cmd)
             self.counts["commands"] += 1
+        if not self._status_due(cyc):
+            self.counts["statuses_thinned"] += 1
+            return
+        self._status_sent = (cyc.stamp_ns, bool(out.slip), bool(out.watchdog_active))
         st = self._status
         st.header.stamp = stamp
         st.mode = out.mode

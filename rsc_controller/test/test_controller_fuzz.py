@@ -5,6 +5,8 @@ next valid inputs give a valid command."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -205,3 +207,28 @@ def test_a_repeated_or_reordered_tau_base_is_no_new_input(rig):
     assert rig.h.wait(lambda: t + 1_000_000 in follows()), dict(rig.node.counts)
     assert follows().count(t) == 1 and t - 5_000_000 not in follows(), follows()
     assert rig.node.counts["torque_base_repeats"] == 2 and rig.node.counts["reordered_torque_base"] == 1
+
+
+def test_status_period_thins_the_statuses_never_the_commands():
+    """status_period 10 ms: every slip state still gets its command; the statuses of the
+    slip-driven cycles come at most every 10 ms of sensor time, plus one at once when the
+    slip flag changes."""
+    with InProcess(InternalForceControllerNode, {**PARAMS, "status_period": 0.01}) as h:
+        rig = Rig(h)
+        rig.valid_cycle()
+        t0 = rig.t + 1_000_000
+        stamps = [t0 + k * 1_600_000 for k in range(50)]  # 80 ms of slip states, one per feature hop
+        flags = [True] * 26 + [False] * 24
+        for ts, flag in zip(stamps, flags, strict=True):
+            rig.spub.publish(slip(ts, flag))
+        sent = set(stamps)
+        assert h.wait(lambda: sent <= {stamp_to_ns(c.header.stamp) for c in rig.cmds}), dict(rig.node.counts)
+        got = [m for m in rig.status if stamp_to_ns(m.header.stamp) in sent]
+        st = [stamp_to_ns(m.header.stamp) for m in got]
+        assert st == sorted(st) and len(st) < 15, st  # not one per cycle (50)
+        change = stamps[26]  # the first slip state with the flag down
+        assert change in st and not got[st.index(change)].slip
+        for a, b in itertools.pairwise(st):
+            assert b - a >= 10_000_000 or b == change, (a, b)
+        assert rig.node.counts["statuses_thinned"] == 50 - len(st)
+        check_commands(rig.cmds)
