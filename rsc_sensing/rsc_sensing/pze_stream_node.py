@@ -32,10 +32,10 @@ from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, declare_parameters, specs_of
 from rsc_common.qos import SENSOR, SENSOR_STREAM, fresh, overridable
 from rsc_common.subscriptions import decoding
-from rsc_common.validation import Reason, StampOrder
+from rsc_common.validation import StampOrder
 from rsc_common.warnings import ThrottledWarner
 from rsc_msgs.msg import PzeChunk, PzeFeatures
-from rsc_sensing.pze_features import FeatureConfig, FeatureFrame, PzeFeatureExtractor
+from rsc_sensing.pze_features import FeatureConfig, PzeFeatureExtractor
 from rsc_sensing.pze_intake import (
     FEATURE_PARAMS,
     MAX_BRIDGE_GAP_DOC,
@@ -92,14 +92,6 @@ class PzeStreamNode(Node):
     def _stamps(self) -> StampOrder:
         return self.intake.stamps
 
-    @property
-    def channel_names(self) -> list[str] | None:
-        return self.intake.channel_names
-
-    @property
-    def malformed(self) -> int:
-        return self.intake.malformed
-
     def _on_change(self, changes: dict[str, Any]) -> str | None:
         why = self.intake.reconfigure(changes)
         if why is None:
@@ -108,18 +100,10 @@ class PzeStreamNode(Node):
                 self.get_logger().info(f"feature layout changed to {self.intake.config.to_dict()}; stream restarted")
         return why
 
-    def validate(self, msg: PzeChunk) -> Reason | None:
-        """Why ``msg`` must be dropped (None: process it). Checks only, no state change."""
-        return self.intake.validate(msg)
-
     def on_chunk(self, msg: PzeChunk) -> None:
         self.diag.health.received("tactile/pze/raw", stamp_to_sec(msg.header.stamp))
         for out in self.intake.take(msg):
             self.pub.publish(out)
-
-    def to_msg(self, f: FeatureFrame, frame_id: str) -> PzeFeatures:
-        """The message of a frame (ValueError if its stamp cannot be a message stamp)."""
-        return self.intake.to_msg(f, frame_id)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -175,13 +175,7 @@ def frame_from_msg(msg: PzeFeatures) -> tuple[FeatureFrame, dict[str, Any]]:
             f"len(channel_valid)={len(msg.channel_valid)}, {len(msg.band_low_hz)}/{len(msg.band_high_hz)} band edges"
         )
     edges = [float(v) for v in msg.band_low_hz] + ([float(msg.band_high_hz[-1])] if b else [])
-    cfg_fields = {
-        "sample_rate": float(msg.sample_rate),
-        "num_channels": c,
-        "window_samples": int(msg.window_samples),
-        "hop_samples": int(msg.hop_samples),
-        "band_edges_hz": tuple(edges),
-    }
+    cfg_fields = layout_fields(msg.sample_rate, c, msg.window_samples, msg.hop_samples, edges)
     frame = FeatureFrame(
         last_sample_index=int(msg.last_sample_index),
         stamp=stamp_to_sec(msg.header.stamp),
@@ -191,6 +185,13 @@ def frame_from_msg(msg: PzeFeatures) -> tuple[FeatureFrame, dict[str, Any]]:
         status_message=msg.status_message,
     )
     return frame, cfg_fields
+
+
+def layout_fields(sample_rate: float, num_channels: int, window_samples: int, hop_samples: int,
+                  band_edges_hz: Any) -> dict[str, Any]:
+    """A frame's layout fields (FeatureConfig keywords), as :func:`layout_matches` compares them."""
+    return {"sample_rate": float(sample_rate), "num_channels": int(num_channels), "window_samples": int(window_samples),
+            "hop_samples": int(hop_samples), "band_edges_hz": tuple(float(e) for e in band_edges_hz)}
 
 
 def layout_matches(cfg: FeatureConfig, fields: dict) -> bool:
@@ -325,6 +326,9 @@ class SlipDetectorNode(Node):
                 PzeChunk, "tactile/pze/raw", decoding(PZE_CHUNK, self.on_chunk, self.intake.malformed_bytes),
                 fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True,
             )
+            # The layout fields of every frame made here (frame_from_msg's for a message).
+            self._raw_fields = layout_fields(cfg.sample_rate, cfg.num_channels, cfg.window_samples, cfg.hop_samples,
+                                             cfg.band_edges_hz)
             self.get_logger().info(f"PzE input raw, featurized here: {self.intake.describe()}")
         else:
             self.create_subscription(
@@ -464,11 +468,6 @@ class SlipDetectorNode(Node):
             if why is not None:
                 self._skip_frame(why)
                 continue
-            if self._raw_fields is None:
-                cfg = intake.config
-                self._raw_fields = {"sample_rate": float(cfg.sample_rate), "num_channels": cfg.num_channels,
-                                    "window_samples": cfg.window_samples, "hop_samples": cfg.hop_samples,
-                                    "band_edges_hz": tuple(float(e) for e in cfg.band_edges_hz)}
             self._take_frame(dataclasses.replace(f, stamp=t), self._raw_fields, stamp, msg.header.frame_id,
                              intake.channel_names or [])
 
