@@ -14,6 +14,16 @@ pze_stream: slip_detector with ``pze_input: raw`` makes the feature frames from 
 chunks in its own process (no feature topic; its frames are counted by their slip states). Every (mode, rate) run starts a fresh graph in a ROS
 domain of its own (domain_coordinator) with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
 
+Alone (``--modes alone``, or ``alone:NAME`` for one of :data:`ALONE`): each node in a
+process of its own, fed the bag's recording of every topic it subscribes to (upstream
+nodes' outputs as they were recorded: feature frames, contacts, grasp models, slip
+states), so the node has a core to itself and the player the other. Each output message
+is timed from the publish of the input message with its header stamp on the driving topic
+(slip_detector: the feature frame, or the PzE chunk with ``slip_detector_raw``; the
+controller: the slip state; contact_estimator: the PzR frame; grasp_model: the contact
+set). This is what a machine with a core per node would see per hop; ``alone_layouts``
+adds up the nodes of each layout (the rate all of them hold, their summed CPU per rate).
+
 Playing. Message i is due at ``w0 + (t_i - t_0) / F`` (wall, monotonic), t_i its bag
 time: the header stamp, except a PzE chunk, which is due when its last sample period
 ends (``stamp + num_samples / sample_rate``), as a sensor delivers it; equal times go
@@ -56,7 +66,11 @@ PzR frames, ``commands`` = slip states; ``grasp_models`` received only),
 ``composed``, and ``player``: utime + stime from /proc/<pid>/stat over the play),
 ``cpu_percent`` (the same per play wall second), ``play_wall_s``, ``priming_attempts``, ``priming_s``,
 ``ok`` (no drop and p99 <= 10 ms), ``exit_codes``, ``loadavg_1min``; or ``error``. ``capacity_factor``: the largest rate
-that is ok with every lower rate tested ok too (0 if x1 fails).
+that is ok with every lower rate tested ok too (0 if x1 fails). An alone run has
+``topics`` with its one output (expected: one per driving message), ``latency_ms`` from
+the driving message, and ``outputs_other`` (outputs with no driving message's stamp: the
+controller's tau_base-stamped commands); ``alone_layouts[layout]``: ``nodes``,
+``capacity_factor`` (the smallest of theirs), ``cpu_percent`` per rate (their sum).
 
 Timings are wall-clock figures of whatever else the machine runs: the JSON carries the
 load average; compare runs of one invocation, not across machines.
@@ -105,6 +119,26 @@ FUSED_NODE_INPUTS = {**{k: v for k, v in NODE_INPUTS.items() if k != "pze_stream
 #: The modes: five processes; the five nodes composed in one process; four processes,
 #: slip_detector featurizing the raw chunks in its own process (no pze_stream).
 MODES = ("processes", "composed", "fused")
+#: ``alone:NAME`` modes: one node in a process of its own, fed the bag's recording of every
+#: topic it subscribes to (the upstream nodes' outputs included, as they were recorded), on
+#: the wall clock; what it publishes is timed against the input message that drove it
+#: (same header stamp). NAME -> (node, pze_input or None, inputs, output, driving input).
+#: ``slip_detector_raw`` is slip_detector with ``pze_input: raw`` (the fused layout's).
+ALONE = {
+    "pze_stream": ("pze_stream", None, (RAW,), FEATURES, RAW),
+    "slip_detector": ("slip_detector", "features", (FEATURES, JOINTS, PZR), SLIP, FEATURES),
+    "slip_detector_raw": ("slip_detector", "raw", (RAW, JOINTS, PZR), SLIP, RAW),
+    "contact_estimator": ("contact_estimator", None, (PZR, JOINTS), CONTACTS, PZR),
+    "grasp_model": ("grasp_model", None, (CONTACTS,), MODEL, CONTACTS),
+    "internal_force_controller": ("internal_force_controller", None, (SLIP, MODEL, BASE), CMD, SLIP),
+}
+#: The nodes of each layout, alone: a machine with a core for each holds the rates all of them hold.
+ALONE_LAYOUTS = {
+    "processes": ("pze_stream", "slip_detector", "contact_estimator", "grasp_model", "internal_force_controller"),
+    "fused": ("slip_detector_raw", "contact_estimator", "grasp_model", "internal_force_controller"),
+}
+#: Every topic the bench can play, in the bridge's (then the graph's) order for equal due times.
+PLAYABLE = (*INPUTS, FEATURES, CONTACTS, MODEL, SLIP)
 P99_TARGET_MS = 10.0
 #: Header stamps below this are the priming's; a slice that starts earlier is shifted.
 PRIME_ROOM_NS = 2_000_000_000
@@ -142,8 +176,15 @@ def shift_stamp(data: bytes, seconds: int) -> bytes:
     return bytes(out)
 
 
-def load_recording(bag: Path, start: float = 0.0, duration: float | None = None) -> Recording:
-    """The sensor messages of ``bag`` due in [start, start + duration) (bag time, s, from its first)."""
+def load_recording(bag: Path, start: float = 0.0, duration: float | None = None,
+                   topics: tuple[str, ...] = INPUTS, needs: str = RAW) -> Recording:
+    """The messages of ``topics`` (default: the sensor topics) in ``bag`` due in
+    [start, start + duration) (bag time, s, from its first). A PzE chunk is due when its
+    last sample period ends; any other message at its header stamp. The slice must hold a
+    ``needs`` message (the stream that drives what is measured)."""
+    if any(t not in PLAYABLE for t in topics):
+        raise ValueError(f"cannot play {[t for t in topics if t not in PLAYABLE]}: playable topics are {list(PLAYABLE)}")
+    order = [t for t in PLAYABLE if t in topics]
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
 
@@ -155,7 +196,7 @@ def load_recording(bag: Path, start: float = 0.0, duration: float | None = None)
         with open(f, "rb") as fh:
             for _schema, channel, message in make_reader(fh).iter_messages():
                 topic = "/" + channel.topic.lstrip("/")
-                if topic not in INPUTS:
+                if topic not in order:
                     continue
                 data = bytes(message.data)
                 stamp = cdr_stamp_ns(data)
@@ -164,15 +205,15 @@ def load_recording(bag: Path, start: float = 0.0, duration: float | None = None)
                     msg = deserialize_message(data, PzeChunk)
                     n = int(msg.num_samples)
                     due = stamp + round(n / float(msg.sample_rate) * 1e9)
-                items.append((due, INPUTS.index(topic), topic, data, n))
+                items.append((due, order.index(topic), topic, data, n))
     if not items:
-        raise ValueError(f"bag {bag} has none of the topics {list(INPUTS)}")
+        raise ValueError(f"bag {bag} has none of the topics {order}")
     items.sort(key=lambda it: (it[0], it[1]))
     t0 = items[0][0] + round(start * 1e9)
     t1 = t0 + round(duration * 1e9) if duration is not None else None
     items = [it for it in items if it[0] >= t0 and (t1 is None or it[0] < t1)]
-    if not any(it[2] == RAW for it in items):
-        raise ValueError(f"no {RAW} message in the slice start={start} s, duration={duration} s of {bag}")
+    if not any(it[2] == needs for it in items):
+        raise ValueError(f"no {needs} message in the slice start={start} s, duration={duration} s of {bag}")
     # The priming (see run_once) is stamped before the slice: make room for it.
     first = min(cdr_stamp_ns(it[3]) for it in items)
     shift = max(0, -(-(PRIME_ROOM_NS - first) // 1_000_000_000))
@@ -189,7 +230,7 @@ def load_recording(bag: Path, start: float = 0.0, duration: float | None = None)
     )
     if np.any(np.diff(rec.chunk_stamp_ns) <= 0):
         raise ValueError(f"{bag}: PzE chunk stamps are not increasing")
-    rec.counts = {t: rec.topic.count(t) for t in INPUTS}
+    rec.counts = {t: rec.topic.count(t) for t in order}
     rec.first_stamp_ns, rec.shift_s = first + shift * 1_000_000_000, shift
     return rec
 
@@ -209,6 +250,54 @@ def bench_graph_spec(overrides: list[str] | None = None, fused: bool = False) ->
         n.parameters = {k: v for k, v in n.parameters.items() if k != "use_sim_time"}
     g.connections = [c for c in dict.fromkeys([*g.connections, JOINTS])]
     return g.with_overrides(overrides or [])
+
+
+def alone_graph_spec(name: str, overrides: list[str] | None = None) -> GraphSpec:
+    """The bench graph (:func:`bench_graph_spec`) with only the node of ``ALONE[name]``, and
+    its inputs and output as the connections to wait for."""
+    node, pze_input, inputs, output, _ = ALONE[name]
+    g = bench_graph_spec(overrides, fused=pze_input == "raw")
+    g.nodes = [n for n in g.nodes if n.name == node]
+    g.connections = [*inputs, output]
+    g.name = f"bench_alone_{name}"
+    return g
+
+
+def parse_modes(text: str) -> list[str]:
+    """``--modes``: a comma-separated choice of :data:`MODES`, ``alone`` (every node of
+    :data:`ALONE`) and ``alone:NAME``; ValueError naming what is not one."""
+    out: list[str] = []
+    for m in (m.strip() for m in text.split(",")):
+        if not m:
+            continue
+        if m == "alone":
+            out += [f"alone:{k}" for k in ALONE]
+        elif m in MODES or (m.startswith("alone:") and m.split(":", 1)[1] in ALONE):
+            out.append(m)
+        else:
+            raise ValueError(f"unknown mode {m!r}: a comma-separated choice of {', '.join(MODES)}, alone, "
+                             f"alone:NAME with NAME one of {', '.join(ALONE)}")
+    if not out:
+        raise ValueError("no mode given")
+    return list(dict.fromkeys(out))
+
+
+def alone_layouts(report_runs: dict[str, dict[str, Any]], capacity: dict[str, float]) -> dict[str, Any]:
+    """For each layout whose nodes all ran alone: the largest rate all of them hold (a machine
+    with a core for each node), and, per rate, the sum of their CPU [% of one core]."""
+    out: dict[str, Any] = {}
+    for layout, names in ALONE_LAYOUTS.items():
+        modes = [f"alone:{n}" for n in names]
+        if not all(m in report_runs for m in modes):
+            continue
+        rates = set.intersection(*(set(report_runs[m]) for m in modes))
+        cpu = {}
+        for key in sorted(rates, key=float):
+            runs = [report_runs[m][key] for m in modes]
+            if all("cpu_percent" in r for r in runs):
+                cpu[key] = round(sum(v for r in runs for n, v in r["cpu_percent"].items() if n != "player"), 1)
+        out[layout] = {"nodes": list(names), "capacity_factor": min(capacity[m] for m in modes), "cpu_percent": cpu}
+    return out
 
 
 def graph_yaml(g: GraphSpec) -> dict[str, Any]:
@@ -251,36 +340,52 @@ def _stats(values_ms: list[float]) -> dict[str, float]:
 
 
 # -- one run ------------------------------------------------------------------------------
+def topic_types() -> dict[str, type]:
+    """The message type of every playable or observed topic."""
+    from sensor_msgs.msg import JointState
+
+    from rsc_msgs.msg import ContactSet, GraspModel, PzeChunk, PzeFeatures, PzrFrame, SlipState, TorqueCommand
+
+    return {RAW: PzeChunk, JOINTS: JointState, PZR: PzrFrame, BASE: TorqueCommand, FEATURES: PzeFeatures,
+            SLIP: SlipState, CONTACTS: ContactSet, MODEL: GraspModel, CMD: TorqueCommand}
+
+
+def _publisher_qos() -> dict[str, Any]:
+    """The QoS of each topic's publisher in the graph (the player stands in for it)."""
+    from rsc_common.qos import LATCHED, RELIABLE, SENSOR
+
+    return {RAW: SENSOR, JOINTS: SENSOR, PZR: SENSOR, FEATURES: SENSOR, BASE: RELIABLE, SLIP: RELIABLE,
+            CONTACTS: RELIABLE, MODEL: LATCHED}
+
+
 class Probe:
-    """Publishers of the played topics and raw, deep subscriptions to the graph's outputs."""
+    """Publishers of the played topics and raw, deep subscriptions to the graph's outputs.
 
-    def __init__(self, node: Any, depth: int, fused: bool = False) -> None:
+    Default: the sensor topics into the graph (``fused``: without pze_stream), its five
+    outputs observed. ``alone``: one :data:`ALONE` entry, its inputs played, its output observed.
+    """
+
+    def __init__(self, node: Any, depth: int, fused: bool = False, alone: str | None = None) -> None:
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-
-        from rsc_common.qos import RELIABLE, SENSOR
-        from rsc_msgs.msg import ContactSet, GraspModel, PzeChunk, PzeFeatures, PzrFrame, SlipState, TorqueCommand
 
         self.node = node
-        self.pubs = {
-            RAW: node.create_publisher(PzeChunk, RAW, SENSOR),
-            JOINTS: node.create_publisher(JointState, JOINTS, SENSOR),
-            PZR: node.create_publisher(PzrFrame, PZR, SENSOR),
-            BASE: node.create_publisher(TorqueCommand, BASE, RELIABLE),
-        }
+        types, qos = topic_types(), _publisher_qos()
+        if alone is not None:
+            name, _, inputs, output, _ = ALONE[alone]
+            self.node_inputs: dict[str, tuple[str, ...]] = {name: inputs}
+            observed = [output]
+        else:
+            inputs = INPUTS
+            self.node_inputs = FUSED_NODE_INPUTS if fused else NODE_INPUTS
+            #: Fused: no feature topic (slip_detector makes its frames in its own process).
+            observed = [SLIP, CONTACTS, MODEL, CMD] if fused else [FEATURES, SLIP, CONTACTS, MODEL, CMD]
+        self.fused, self.alone = fused, alone
+        self.pubs = {t: node.create_publisher(types[t], t, qos[t]) for t in inputs}
         deep = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE)
         deep_be = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.got: dict[str, list[tuple[int, int]]] = {t: [] for t in (FEATURES, SLIP, CONTACTS, MODEL, CMD)}
-        self.subs = []
-        #: Fused: no feature topic (slip_detector makes its frames in its own process).
-        self.fused = fused
-        self.node_inputs = FUSED_NODE_INPUTS if fused else NODE_INPUTS
-        outputs = [(SLIP, SlipState, deep), (CONTACTS, ContactSet, deep), (MODEL, GraspModel, deep),
-                   (CMD, TorqueCommand, deep)]
-        if not fused:
-            outputs.insert(0, (FEATURES, PzeFeatures, deep_be))
-        for topic, typ, qos in outputs:
-            self.subs.append(node.create_subscription(typ, topic, self._recorder(self.got[topic]), qos, raw=True))
+        self.subs = [node.create_subscription(types[t], t, self._recorder(self.got[t]),
+                                              deep_be if t == FEATURES else deep, raw=True) for t in observed]
 
     @staticmethod
     def _recorder(out: list[tuple[int, int]]) -> Callable[[bytes, dict], None]:
@@ -386,6 +491,41 @@ def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, 
     }
 
 
+def analyse_alone(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]], alone: str) -> dict[str, Any]:
+    """Counts, drops and latencies of a node alone: each output message is timed from the
+    publish of the input message with its header stamp on the driving topic (a PzE-driven
+    output: from the chunk that holds its newest sample)."""
+    _, _, _, output, driver = ALONE[alone]
+    outs: dict[int, int] = {}
+    for st, r in got[output]:
+        if st >= rec.first_stamp_ns and (st not in outs or r < outs[st]):
+            outs[st] = r
+    if driver == RAW:
+        chunk_sent = sent_ns[rec.chunk_index]
+        stamps = rec.chunk_stamp_ns.tolist()
+        expected = expected_features(rec.pze_samples)
+
+        def sent_for(stamp: int) -> int | None:
+            i = bisect.bisect_right(stamps, stamp + 1000) - 1  # 1 us: stamps rounded to the ns
+            return None if i < 0 else int(chunk_sent[i])
+    else:
+        by_stamp = {cdr_stamp_ns(rec.raw[i]): int(sent_ns[i]) for i, t in enumerate(rec.topic) if t == driver}
+        expected = len(by_stamp)
+        sent_for = by_stamp.get
+    lat, driven = [], 0
+    for st, r in outs.items():
+        w = sent_for(st)
+        if w is not None:
+            driven += 1
+            lat.append((r - w) * 1e-6)
+    key = output.lstrip("/").replace("/", "_")
+    return {
+        "latency_ms": _stats(lat),
+        "topics": {key: {"expected": expected, "received": driven, "dropped": max(0, expected - driven)}},
+        "outputs_other": len(outs) - driven,
+    }
+
+
 def _drain(spin: Callable[[], None], probe: Probe, rec: Recording, expected: dict[str, int], quiet_s: float = 1.0,
            cap_s: float = 30.0) -> None:
     """Take what the probe received until every expected message is in (counted as
@@ -395,6 +535,9 @@ def _drain(spin: Callable[[], None], probe: Probe, rec: Recording, expected: dic
 
     def complete() -> bool:
         got = probe.got
+        if probe.alone is not None:
+            out = ALONE[probe.alone][3]
+            return len({st for st, _ in got[out] if st >= t0}) >= expected[out]
         slips = {st for st, _ in got[SLIP] if st >= t0}
         return ((probe.fused or len({st for st, _ in got[FEATURES] if st >= t0}) >= expected[FEATURES])
                 and len(slips) >= expected[SLIP]
@@ -406,7 +549,7 @@ def _drain(spin: Callable[[], None], probe: Probe, rec: Recording, expected: dic
     while time.monotonic() < t_end:
         spin()
         now = time.monotonic()
-        counts = tuple(len(probe.got[k]) for k in keys)
+        counts = tuple(len(probe.got[k]) for k in (*keys, MODEL))
         if counts != last:
             last, last_change = counts, now
             if now - checked > 0.05:  # a few sets of ~1000 stamps: not after every message
@@ -435,24 +578,23 @@ def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callabl
 
     Discovery by the probe does not prove that the nodes matched one another (a sample
     sent before that is lost on a best-effort link). So, as ``rsc replay`` does, the
-    player sends stamped-before-the-slice inputs (zero PzE chunks, the slice's first
-    joint state, PzR frame and tau_base, restamped) until features, a slip state, a
-    command stamped with a slip state's stamp, contacts and a grasp model came back,
-    then a one-channel chunk that
-    pze_stream rejects with a stream restart, so the slice starts a fresh stream.
+    player sends stamped-before-the-slice inputs (zero PzE chunks, and the slice's first
+    message of every other played topic, restamped) until features, a slip state, a
+    command stamped with a slip state's stamp, contacts and a grasp model came back (a
+    node alone: its output), then a one-channel chunk that pze_stream (or a raw-input
+    detector) rejects with a stream restart, so the slice starts a fresh stream.
     """
     from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
 
-    from rsc_msgs.msg import PzeChunk, PzrFrame, TorqueCommand
+    from rsc_msgs.msg import PzeChunk
 
-    first = {t: rec.raw[rec.topic.index(t)] for t in INPUTS if t in rec.topic}
-    chunk0 = deserialize_message(first[RAW], PzeChunk)
-    extra = [(t, deserialize_message(first[t], typ)) for t, typ in ((JOINTS, JointState), (PZR, PzrFrame),
-                                                                     (BASE, TorqueCommand)) if t in first]
-    n_prime = 2 * int(chunk0.num_samples) + 64 + 16  # one feature frame of the default layout, and more
+    types = topic_types()
+    first = {t: rec.raw[rec.topic.index(t)] for t in PLAYABLE if t in rec.topic}
+    extra = [(t, deserialize_message(first[t], types[t])) for t in first if t != RAW]
+    chunk0 = deserialize_message(first[RAW], PzeChunk) if RAW in first else None
 
     def chunk(index: int, n: int, c: int, stamp_ns: int) -> Any:
+        assert chunk0 is not None
         m = PzeChunk()
         m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
         m.header.frame_id = chunk0.header.frame_id
@@ -462,12 +604,15 @@ def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callabl
         m.data = array.array("f", bytes(4 * n * c))
         return m
 
-    want = [None if probe.fused else FEATURES, SLIP, CONTACTS if PZR in first else None, MODEL if PZR in first else None,
-            CMD if BASE in first else None]
-    want = [w for w in want if w is not None]
+    if probe.alone is not None:
+        want = [ALONE[probe.alone][3]]
+    else:
+        want = [None if probe.fused else FEATURES, SLIP, CONTACTS if PZR in first else None,
+                MODEL if PZR in first else None, CMD if BASE in first else None]
+        want = [w for w in want if w is not None]
 
     def answered(topic: str) -> bool:
-        if topic == CMD:  # a command that answers a slip state (not a tau_base fallback)
+        if topic == CMD and probe.alone is None:  # a command that answers a slip state (not a tau_base fallback)
             slips = {st for st, _ in probe.got[SLIP]}
             return any(st in slips for st, _ in probe.got[CMD])
         return bool(probe.got[topic])
@@ -484,12 +629,15 @@ def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callabl
         for topic, msg in extra:
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
             probe.pubs[topic].publish(msg)
-        probe.pubs[RAW].publish(chunk((attempt + 1) * 10 * n_prime, n_prime, int(chunk0.num_channels), stamp))
+        if chunk0 is not None:
+            n_prime = 2 * int(chunk0.num_samples) + 64 + 16  # one feature frame of the default layout, and more
+            probe.pubs[RAW].publish(chunk((attempt + 1) * 10 * n_prime, n_prime, int(chunk0.num_channels), stamp))
         attempt += 1
         t_end = time.monotonic() + 0.5
         while time.monotonic() < t_end and not all(answered(w) for w in want):
             spin()
-    probe.pubs[RAW].publish(chunk(0, 1, 1, stamp))  # rejected by pze_stream: the slice starts a fresh stream
+    if chunk0 is not None:  # rejected by pze_stream: the slice starts a fresh stream
+        probe.pubs[RAW].publish(chunk(0, 1, 1, stamp))
     for v in probe.got.values():
         v.clear()
     return attempt
@@ -510,14 +658,21 @@ def run_once(mode: str, rate: float, rec: Recording, graph: GraphSpec, log_dir: 
     log_dir.mkdir(parents=True, exist_ok=True)
     n_feat = expected_features(rec.pze_samples)
     depth = max(1000, 4 * len(rec.raw))
-    expected = {FEATURES: n_feat, SLIP: n_feat, CONTACTS: rec.counts[PZR], CMD: n_feat}
+    alone = mode.split(":", 1)[1] if mode.startswith("alone:") else None
+    if alone is not None:
+        out = ALONE[alone][3]
+        driver = ALONE[alone][4]
+        expected = {out: n_feat if driver == RAW else rec.counts[driver]}
+    else:
+        expected = {FEATURES: n_feat, SLIP: n_feat, CONTACTS: rec.counts[PZR], CMD: n_feat}
     report: dict[str, Any] = {"rate": rate}
     load0 = os.getloadavg()
-    if mode in ("processes", "fused"):
+    if mode in ("processes", "fused") or alone is not None:
         runner = GraphRunner(graph, log_dir, isolate=True)
         holder: dict[str, Probe] = {}
         try:
-            runner.start(before_launch=lambda node: holder.setdefault("probe", Probe(node, depth, mode == "fused")))
+            runner.start(before_launch=lambda node: holder.setdefault(
+                "probe", Probe(node, depth, mode == "fused", alone=alone)))
             probe = holder["probe"]
 
             def alive() -> None:
@@ -588,7 +743,10 @@ def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, in
     main1 = {n: cpu_seconds(p, main_thread=True) for n, p in pids.items()}
     _drain(spin, probe, rec, expected)
     out = dict(pace)
-    out.update(analyse(rec, sent_ns, probe.got, probe.fused))
+    if probe.alone is not None:
+        out.update(analyse_alone(rec, sent_ns, probe.got, probe.alone))
+    else:
+        out.update(analyse(rec, sent_ns, probe.got, probe.fused))
     cpu = {n: round(cpu1[n] - cpu0[n], 3) for n in cpu0}
     out["cpu_s"] = cpu
     wall = pace["play_wall_s"]
@@ -610,21 +768,22 @@ def _capacity(runs: dict[str, dict[str, Any]]) -> float:
 
 
 def _table(report: dict[str, Any]) -> str:
-    lines = [f"{'mode':<10} {'rate':>5} {'achvd':>6} {'p50':>7} {'p95':>7} {'p99':>7} {'max':>7}  "
+    W = max([10, *(len(m) for m in report["runs"])])
+    lines = [f"{'mode':<{W}} {'rate':>5} {'achvd':>6} {'p50':>7} {'p95':>7} {'p99':>7} {'max':>7}  "
              f"{'drops f/s/c/cmd':<18} {'cpu %':>6}  ok"]
     for mode, runs in report["runs"].items():
         for key, r in runs.items():
             if "error" in r:
-                lines.append(f"{mode:<10} {key:>5}  error: {r['error'].splitlines()[0][:80]}")
+                lines.append(f"{mode:<{W}} {key:>5}  error: {r['error'].splitlines()[0][:80]}")
                 continue
             lat = {k: (v if v is not None and np.isfinite(v) else float("nan")) for k, v in r["latency_ms"].items()}
             t = r["topics"]
-            drops = "/".join(str(t[k]["dropped"] if t[k]["dropped"] is not None else "-")
-                             for k in ("features", "slip_states", "contacts", "commands"))
+            keys = list(t) if mode.startswith("alone:") else ["features", "slip_states", "contacts", "commands"]
+            drops = "/".join(str(t[k]["dropped"] if t[k]["dropped"] is not None else "-") for k in keys)
             cpu = sum(v for n, v in r["cpu_percent"].items() if n != "player")
-            lines.append(f"{mode:<10} {key:>5} {r['achieved_rate']:>6.2f} {lat['p50']:>7.2f} {lat['p95']:>7.2f} "
+            lines.append(f"{mode:<{W}} {key:>5} {r['achieved_rate']:>6.2f} {lat['p50']:>7.2f} {lat['p95']:>7.2f} "
                          f"{lat['p99']:>7.2f} {lat['max']:>7.1f}  {drops:<18} {cpu:>6.0f}  {'yes' if r['ok'] else 'no'}")
-        lines.append(f"{mode:<10} capacity factor {report['capacity_factor'][mode]:g} "
+        lines.append(f"{mode:<{W}} capacity factor {report['capacity_factor'][mode]:g} "
                      f"(target >= 3, x1 p99 <= {P99_TARGET_MS:g} ms, nothing dropped)")
     return "\n".join(lines)
 
@@ -652,7 +811,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--rates", default="1,2,4,8", help="comma-separated play rates (x bag time)")
     ap.add_argument("--modes", default="processes,composed,fused",
                     help="comma-separated: processes (five node processes), composed (one process), fused "
-                         "(four processes: slip_detector takes the raw PzE, no pze_stream)")
+                         "(four processes: slip_detector takes the raw PzE, no pze_stream), alone (each node in "
+                         "a process of its own, fed the bag's recording of its inputs; or alone:NAME, NAME one of "
+                         f"{', '.join(ALONE)})")
     ap.add_argument("--start", type=float, default=0.0, help="[s] bag time to start at, from its first message")
     ap.add_argument("--duration", type=float, default=None, help="[s] bag time to play (default: all)")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE", help="parameter override")
@@ -664,11 +825,12 @@ def main(argv: list[str]) -> int:
         rates = [float(r) for r in a.rates.split(",") if r.strip()]
     except ValueError:
         ap.error(f"--rates: not a list of numbers: {a.rates!r}")
-    modes = [m.strip() for m in a.modes.split(",") if m.strip()]
+    try:
+        modes = parse_modes(a.modes)
+    except ValueError as exc:
+        ap.error(f"--modes: {exc}")
     if not rates or any(r <= 0 for r in rates):
         ap.error("--rates must be positive")
-    if not modes or any(m not in MODES for m in modes):
-        ap.error(f"--modes: a comma-separated choice of {', '.join(MODES)}")
     if a.duration is not None and a.duration <= 0:
         ap.error("--duration must be > 0")
     bag = Path(a.bag)
@@ -676,7 +838,15 @@ def main(argv: list[str]) -> int:
         bag = Path(os.environ["RSC_ROOT"]) / bag
     try:
         rec = load_recording(bag, a.start, a.duration)
-        graphs = {m: bench_graph_spec(a.set, fused=m == "fused") for m in modes}
+        recs = {m: rec for m in modes}
+        graphs = {}
+        for m in modes:
+            if m.startswith("alone:"):
+                name = m.split(":", 1)[1]
+                graphs[m] = alone_graph_spec(name, a.set)
+                recs[m] = load_recording(bag, a.start, a.duration, topics=ALONE[name][2], needs=ALONE[name][4])
+            else:
+                graphs[m] = bench_graph_spec(a.set, fused=m == "fused")
     except (OSError, ValueError, KeyError) as exc:
         print(f"rsc bench graph: {exc}", file=sys.stderr)
         return 2
@@ -700,7 +870,8 @@ def main(argv: list[str]) -> int:
             key = f"{rate:g}"
             print(f"[bench graph] {mode} x{key}: {span:.2f} s of bag ...", file=sys.stderr, flush=True)
             try:
-                r = run_once(mode, rate, rec, graphs[mode], log_root / f"{mode}_x{key}", a.connect_timeout)
+                r = run_once(mode, rate, recs[mode], graphs[mode], log_root / f"{mode.replace(':', '_')}_x{key}",
+                             a.connect_timeout)
             except RuntimeError as exc:
                 r, failed = {"rate": rate, "error": str(exc)}, True
             if "error" not in r:
@@ -717,6 +888,9 @@ def main(argv: list[str]) -> int:
                 r["p99_ratio_to_x1"] = p99 / x1 if x1 and np.isfinite(x1) and np.isfinite(p99) else None
         report["runs"][mode] = runs
         report["capacity_factor"][mode] = _capacity(runs)
+    layouts = alone_layouts(report["runs"], report["capacity_factor"])
+    if layouts:
+        report["alone_layouts"] = layouts
     report["machine"]["loadavg_after"] = list(os.getloadavg())
     text = json.dumps(_clean(report), indent=2, allow_nan=False)
     if a.json:

@@ -14,15 +14,24 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from rsc_bringup.bench_graph import (
+    ALONE,
+    ALONE_LAYOUTS,
     CMD,
+    FEATURES,
+    MODEL,
     PRIME_ROOM_NS,
     RAW,
+    SLIP,
+    alone_graph_spec,
+    alone_layouts,
     bench_graph_spec,
     cdr_stamp_ns,
     expected_features,
     load_recording,
+    parse_modes,
 )
 from rsc_bringup.graph import LOCKSTEP_ONLY
 
@@ -118,3 +127,62 @@ def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path)
     assert run["p99_ratio_to_x1"] == 1.0 or (run["latency_ms"]["n"] == 0 and run["p99_ratio_to_x1"] is None)
     assert report["capacity_factor"]["processes"] in (0.0, 1.0)
     assert "capacity factor" in proc.stderr
+
+
+def test_alone_modes_parse_and_each_graph_holds_its_one_node_with_its_inputs() -> None:
+    assert parse_modes("alone") == [f"alone:{k}" for k in ALONE]
+    assert parse_modes("fused, alone:grasp_model,fused") == ["fused", "alone:grasp_model"]
+    for bad in ("alone:nope", "lockstep", ""):
+        with pytest.raises(ValueError):
+            parse_modes(bad)
+    for name, (node, pze_input, inputs, output, driver) in ALONE.items():
+        g = alone_graph_spec(name)
+        assert [n.name for n in g.nodes] == [node] and driver in inputs
+        assert g.connections == [*inputs, output]
+        if pze_input is not None:
+            assert g.nodes[0].parameters.get("pze_input", "features") == pze_input
+    for names in ALONE_LAYOUTS.values():
+        assert set(names) <= set(ALONE)
+
+
+def test_a_recording_of_upstream_outputs_is_due_at_its_stamps() -> None:
+    rec = load_recording(BAG, start=0.3, duration=0.1, topics=(SLIP, MODEL, "/hand/torque_base"), needs=SLIP)
+    assert set(rec.counts) == {SLIP, MODEL, "/hand/torque_base"} and rec.counts[SLIP] > 0
+    assert all(d == cdr_stamp_ns(b) for d, b in zip(rec.due_ns.tolist(), rec.raw, strict=True))
+    assert rec.chunk_index.size == 0 and rec.pze_samples == 0
+    with pytest.raises(ValueError, match="cannot play"):
+        load_recording(BAG, topics=(CMD,))
+    with pytest.raises(ValueError, match="no /tactile/pze/features message"):
+        load_recording(BAG, start=0.3, duration=0.1, topics=(MODEL,), needs=FEATURES)
+
+
+def test_alone_layouts_take_the_slowest_node_and_add_up_the_cpu() -> None:
+    runs, capacity = {}, {}
+    for i, name in enumerate(ALONE_LAYOUTS["fused"]):
+        runs[f"alone:{name}"] = {"1": {"cpu_percent": {name: 10.0 * (i + 1), "player": 99.0}}}
+        capacity[f"alone:{name}"] = 2.0 if i else 1.0
+    out = alone_layouts(runs, capacity)
+    assert set(out) == {"fused"}  # the split layout's pze_stream and features detector did not run
+    assert out["fused"]["capacity_factor"] == 1.0 and out["fused"]["cpu_percent"] == {"1": 100.0}
+
+
+def test_alone_mode_times_each_output_from_the_input_that_drove_it(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    cmd = [sys.executable, "-m", "rsc_bringup.cli", "bench", "graph", "--bag", str(BAG), "--rates", "0.5",
+           "--modes", "alone:grasp_model,alone:internal_force_controller", "--start", "0.3", "--duration", "0.3",
+           "--json", str(out), "--log-dir", str(tmp_path / "logs")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy(), timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads(out.read_text())
+    assert "alone_layouts" not in report
+    for mode, topic, node in (("alone:grasp_model", "grasp_model", "grasp_model"),
+                              ("alone:internal_force_controller", "hand_torque_command", "internal_force_controller")):
+        run = report["runs"][mode]["0.5"]
+        assert "error" not in run, run.get("error")
+        assert set(run["topics"]) == {topic} and set(run["cpu_s"]) == {node, "player"}
+        t = run["topics"][topic]
+        assert t["expected"] > 0 and 0 < t["received"] <= t["expected"]
+        assert t["dropped"] == t["expected"] - t["received"]
+        # Every output counted was timed from its driving input, after it.
+        assert run["latency_ms"]["n"] == t["received"] and run["latency_ms"]["p50"] > 0
+        assert all(code == 0 for code in run["exit_codes"].values()), run["exit_codes"]

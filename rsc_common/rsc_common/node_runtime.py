@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions, install_signal_handlers
 
 from rsc_common.errors import ConfigError, one_line, report
+from rsc_common.lean_log import lean_logging
 from rsc_common.spin import FastSpin
 
 #: What a node's construction raises for a configuration it refuses. At start-up a node's
@@ -187,7 +188,13 @@ def spin(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
     its model) is moved out of the garbage collector's reach first (``gc.freeze``): a
     full collection then scans only what the running node allocates, instead of pausing
     it for milliseconds over objects that live as long as the process.
+
+    Each node's logger is switched to :class:`rsc_common.lean_log.LeanLogger` first: a
+    warning in a message callback then costs microseconds, not rclpy's caller inspection
+    (up to ~40 ms at a process's first call).
     """
+    for node in nodes:
+        lean_logging(node)
     gc.collect()
     gc.freeze()
     if os.environ.get(SPIN_ENV, "fast") == "executor":

@@ -332,7 +332,7 @@ class InternalForceControllerNode(Node):
         if not self.bases.put(ns * 1e-9, (tb, ns)):
             # A repeat of the newest (a parked simulator repeats it so that a late reader
             # gets it) is no new input; an older one must not replace the newest.
-            if ns == self.cycle.tau_base_stamp_ns:
+            if ns * 1e-9 == self.bases.newest:  # the newest stored (the cycle may hold an older one: by stamp)
                 self.counts["torque_base_repeats"] += 1
             else:  # counted under its kind
                 self._warn("reordered_torque_base", f"tau_base skipped: {self.bases.last_refusal}")

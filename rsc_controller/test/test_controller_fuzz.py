@@ -209,6 +209,28 @@ def test_a_repeated_or_reordered_tau_base_is_no_new_input(rig):
     assert rig.node.counts["torque_base_repeats"] == 2 and rig.node.counts["reordered_torque_base"] == 1
 
 
+def test_a_repeat_of_the_newest_tau_base_is_a_repeat_while_a_cycle_holds_an_older_one(rig):
+    """A slip cycle uses the tau_base stamped at or before its slip state, which may be older
+    than the newest stored; a parked simulator's repeat of the newest is then still a repeat,
+    not a reordered message (whose warning is a stall in a callback)."""
+    ts = stamp_to_ns(rig.valid_cycle().header.stamp)
+    newest = ts + 1_000_000
+
+    def commanded(stamp: int) -> bool:
+        return any(stamp_to_ns(c.header.stamp) == stamp for c in rig.cmds)
+
+    rig.bpub.publish(base(newest))
+    rig.spub.publish(slip(ts + 500_000))  # before the newest tau_base: its cycle takes the older one
+    assert rig.h.wait(lambda: commanded(ts + 500_000)), dict(rig.node.counts)
+    assert rig.node.cycle.tau_base_stamp_ns < newest
+    repeats = rig.node.counts["torque_base_repeats"]
+    rig.bpub.publish(base(newest))
+    rig.spub.publish(slip(ts + 700_000))
+    assert rig.h.wait(lambda: commanded(ts + 700_000)), dict(rig.node.counts)
+    assert rig.node.counts["torque_base_repeats"] == repeats + 1, dict(rig.node.counts)
+    assert rig.node.counts["reordered_torque_base"] == 0, dict(rig.node.counts)
+
+
 def test_status_period_thins_the_statuses_never_the_commands():
     """status_period 10 ms: every slip state still gets its command; the statuses of the
     slip-driven cycles come at most every 10 ms of sensor time, plus one at once when the
