@@ -35,6 +35,7 @@ setup(
             "graph.run = rsc_bringup.graph_cli:run",
             "bench.graph = rsc_bringup.bench_graph:main",
             "bench.spin = rsc_bringup.bench_spin:main",
+            "bench.log = rsc_bringup.bench_log:main",
             "bench.nodes = rsc_bringup.bench_nodes:main",
         ],
     },
