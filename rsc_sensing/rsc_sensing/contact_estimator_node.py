@@ -29,9 +29,10 @@ Input validation (rsc_common.validation), at the top of each callback: a PzR fra
 stamp is invalid (nanosec >= 10^9, zero, negative, beyond the far-future bound) or not
 after the previous frame's (one more than ``restart_after`` earlier restarts the stream)
 is dropped, no contact set is published for it; a joint state with an invalid or
-non-increasing stamp, a duplicated or missing joint, a position outside the hand's limits
-(rsc_description) widened by ``JOINT_LIMIT_MARGIN``, or a non-finite velocity or effort is
-skipped. Each with a throttled warning per field that names the field and the value.
+non-increasing stamp, a duplicated or missing joint, or a position outside the hand's limits
+(rsc_description) widened by ``JOINT_LIMIT_MARGIN`` is skipped (velocity and effort are not
+used here, so not checked: a bad one does not cost the positions). Each with a throttled
+warning per field that names the field and the value.
 """
 
 from __future__ import annotations
@@ -151,7 +152,9 @@ class ContactEstimatorNode(Node):
     # -- joint states ---------------------------------------------------------------------
     def on_joints(self, msg: JointState) -> None:
         self.diag.health.received("joint_states", stamp_to_sec(msg.header.stamp))
-        checked, why = self._joint_check.check(msg.name, msg.position, msg.velocity, msg.effort)
+        # Positions only: the node uses nothing else, so a bad velocity or effort neither
+        # costs a check at 1 kHz nor throws away good positions.
+        checked, why = self._joint_check.check(msg.name, msg.position)
         if why is None:
             why = self._joint_stamps.check(msg.header.stamp)
         if why is not None:

@@ -107,15 +107,32 @@ def test_joint_positions_outside_the_hand_limits_are_refused(rig):
         q = Q.copy()
         q[2] = value
         rig.send_joints(joints(rig.next_stamp(), q))
-    vel = joints(rig.next_stamp())
-    vel.effort = [np.inf] * 14
-    rig.send_joints(vel)
     c = rig.node.counts
-    assert c["invalid_joint_position"] == 4 and c["invalid_joint_effort"] == 1
+    assert c["invalid_joint_position"] == 4
     t = rig.next_stamp()
     out = rig.estimate(frame(t))
     check_set(out)
     assert len(out.contacts) == 2 and stamp_to_ns(out.joint_state_stamp) == t
+
+
+def test_a_bad_velocity_or_effort_does_not_cost_the_positions_the_node_uses(rig):
+    """The contact estimator uses joint positions only: a joint state whose velocity or
+    effort is not finite still gives its positions (it used to be refused whole)."""
+    rig.estimate()
+    q2 = Q + 0.01  # within the limits; tells its positions from the ones estimate() sends after it
+    for field in ("velocity", "effort"):
+        t = rig.next_stamp()
+        js = joints(t, q2)
+        setattr(js, field, [np.inf] * 14)
+        rig.send_joints(js)
+        out = rig.estimate(frame(t))  # its own joint state at t comes second: a duplicate stamp, refused
+        check_set(out)
+        assert len(out.contacts) == 2 and stamp_to_ns(out.joint_state_stamp) == t, field
+        assert list(out.joint_names) == list(JOINT_NAMES)
+        np.testing.assert_allclose(np.asarray(out.joint_positions), q2, err_msg=field)
+    c = rig.node.counts
+    assert c["invalid_joint_velocity"] == 0 and c["invalid_joint_effort"] == 0, dict(c)
+    assert c["invalid_joint_header.stamp"] == 2, dict(c)  # estimate()'s own duplicates, as intended
 
 
 def test_a_frame_waits_for_the_joint_state_of_its_stamp_whatever_the_arrival_order():
