@@ -63,12 +63,13 @@ def test_killing_the_detector_holds_the_grip_and_the_respawned_detector_rejoins(
     kill_at = 1.3  # [s] sim time, after the reaction to the traction step
     # A sync wait shorter than the detector's restart (>1 s: torch): the bridge must stop
     # waiting for the dead loop, so sim time goes on and the watchdog sees the death.
-    # Open loop at x0.1 (the graph's 0.25 left 6.8 s of wall for the rest of the trial, and one
-    # idle run's respawn, torch included, took 6 s): the rest of the trial, 1.7 s of sim time,
-    # lasts 17 s, so the respawned detector has time to rejoin on a slow machine too.
+    # Open loop at x0.05 until the loop answers again (then lockstep resumes): the rest of the
+    # trial, 1.7 s of sim time, may last 34 s of wall. The graph's 0.25 left 6.8 s, and x0.1
+    # 17 s, which was not enough beside a busy loop on both cores: the respawn (torch import)
+    # took 14 s there and the new process received nothing in the 3.7 s left. Idle, it takes ~6 s.
     r = run_trial_graph(SCENARIO, 0, "integrated", tmp_path, kill=("slip_detector", kill_at),
                         overrides=["sim_bridge.duration=3.0", "sim_bridge.sync_timeout=0.3",
-                                   "sim_bridge.lost_real_time_factor=0.1"])
+                                   "sim_bridge.lost_real_time_factor=0.05"])
     others = {n: c for n, c in r.exit_codes.items() if n != "slip_detector"}
     assert all(c == 0 for c in others.values()), others
     assert r.metrics["max_torque_violation_Nm"] == 0.0
