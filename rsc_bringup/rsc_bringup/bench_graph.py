@@ -446,37 +446,51 @@ def play(rec: Recording, pubs: dict[str, Any], rate: float) -> tuple[np.ndarray,
     }
 
 
-def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]],
-            fused: bool = False) -> dict[str, Any]:
-    """Counts, drops and latencies of one run (see the module docstring)."""
+def first_per_stamp(msgs: list[tuple[int, int]], t0: int) -> dict[int, int]:
+    """{header stamp: earliest reception} of the messages stamped at or after ``t0`` [ns]."""
+    out: dict[int, int] = {}
+    for s, r in msgs:
+        if s >= t0 and (s not in out or r < out[s]):
+            out[s] = r
+    return out
+
+
+def chunk_sent_for(rec: Recording, sent_ns: np.ndarray) -> Callable[[int], int | None]:
+    """stamp [ns] -> publish time [ns] of the PzE chunk that holds the sample of that stamp."""
     chunk_sent = sent_ns[rec.chunk_index]
     stamps = rec.chunk_stamp_ns.tolist()
 
-    def since_chunk(stamp: int, recv: int) -> float | None:
+    def sent_for(stamp: int) -> int | None:
         i = bisect.bisect_right(stamps, stamp + 1000) - 1  # 1 us: stamps rounded to the ns
-        return None if i < 0 else (recv - int(chunk_sent[i])) * 1e-6
+        return None if i < 0 else int(chunk_sent[i])
 
-    def first_per_stamp(msgs: list[tuple[int, int]]) -> dict[int, int]:
-        out: dict[int, int] = {}
-        for s, r in msgs:
-            if s >= rec.first_stamp_ns and (s not in out or r < out[s]):
-                out[s] = r
-        return out
+    return sent_for
 
-    feats, slips, cmds = first_per_stamp(got[FEATURES]), first_per_stamp(got[SLIP]), first_per_stamp(got[CMD])
+
+def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]],
+            fused: bool = False) -> dict[str, Any]:
+    """Counts, drops and latencies of one run (see the module docstring)."""
+    sent_for = chunk_sent_for(rec, sent_ns)
+
+    def since_chunk(stamp: int, recv: int) -> float | None:
+        w = sent_for(stamp)
+        return None if w is None else (recv - w) * 1e-6
+
+    t0 = rec.first_stamp_ns
+    feats, slips, cmds = first_per_stamp(got[FEATURES], t0), first_per_stamp(got[SLIP], t0), first_per_stamp(got[CMD], t0)
     frame_stamps = set(feats) | set(slips)
     driven = {s: r for s, r in cmds.items() if s in frame_stamps}
     lat = [v for s, r in driven.items() if (v := since_chunk(s, r)) is not None]
     n_feat = expected_features(rec.pze_samples)
     expected = {"features": n_feat, "slip_states": n_feat, "contacts": rec.counts[PZR], "commands": n_feat}
-    received = {"features": len(feats), "slip_states": len(slips), "contacts": len(first_per_stamp(got[CONTACTS])),
+    received = {"features": len(feats), "slip_states": len(slips), "contacts": len(first_per_stamp(got[CONTACTS], t0)),
                 "commands": len(driven)}
     topics: dict[str, dict[str, int | None]] = {
         k: {"expected": expected[k], "received": received[k], "dropped": max(0, expected[k] - received[k])} for k in expected
     }
     if fused:  # no feature topic: its frames are counted by their slip states
         topics["features"] = {"expected": None, "received": None, "dropped": None}
-    topics["grasp_models"] = {"expected": None, "received": sum(1 for st, _ in got[MODEL] if st >= rec.first_stamp_ns),
+    topics["grasp_models"] = {"expected": None, "received": sum(1 for st, _ in got[MODEL] if st >= t0),
                               "dropped": None}
     hop = {}
     for name, d in (("slip_states", slips),) if fused else (("features", feats), ("slip_states", slips)):
@@ -486,9 +500,17 @@ def analyse(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, 
         "latency_ms": _stats(lat),
         "hops_ms": hop,
         "topics": topics,
-        "commands_total": sum(1 for st, _ in got[CMD] if st >= rec.first_stamp_ns),
+        "commands_total": sum(1 for st, _ in got[CMD] if st >= t0),
         "commands_fallback": len(cmds) - len(driven),
     }
+
+
+def alone_expected(rec: Recording, alone: str) -> int:
+    """Outputs a node alone owes: one per frame of the PzE samples, or per driving stamp."""
+    driver = ALONE[alone][4]
+    if driver == RAW:
+        return expected_features(rec.pze_samples)
+    return len({cdr_stamp_ns(b) for b, t in zip(rec.raw, rec.topic, strict=True) if t == driver})
 
 
 def analyse_alone(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple[int, int]]], alone: str) -> dict[str, Any]:
@@ -496,33 +518,18 @@ def analyse_alone(rec: Recording, sent_ns: np.ndarray, got: dict[str, list[tuple
     publish of the input message with its header stamp on the driving topic (a PzE-driven
     output: from the chunk that holds its newest sample)."""
     _, _, _, output, driver = ALONE[alone]
-    outs: dict[int, int] = {}
-    for st, r in got[output]:
-        if st >= rec.first_stamp_ns and (st not in outs or r < outs[st]):
-            outs[st] = r
+    outs = first_per_stamp(got[output], rec.first_stamp_ns)
     if driver == RAW:
-        chunk_sent = sent_ns[rec.chunk_index]
-        stamps = rec.chunk_stamp_ns.tolist()
-        expected = expected_features(rec.pze_samples)
-
-        def sent_for(stamp: int) -> int | None:
-            i = bisect.bisect_right(stamps, stamp + 1000) - 1  # 1 us: stamps rounded to the ns
-            return None if i < 0 else int(chunk_sent[i])
+        sent_for = chunk_sent_for(rec, sent_ns)
     else:
-        by_stamp = {cdr_stamp_ns(rec.raw[i]): int(sent_ns[i]) for i, t in enumerate(rec.topic) if t == driver}
-        expected = len(by_stamp)
-        sent_for = by_stamp.get
-    lat, driven = [], 0
-    for st, r in outs.items():
-        w = sent_for(st)
-        if w is not None:
-            driven += 1
-            lat.append((r - w) * 1e-6)
+        sent_for = {cdr_stamp_ns(rec.raw[i]): int(sent_ns[i]) for i, t in enumerate(rec.topic) if t == driver}.get
+    expected = alone_expected(rec, alone)
+    lat = [(r - w) * 1e-6 for st, r in outs.items() if (w := sent_for(st)) is not None]
     key = output.lstrip("/").replace("/", "_")
     return {
         "latency_ms": _stats(lat),
-        "topics": {key: {"expected": expected, "received": driven, "dropped": max(0, expected - driven)}},
-        "outputs_other": len(outs) - driven,
+        "topics": {key: {"expected": expected, "received": len(lat), "dropped": max(0, expected - len(lat))}},
+        "outputs_other": len(outs) - len(lat),
     }
 
 
@@ -592,6 +599,8 @@ def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callabl
     first = {t: rec.raw[rec.topic.index(t)] for t in PLAYABLE if t in rec.topic}
     extra = [(t, deserialize_message(first[t], types[t])) for t in first if t != RAW]
     chunk0 = deserialize_message(first[RAW], PzeChunk) if RAW in first else None
+    # One feature frame of the default layout, and more.
+    n_prime = 2 * int(chunk0.num_samples) + 64 + 16 if chunk0 is not None else 0
 
     def chunk(index: int, n: int, c: int, stamp_ns: int) -> Any:
         assert chunk0 is not None
@@ -630,7 +639,6 @@ def prime(spin: Callable[[], None], probe: Probe, rec: Recording, alive: Callabl
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
             probe.pubs[topic].publish(msg)
         if chunk0 is not None:
-            n_prime = 2 * int(chunk0.num_samples) + 64 + 16  # one feature frame of the default layout, and more
             probe.pubs[RAW].publish(chunk((attempt + 1) * 10 * n_prime, n_prime, int(chunk0.num_channels), stamp))
         attempt += 1
         t_end = time.monotonic() + 0.5
@@ -660,9 +668,7 @@ def run_once(mode: str, rate: float, rec: Recording, graph: GraphSpec, log_dir: 
     depth = max(1000, 4 * len(rec.raw))
     alone = mode.split(":", 1)[1] if mode.startswith("alone:") else None
     if alone is not None:
-        out = ALONE[alone][3]
-        driver = ALONE[alone][4]
-        expected = {out: n_feat if driver == RAW else rec.counts[driver]}
+        expected = {ALONE[alone][3]: alone_expected(rec, alone)}
     else:
         expected = {FEATURES: n_feat, SLIP: n_feat, CONTACTS: rec.counts[PZR], CMD: n_feat}
     report: dict[str, Any] = {"rate": rate}
