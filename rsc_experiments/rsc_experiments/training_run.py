@@ -70,6 +70,9 @@ PLANS = {
     # The hand model with light pads (touching below 5 N: the distal grasps) weighted 3x too.
     "hand-light": replace(_FULL, train=replace(_HAND, light_load_n=5.0, light_load_weight=3.0)),
     "quick-hand": replace(_QUICK, train=replace(_HAND, epochs=6)),
+    # The hand model with the band energies also normalized by each pad's load (version 4).
+    "hand-norm": replace(_FULL, train=replace(_HAND, load_norm=True)),
+    "quick-hand-norm": replace(_QUICK, train=replace(_HAND, epochs=6, load_norm=True)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.

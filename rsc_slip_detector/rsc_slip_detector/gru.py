@@ -9,6 +9,13 @@ C x 3 row-major (:data:`rsc_sensing.pad_load.LOAD_FEATURES`: log(1 + normal forc
 asinh(force rate / 10 N/s), recent contact) and 1 if a PzR frame was paired (else 0, the
 loads then read their training mean). Output: C logits (per-pad slip).
 
+**Whole hand, load-normalized** (version 4): version 2's inputs followed by C x B more, each
+pad's log band energies less 2 log10(max(normal force, 1 N) / 1 N) (:func:`load_normalized`;
+the energies unchanged on a frame without a PzR pairing). The PzE slip signature's amplitude
+scales with the pad's normal load, so a 4 N distal pad's slip reads ~0.8 log10 units weaker
+than a 10 N pad's; normalized, both read alike, and the raw energies beside them still tell
+a slip from the noise floor.
+
 **Per pad** (version 3): one GRU with shared weights runs once per pad, its hidden state
 per pad, and answers for that pad only. Its input is what a pad sees, in the same terms
 for every pad (:data:`PER_PAD_FEATURES`): the pad's B log band energies, the same minus
@@ -55,9 +62,14 @@ from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
 from rsc_slip_detector.pairing import PZR_LAG
 
 FORMAT = "rsc-slip-gru"
-VERSION = 3
-#: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads), 3 (per pad, shared weights).
-VERSIONS = (1, 2, 3)
+VERSION = 4
+#: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads), 3 (per pad, shared weights),
+#: 4 (whole hand, version 2's inputs + the band energies normalized by each pad's load).
+VERSIONS = (1, 2, 3, 4)
+#: [N] version 4: a pad's log band energies less 2 log10(max(force, floor) / 1 N); a pad
+#: below the floor (touching lightly, or not at all), or a frame without a PzR pairing, reads
+#: its energies unchanged.
+LOAD_NORM_FLOOR_N = 1.0
 MAX_MODEL_BYTES = 1_000_000
 #: The inputs of a per-pad model (version 3), for B bands: what one pad sees.
 PER_PAD_FEATURES = ("log_energy[B]", "log_energy_minus_median_pad[B]", "median_pad_log_energy[B]",
@@ -70,10 +82,28 @@ class ModelError(ValueError):
     """A model file is missing, unreadable, or does not match what is expected."""
 
 
-def input_size(num_channels: int, num_bands: int, num_joints: int, pad_load: bool = False) -> int:
-    """Input width of a whole-hand model (versions 1, 2)."""
+def input_size(num_channels: int, num_bands: int, num_joints: int, pad_load: bool = False,
+               load_norm: bool = False) -> int:
+    """Input width of a whole-hand model (versions 1, 2, and 4 with ``load_norm``)."""
     extra = num_channels * len(LOAD_FEATURES) + 1 if pad_load else 0
-    return num_channels * num_bands + 2 * num_joints + extra
+    norm = num_channels * num_bands if load_norm else 0
+    return num_channels * num_bands + 2 * num_joints + extra + norm
+
+
+def load_normalized(log_energy: np.ndarray, load: np.ndarray | None, floor: float = LOAD_NORM_FLOOR_N) -> np.ndarray:
+    """Version 4's extra inputs: (..., C, B) log10 band energies less 2 log10(max(F, floor) / 1 N)
+    per pad, F the normal force read back from the load features (..., C, 3) (``log1p(F)`` first,
+    so training and the node compute it from the same float32); ``load`` None: unchanged.
+
+    The simulated PzE slip signature (texture tone, stick-slip bursts) has an amplitude
+    proportional to the pad's normal load, so its band energy grows with the load squared:
+    this takes the load out of it, which the GRU does not learn from log(1 + F) beside it."""
+    le = np.asarray(log_energy, dtype=np.float32)
+    if load is None:
+        return le.copy()
+    force = np.expm1(np.asarray(load, np.float32)[..., 0])
+    shift = np.float32(2.0) * np.log10(np.maximum(force, np.float32(floor))).astype(np.float32)
+    return (le - shift[..., None]).astype(np.float32)
 
 
 def per_pad_input_size(num_bands: int) -> int:
@@ -148,8 +178,11 @@ class SlipGRUNet(nn.Module):
         C.
     """
 
-    def __init__(self, input_size: int, hidden_size: int, num_layers: int, output_size: int) -> None:
+    def __init__(self, input_size: int, hidden_size: int, num_layers: int, output_size: int,
+                 load_norm_floor: float | None = None) -> None:
         super().__init__()
+        #: [N] version 4 (load-normalized energies appended to the inputs), else None.
+        self.load_norm_floor = load_norm_floor
         self.register_buffer("in_mean", torch.zeros(input_size))
         self.register_buffer("in_std", torch.ones(input_size))
         self.gru = nn.GRU(input_size, hidden_size, num_layers=num_layers, batch_first=True)
@@ -178,13 +211,22 @@ def assemble_inputs(
     d_effort: np.ndarray,
     load: np.ndarray | None = None,
     load_valid: np.ndarray | None = None,
+    load_norm_floor: float | None = None,
 ) -> np.ndarray:
-    """Stack the inputs of a sequence: (T, C, B), (T, J), (T, J)[, (T, C, 3), (T,)] -> (T, input_size) float32."""
+    """Stack the inputs of a sequence: (T, C, B), (T, J), (T, J)[, (T, C, 3), (T,)] -> (T, input_size) float32;
+    with ``load_norm_floor`` (version 4) the :func:`load_normalized` energies follow (unchanged
+    energies on frames without a PzR pairing)."""
     le = np.asarray(log_energy, dtype=np.float32)
     parts = [le.reshape(le.shape[0], -1), np.asarray(effort, np.float32), np.asarray(d_effort, np.float32)]
     if load is not None:
         ld = np.asarray(load, dtype=np.float32)
         parts += [ld.reshape(ld.shape[0], -1), np.asarray(load_valid, np.float32).reshape(-1, 1)]
+    if load_norm_floor is not None:
+        if load is None:
+            raise ValueError("load-normalized inputs need the pad loads")
+        paired = np.asarray(load_valid, bool).reshape(-1, 1, 1)
+        norm = np.where(paired, load_normalized(le, ld, load_norm_floor), le)
+        parts.append(norm.reshape(le.shape[0], -1))
     return np.concatenate(parts, axis=1)
 
 
@@ -225,15 +267,35 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
             raise ModelError(f"model file {path}: architecture {arch} does not match the per-pad layout "
                              f"(input {want} = {len(PER_PAD_FEATURES)} features with {fcfg.num_bands} bands, output 1)")
         return fcfg, arch, dec
-    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load)
+    load_norm = meta.get("load_norm") is not None
+    if load_norm:
+        if not pad_load:
+            raise ModelError(f"model file {path}: load-normalized energies need the pad_load metadata")
+        try:
+            load_norm_floor(meta)
+        except ValueError as exc:
+            raise ModelError(f"model file {path}: invalid load_norm metadata ({exc})") from exc
+    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load, load_norm)
     if arch["input_size"] != expect_in or arch["output_size"] != fcfg.num_channels:
         loads = f" + {fcfg.num_channels} x {len(LOAD_FEATURES)} pad loads + 1" if pad_load else ""
+        norm = f" + {fcfg.num_channels} x {fcfg.num_bands} load-normalized" if load_norm else ""
         raise ModelError(
             f"model file {path}: architecture {arch} does not match the feature layout "
             f"(input {expect_in} = {fcfg.num_channels} ch x {fcfg.num_bands} bands + 2 x {len(joints)} joints"
-            f"{loads}, output {fcfg.num_channels})"
+            f"{loads}{norm}, output {fcfg.num_channels})"
         )
     return fcfg, arch, dec
+
+
+def load_norm_floor(meta: dict) -> float | None:
+    """The load-normalization floor [N] of a version 4 model's metadata, None for the others."""
+    ln = meta.get("load_norm")
+    if ln is None:
+        return None
+    floor = ln.get("floor_n") if isinstance(ln, dict) else None
+    if not isinstance(floor, (int, float)) or not (np.isfinite(floor) and floor > 0.0):
+        raise ValueError(f"floor_n must be a finite force > 0 N, got {floor!r}")
+    return float(floor)
 
 
 class GruSlipDetector(StreamingDetector):
@@ -272,7 +334,13 @@ class GruSlipDetector(StreamingDetector):
         self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
         # Pad loads fed when no PzR frame is paired: their training mean, and "not paired".
         self._load_at = n_le + 2 * len(self.joint_names)
-        self._neutral_load = net.in_mean[self._load_at :].numpy().astype(np.float32)
+        self._norm_floor = load_norm_floor(metadata)
+        if self._norm_floor is not None and net.load_norm_floor != self._norm_floor:
+            raise ModelError(f"load_norm floor {self._norm_floor} N of the metadata differs from the "
+                             f"network's {net.load_norm_floor}")
+        # Version 4: the load-normalized energies after the loads (C x B).
+        self._load_end = net.gru.input_size - (n_le if self._norm_floor is not None else 0)
+        self._neutral_load = net.in_mean[self._load_at : self._load_end].numpy().astype(np.float32)
         if self.uses_load:
             self._neutral_load[-1] = 0.0
         self._x = np.zeros(net.gru.input_size, np.float32)
@@ -315,6 +383,8 @@ class GruSlipDetector(StreamingDetector):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its pad_load metadata disagree")
         if (blob.get("version") == 3) != bool((blob.get("metadata") or {}).get("per_pad")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its per_pad metadata disagree")
+        if (blob.get("version") == 4) != bool((blob.get("metadata") or {}).get("load_norm")):
+            raise ModelError(f"model file {path}: version {blob.get('version')} and its load_norm metadata disagree")
         meta = blob.get("metadata")
         fcfg, arch, _dec = _check_metadata(meta, path)
         if expect_config is not None and expect_config != fcfg:
@@ -325,7 +395,8 @@ class GruSlipDetector(StreamingDetector):
             raise ModelError(f"model file {path}: channels {meta['channel_names']} differ from {list(expect_channels)}")
         if expect_joints is not None and list(expect_joints) != list(meta["joint_names"]):
             raise ModelError(f"model file {path}: joints {meta['joint_names']} differ from {list(expect_joints)}")
-        net = SlipGRUNet(arch["input_size"], arch["hidden_size"], arch["num_layers"], arch["output_size"])
+        net = SlipGRUNet(arch["input_size"], arch["hidden_size"], arch["num_layers"], arch["output_size"],
+                         load_norm_floor(meta))
         try:
             net.load_state_dict(blob["state_dict"], strict=True)
         except (KeyError, RuntimeError, TypeError) as exc:
@@ -362,11 +433,19 @@ class GruSlipDetector(StreamingDetector):
         x[n_le : n_le + nj] = effort if effort is not None else self._neutral_effort
         x[n_le + nj : self._load_at] = d_effort
         if self.uses_load:
-            if load is None:
-                x[self._load_at :] = self._neutral_load
+            end = self._load_end
+            lf = None if load is None else load.features()
+            if lf is None:
+                x[self._load_at : end] = self._neutral_load
             else:
-                x[self._load_at : -1] = load.features().reshape(-1)
-                x[-1] = 1.0
+                x[self._load_at : end - 1] = lf.reshape(-1)
+                x[end - 1] = 1.0
+            if self._norm_floor is not None:  # version 4; no pairing: the energies unchanged
+                x[end:] = le if lf is None else load_normalized(
+                    le.reshape(fcfg.num_channels, fcfg.num_bands), lf, self._norm_floor).reshape(-1)
+                if not valid.all():  # an invalid channel: its training mean, as its energies
+                    bad = np.repeat(~valid, fcfg.num_bands)
+                    x[end:][bad] = self._in_mean[end:][bad]
         if self._h is None:
             self._h = self._step.initial_state()
         # ValueError on a non-finite normalized input: the step is refused, the state kept.
@@ -460,7 +539,8 @@ def save_model(
     training: dict,
     pad_load: bool = True,
 ) -> str:
-    """Write a model file (version 3 for a per-pad network, else 2 with ``pad_load``, else 1);
+    """Write a model file (version 3 for a per-pad network, 4 for load-normalized energies, else 2
+    with ``pad_load``, else 1);
     return the sha256 of its bytes."""
     arch = {
         "input_size": net.gru.input_size,
@@ -487,10 +567,15 @@ def save_model(
     if net.per_pad:
         own, finger = pad_joints(channel_names, joint_names)
         meta["per_pad"] = {"features": list(PER_PAD_FEATURES), "own_joint": own, "finger_joints": finger}
+    if net.load_norm_floor is not None:
+        if net.per_pad or not pad_load:
+            raise ModelError("load-normalized energies are for a whole-hand model with pad loads")
+        meta["load_norm"] = {"floor_n": float(net.load_norm_floor),
+                             "features": "log_energy - 2 log10(max(force, floor_n) / 1 N), per pad"}
     _check_metadata(meta, Path(path))
     buf = io.BytesIO()
     state = {k: v.detach().clone().contiguous() for k, v in net.state_dict().items()}
-    version = 3 if net.per_pad else 2 if pad_load else 1
+    version = 3 if net.per_pad else 4 if net.load_norm_floor is not None else 2 if pad_load else 1
     torch.save({"format": FORMAT, "version": version, "metadata": meta, "state_dict": state}, buf)
     data = buf.getvalue()
     try:  # the file must load the way GruSlipDetector.load reads it (plain types only)

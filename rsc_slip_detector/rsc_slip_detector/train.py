@@ -24,9 +24,11 @@ from torch import nn
 from tqdm import tqdm
 
 from rsc_description import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pad_load import LOAD_FEATURES
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, Hysteresis
 from rsc_slip_detector.gru import (
+    LOAD_NORM_FLOOR_N,
     PerPadLayout,
     SlipGRUNet,
     assemble_inputs,
@@ -56,7 +58,12 @@ class TrainConfig:
     onset_window_s: float = 0.030
     light_load_n: float = 0.0  # [N] a touching pad loaded below this ...
     light_load_weight: float = 1.0  # ... has all its frames weighted this much (its PzE signature is weak)
+    load_norm: bool = False  # whole hand: append the load-normalized energies (model version 4)
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.load_norm and self.per_pad:
+            raise ValueError("load_norm is for the whole-hand model (per_pad=False)")
 
 
 def _layout(net: SlipGRUNet) -> PerPadLayout | None:
@@ -66,12 +73,14 @@ def _layout(net: SlipGRUNet) -> PerPadLayout | None:
     return PerPadLayout(JOINT_NAMES, own, finger)
 
 
-def _xy(fs: FrameSet, layout: PerPadLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _xy(fs: FrameSet, layout: PerPadLayout | None = None, load_norm_floor: float | None = None
+        ) -> tuple[np.ndarray, np.ndarray]:
     """Inputs (F, input_size), or (F, C, input_size) per pad, and labels (F, C)."""
     load, valid = fs.load_features()
     if layout is not None:
         return layout.inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
-    return assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
+    x = assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid, load_norm_floor)
+    return x, fs.labels.astype(np.float32)
 
 
 def _recent(load: np.ndarray) -> np.ndarray:
@@ -132,11 +141,12 @@ def pad_sequences(
     return [(x[:, c], y[:, c : c + 1], w[:, c : c + 1]) for c in np.flatnonzero(touches)]
 
 
-def normalization(sets: Sequence[FrameSet], layout: PerPadLayout | None = None) -> tuple[np.ndarray, np.ndarray]:
+def normalization(sets: Sequence[FrameSet], layout: PerPadLayout | None = None,
+                  load_norm_floor: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     if layout is not None:
         xs = [x for s in sets for x, _, _ in pad_sequences(s, layout)]
     else:
-        xs = [_xy(s)[0] for s in sets]
+        xs = [_xy(s, None, load_norm_floor)[0] for s in sets]
     x = np.concatenate([v.reshape(-1, v.shape[-1]) for v in xs], axis=0).astype(np.float64)
     mean = x.mean(axis=0)
     std = x.std(axis=0)
@@ -158,16 +168,20 @@ def train_gru(
     if cfg.per_pad:
         net = SlipGRUNet(per_pad_input_size(b), cfg.hidden_size, cfg.num_layers, 1)
     else:
-        net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True), cfg.hidden_size, cfg.num_layers, c)
+        floor = LOAD_NORM_FLOOR_N if cfg.load_norm else None
+        net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm), cfg.hidden_size,
+                         cfg.num_layers, c, load_norm_floor=floor)
     layout = _layout(net)
-    mean, std = normalization(train_sets, layout)
+    mean, std = normalization(train_sets, layout, net.load_norm_floor)
     if cfg.per_pad:
         # Per pad: the load slots (3 features + paired) after the 3 B energy slots; the
         # gain of a channel shifts its own energies and their difference to the median pad.
         slots = per_pad_load_slots(b)
         load_at, load_end, jitter_slots = slots.start, slots.stop + 1, 2 * b
     else:
-        load_at, load_end, jitter_slots = c * b + 2 * num_joints, None, c * b
+        load_at, jitter_slots = c * b + 2 * num_joints, c * b
+        # Version 4: the load-normalized energies follow the loads (and the paired flag).
+        load_end = load_at + c * len(LOAD_FEATURES) + 1 if cfg.load_norm else None
     neutral_load = mean[load_at:load_end].copy()
     neutral_load[-1] = 0.0  # what GruSlipDetector feeds when no PzR frame is paired
     net.in_mean.copy_(torch.from_numpy(mean))
@@ -181,8 +195,8 @@ def train_gru(
         val = [seq for s in val_sets for seq in pad_sequences(s, layout, cfg)]
         c_out = 1
     else:
-        data = [(*_xy(s), _weight(s, cfg)) for s in train_sets]
-        val = [(*_xy(s), _weight(s, cfg)) for s in val_sets]
+        data = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in train_sets]
+        val = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in val_sets]
         c_out = c
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
@@ -202,12 +216,16 @@ def train_gru(
                 xb[k, : len(x)] = x
                 if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this sequence
                     xb[k, : len(x), load_at:load_end] = neutral_load
+                    if cfg.load_norm:  # unpaired: the normalized energies read the energies
+                        xb[k, : len(x), load_end:] = xb[k, : len(x), :jitter_slots]
                 # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
                 if cfg.per_pad:
                     xb[k, : len(x), :jitter_slots] += np.float32(rng.normal(0, cfg.gain_jitter))
                 else:
-                    gain = rng.normal(0, cfg.gain_jitter, c).astype(np.float32)
-                    xb[k, : len(x), :jitter_slots] += np.repeat(gain, b)[None, :]
+                    gain = np.repeat(rng.normal(0, cfg.gain_jitter, c).astype(np.float32), b)[None, :]
+                    xb[k, : len(x), :jitter_slots] += gain
+                    if cfg.load_norm:  # the same gain shifts the normalized energies
+                        xb[k, : len(x), load_end:] += gain
                 yb[k, : len(y)] = y
                 mb[k, : len(y)] = w
             xt, yt, mt = torch.from_numpy(xb), torch.from_numpy(yb), torch.from_numpy(mb)
@@ -262,7 +280,7 @@ def sequence_probabilities(net: SlipGRUNet, fs: FrameSet) -> np.ndarray:
     Equal (to float rounding) to streaming the frames one by one through the detector
     when every channel is valid (contact gating included); used to tune thresholds fast.
     """
-    x, _ = _xy(fs, _layout(net))
+    x, _ = _xy(fs, _layout(net), net.load_norm_floor)
     logits, _ = net(torch.from_numpy(x)[None])
     return gate(torch.sigmoid(logits[0]).numpy(), fs)
 

@@ -26,7 +26,15 @@ from rsc_slip_detector.detector import (
     DecisionConfig,
     Hysteresis,
 )
-from rsc_slip_detector.gru import GruSlipDetector, SlipGRUNet, input_size, per_pad_input_size, save_model
+from rsc_slip_detector.gru import (
+    LOAD_NORM_FLOOR_N,
+    GruSlipDetector,
+    SlipGRUNet,
+    input_size,
+    load_normalized,
+    per_pad_input_size,
+    save_model,
+)
 from rsc_slip_detector.metrics import intervals, score_trial, truth_events
 from rsc_slip_detector.train import sequence_probabilities
 from rsc_slip_detector.trials import frame_dataset, synthetic_trial
@@ -37,18 +45,24 @@ J = len(JOINT_NAMES)
 TOUCHING = PadLoad(0.0, np.full(12, 2.0, np.float32), np.zeros(12, np.float32), np.ones(12, bool), np.ones(12, bool))
 
 
-def random_gru(tmp_path, seed: int = 0, per_pad: bool = False) -> GruSlipDetector:
+def random_gru(tmp_path, seed: int = 0, per_pad: bool = False, load_norm: bool = False) -> GruSlipDetector:
     torch.manual_seed(seed)
     if per_pad:  # version 3: one GRU per pad, shared weights
         net = SlipGRUNet(per_pad_input_size(CFG.num_bands), 32, 2, 1)
         net.in_mean.zero_()
         net.in_mean[: CFG.num_bands] = -6.0
         net.in_mean[2 * CFG.num_bands : 3 * CFG.num_bands] = -6.0
+    elif load_norm:  # version 4: the load-normalized energies after the loads
+        net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True, load_norm=True), 32, 2, 12,
+                         load_norm_floor=LOAD_NORM_FLOOR_N)
+        net.in_mean.zero_()
+        net.in_mean[: 12 * CFG.num_bands] = -6.0
+        net.in_mean[-12 * CFG.num_bands :] = -7.0
     else:
         net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True), 32, 2, 12)
         net.in_mean.fill_(-6.0)
         net.in_mean[12 * CFG.num_bands :] = 0.0
-    path = tmp_path / f"gru{seed}{'_pad' if per_pad else ''}.pt"
+    path = tmp_path / f"gru{seed}{'_pad' if per_pad else ''}{'_norm' if load_norm else ''}.pt"
     save_model(path, net, CFG, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
     return GruSlipDetector.load(path)
 
@@ -108,6 +122,50 @@ def test_streaming_gru_equals_the_sequence_forward_pass(tmp_path, per_pad):
     streamed = np.stack([det.step(f, fs.effort[k]).probability for k, f in enumerate(fs.frames)])
     whole = sequence_probabilities(det.net, fs)
     assert np.ptp(whole) > 1e-3, "a constant output would make the comparison empty"
+    np.testing.assert_allclose(streamed, whole, atol=2e-5)
+
+
+def test_load_normalized_energies_take_the_load_out_above_the_floor():
+    le = np.full((3, CFG.num_bands), -5.0, np.float32)
+    force = np.array([10.0, 4.0, 0.5], np.float32)  # the last below the 1 N floor
+    load = PadLoad(0.0, force, np.zeros(3, np.float32), np.ones(3, bool), np.ones(3, bool)).features()
+    norm = load_normalized(le, load)
+    np.testing.assert_allclose(norm[:, 0], [-7.0, -5.0 - 2 * np.log10(4.0), -5.0], atol=1e-5)
+    # A slip signature twice as strong in amplitude on a pad loaded twice as hard reads the same.
+    le2 = le.copy()
+    le2[1] += 2 * np.log10(2.0)
+    load2 = PadLoad(0.0, np.array([10.0, 8.0, 0.5], np.float32), np.zeros(3, np.float32), np.ones(3, bool),
+                    np.ones(3, bool)).features()
+    np.testing.assert_allclose(load_normalized(le2, load2)[1], norm[1], atol=1e-5)
+    np.testing.assert_array_equal(load_normalized(le, None), le)
+
+
+def test_streaming_load_normalized_gru_equals_the_sequence_forward_pass_with_pad_loads(tmp_path):
+    """Version 4 in the node's per-frame path and in training's whole-sequence path see the same
+    inputs: pad loads that change, pads below the floor and not touching (gated), and frames
+    without a paired PzR frame (the first ones)."""
+    det = random_gru(tmp_path, seed=3, load_norm=True)
+    assert torch.load(det.path, weights_only=True)["version"] == 4
+    assert det.metadata["load_norm"]["floor_n"] == LOAD_NORM_FLOOR_N
+    fs = frame_dataset(synthetic_trial(4), CFG)
+    rng = np.random.default_rng(9)
+    n_loads = len(fs.frames) // 10 + 1
+    loads = []
+    for k in range(n_loads):
+        force = rng.uniform(0.0, 12.0, 12).astype(np.float32)
+        force[:2] = [0.3, 0.0]  # below the floor; not touching
+        touching = force > 0.1
+        loads.append(PadLoad(k * 0.016, force, rng.normal(0, 20, 12).astype(np.float32), touching, touching))
+    index = np.arange(len(fs.frames)) // 10
+    index[:15] = -1  # no PzR frame paired yet
+    fs = dataclasses.replace(fs, loads=loads, load_index=index)
+    streamed = np.stack([
+        det.step(f, fs.effort[k], None, loads[index[k]] if index[k] >= 0 else None).probability
+        for k, f in enumerate(fs.frames)
+    ])
+    whole = sequence_probabilities(det.net, fs)
+    assert np.ptp(whole) > 1e-3, "a constant output would make the comparison empty"
+    assert np.all(whole[15:, 1] == 0.0)  # the pad that touches nothing is gated
     np.testing.assert_allclose(streamed, whole, atol=2e-5)
 
 

@@ -14,6 +14,7 @@ from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import default_baseline_path, load_baseline
 from rsc_slip_detector.detector import DecisionConfig
 from rsc_slip_detector.gru import (
+    LOAD_NORM_FLOOR_N,
     MAX_MODEL_BYTES,
     GruSlipDetector,
     ModelError,
@@ -157,3 +158,44 @@ def test_node_refuses_to_start_with_a_clear_message(case, tmp_path):
     assert code == 2, text
     assert "refused to start" in text and "model_path" in text and fragment in text, text
     assert "Traceback" not in text
+
+
+def test_load_normalized_model_round_trips_and_its_metadata_is_checked(tmp_path):
+    """Version 4 (whole hand + load-normalized energies): saved with its floor, and refused
+    when version, floor or width disagree."""
+    cfg = FeatureConfig()
+    n = input_size(len(PAD_NAMES), cfg.num_bands, len(JOINT_NAMES), pad_load=True, load_norm=True)
+    assert n == input_size(len(PAD_NAMES), cfg.num_bands, len(JOINT_NAMES), pad_load=True) + 12 * cfg.num_bands
+    net = SlipGRUNet(n, 8, 1, len(PAD_NAMES), load_norm_floor=LOAD_NORM_FLOOR_N)
+    path = tmp_path / "norm.pt"
+    save_model(path, net, cfg, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
+    det = GruSlipDetector.load(path, expect_config=cfg, expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
+    assert det.uses_load and det.per_pad is None and det.net.load_norm_floor == LOAD_NORM_FLOOR_N
+    assert torch.load(path, weights_only=True)["version"] == 4
+
+    def rewrite(edit) -> Path:
+        blob = torch.load(path, weights_only=True)
+        edit(blob)
+        out = tmp_path / "edited.pt"
+        buf = io.BytesIO()
+        torch.save(blob, buf)
+        out.write_bytes(buf.getvalue())
+        return out
+
+    with pytest.raises(ModelError, match="load_norm metadata disagree"):
+        GruSlipDetector.load(rewrite(lambda b: b.__setitem__("version", 2)))
+    with pytest.raises(ModelError, match="invalid load_norm metadata"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["load_norm"].__setitem__("floor_n", -1.0)))
+    with pytest.raises(ModelError, match="load-normalized"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["architecture"].__setitem__(
+            "input_size", n - 12 * cfg.num_bands)))
+    # A version 2 file read as version 4 does not fit either.
+    plain = _tiny(tmp_path)
+    blob = torch.load(plain, weights_only=True)
+    blob["version"] = 4
+    blob["metadata"]["load_norm"] = {"floor_n": 1.0}
+    torch.save(blob, tmp_path / "v2as4.pt")
+    with pytest.raises(ModelError, match="does not match the feature layout"):
+        GruSlipDetector.load(tmp_path / "v2as4.pt")
+    with pytest.raises(ModelError, match="whole-hand model with pad loads"):
+        save_model(tmp_path / "x.pt", net, cfg, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {}, pad_load=False)
