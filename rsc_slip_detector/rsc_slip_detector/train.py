@@ -59,11 +59,17 @@ class TrainConfig:
     light_load_n: float = 0.0  # [N] a touching pad loaded below this ...
     light_load_weight: float = 1.0  # ... has all its frames weighted this much (its PzE signature is weak)
     load_norm: bool = False  # whole hand: append the load-normalized energies (model version 4)
+    # Whole hand: share of training sequences relabelled by a symmetry of the hand (phalanges of
+    # every finger reordered, f1 <-> f3 and f2 <-> f4 swapped; :func:`hand_symmetries`), so the
+    # network sees every pad position slip, not only those the families touch with.
+    pad_permute: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.load_norm and self.per_pad:
             raise ValueError("load_norm is for the whole-hand model (per_pad=False)")
+        if not 0.0 <= self.pad_permute <= 1.0 or (self.pad_permute and self.per_pad):
+            raise ValueError(f"pad_permute must be in [0, 1] and for the whole-hand model, got {self.pad_permute!r}")
 
 
 def _layout(net: SlipGRUNet) -> PerPadLayout | None:
@@ -81,6 +87,49 @@ def _xy(fs: FrameSet, layout: PerPadLayout | None = None, load_norm_floor: float
         return layout.inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
     x = assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid, load_norm_floor)
     return x, fs.labels.astype(np.float32)
+
+
+def hand_symmetries(pad_names: Sequence[str] = PAD_NAMES, joint_names: Sequence[str] = JOINT_NAMES
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Relabellings of the hand as (pad source, joint source) index arrays, the identity first:
+    position i after the relabelling holds what pad (joint) ``src[i]`` sensed. The phalanges of
+    every finger are reordered alike (6 orders; joint jK carries phalanx K: proximal, intermediate,
+    distal), and f1 <-> f3 (both with a rotation joint), f2 <-> f4 are each swapped or not (4):
+    24 in all."""
+    phal = ("proximal", "intermediate", "distal")
+    pads = {n: i for i, n in enumerate(pad_names)}
+    joints = {n: i for i, n in enumerate(joint_names)}
+    out = []
+    for order in itertools.permutations(range(3)):
+        for swap13, swap24 in itertools.product((False, True), repeat=2):
+            finger = {"f1": "f3" if swap13 else "f1", "f3": "f1" if swap13 else "f3",
+                      "f2": "f4" if swap24 else "f2", "f4": "f2" if swap24 else "f4"}
+            p_src = np.empty(len(pad_names), np.intp)
+            for name, i in pads.items():
+                f, ph = name.split("_", 1)
+                p_src[i] = pads[f"{finger[f]}_{phal[order[phal.index(ph)]]}"]
+            j_src = np.empty(len(joint_names), np.intp)
+            for name, i in joints.items():
+                f, jn = name.split("_", 1)
+                src = jn if jn == "rot" else f"j{order[int(jn[1:]) - 1] + 1}"
+                j_src[i] = joints[f"{finger[f]}_{src}"]
+            out.append((p_src, j_src))
+    return out
+
+
+def symmetry_input_index(p_src: np.ndarray, j_src: np.ndarray, num_bands: int, load_norm: bool) -> np.ndarray:
+    """Column index of a whole-hand input (:func:`assemble_inputs` order) after the relabelling
+    (``x[:, index]``): the energies, loads and normalized energies of pad ``p_src[i]`` go to pad
+    i, effort and its change of joint ``j_src[i]`` to joint i."""
+    c, nj, nl = len(p_src), len(j_src), len(LOAD_FEATURES)
+    b = np.arange(num_bands)
+    le = (p_src[:, None] * num_bands + b[None, :]).reshape(-1)
+    parts = [le, c * num_bands + j_src, c * num_bands + nj + j_src]
+    at = c * num_bands + 2 * nj
+    parts += [at + (p_src[:, None] * nl + np.arange(nl)[None, :]).reshape(-1), np.array([at + c * nl])]
+    if load_norm:
+        parts.append(at + c * nl + 1 + le)
+    return np.concatenate(parts)
 
 
 def _recent(load: np.ndarray) -> np.ndarray:
@@ -198,6 +247,8 @@ def train_gru(
         data = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in train_sets]
         val = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in val_sets]
         c_out = c
+        symmetries = [(p_src, symmetry_input_index(p_src, j_src, b, cfg.load_norm))
+                      for p_src, j_src in hand_symmetries()[1:]] if cfg.pad_permute else []
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
     bar = tqdm(range(cfg.epochs), desc="train GRU", unit="epoch", disable=not progress)
@@ -213,6 +264,9 @@ def train_gru(
             yb = np.zeros((len(batch), t_max, c_out), np.float32)
             mb = np.zeros((len(batch), t_max, c_out), np.float32)
             for k, (x, y, w) in enumerate(batch):
+                if symmetries and rng.random() < cfg.pad_permute:  # the same trial on other pads
+                    p_src, index = symmetries[int(rng.integers(len(symmetries)))]
+                    x, y, w = x[:, index], y[:, p_src], w[:, p_src]
                 xb[k, : len(x)] = x
                 if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this sequence
                     xb[k, : len(x), load_at:load_end] = neutral_load

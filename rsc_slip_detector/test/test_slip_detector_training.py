@@ -83,3 +83,47 @@ def test_loss_weights_start_at_scoring_and_emphasize_light_pads_and_onsets():
     assert np.all(w[late, 2] == 1.0)  # touches nothing: not light, plain
     onset = late & (stamp >= 0.3) & (stamp < 0.33)
     assert np.all(w[onset, 1] == 4.0) and np.all(w[late & ~onset, 1] == 1.0)
+
+
+def test_hand_symmetries_relabel_pads_and_their_joints_together():
+    from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+    from rsc_slip_detector.train import hand_symmetries
+
+    syms = hand_symmetries()
+    assert len(syms) == 24 and len({(tuple(p), tuple(j)) for p, j in syms}) == 24
+    p0, j0 = syms[0]
+    assert np.array_equal(p0, np.arange(12)) and np.array_equal(j0, np.arange(14))
+    for p, j in syms:
+        assert sorted(p) == list(range(12)) and sorted(j) == list(range(14))
+        for i, name in enumerate(PAD_NAMES):
+            src = PAD_NAMES[p[i]]
+            # a pad's source is on the (possibly swapped) same finger pair, and the joint that
+            # carries it moves with it
+            assert {name[:2], src[:2]} <= {"f1", "f3"} or {name[:2], src[:2]} <= {"f2", "f4"}
+            phal = ("proximal", "intermediate", "distal")
+            carrier = f"{name[:2]}_j{phal.index(name[3:]) + 1}"
+            src_carrier = f"{src[:2]}_j{phal.index(src[3:]) + 1}"
+            assert JOINT_NAMES[j[JOINT_NAMES.index(carrier)]] == src_carrier
+        for i, name in enumerate(JOINT_NAMES):
+            if name.endswith("rot"):
+                assert JOINT_NAMES[j[i]].endswith("rot")
+    # Somewhere the proximal pads take the intermediate pads' slips (what tri_proximal needs).
+    assert any(PAD_NAMES[p[PAD_NAMES.index("f1_proximal")]] == "f1_intermediate" for p, _ in syms)
+
+
+def test_symmetry_input_index_equals_assembling_the_relabelled_trial():
+    from rsc_slip_detector.gru import LOAD_NORM_FLOOR_N, assemble_inputs
+    from rsc_slip_detector.train import hand_symmetries, symmetry_input_index
+
+    rng = np.random.default_rng(2)
+    t, c, b, j = 30, 12, 4, 14
+    le = rng.normal(-5, 1, (t, c, b)).astype(np.float32)
+    eff, d = rng.normal(0, 1, (t, j)).astype(np.float32), rng.normal(0, 1, (t, j)).astype(np.float32)
+    load = np.abs(rng.normal(1, 1, (t, c, 3))).astype(np.float32)
+    valid = rng.random(t) > 0.2
+    for norm in (False, True):
+        floor = LOAD_NORM_FLOOR_N if norm else None
+        x = assemble_inputs(le, eff, d, load, valid, floor)
+        for p, jj in hand_symmetries()[1:]:
+            want = assemble_inputs(le[:, p], eff[:, jj], d[:, jj], load[:, p], valid, floor)
+            np.testing.assert_array_equal(x[:, symmetry_input_index(p, jj, b, norm)], want)
