@@ -67,6 +67,8 @@ def eval_detector(argv: list[str]) -> int:
     ap.add_argument("--split", choices=("test", "ood"), default="test",
                     help="gen: the training distribution on new seeds, or the held-out families and ranges")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cache", help="folder caching the generated trial features (train-detector's --cache: the "
+                                    "same held-out trials are reused)")
     args = ap.parse_args(argv)
     from rsc_experiments.training_run import build_sets
     from rsc_slip_detector.evaluation import evaluate, make_detector
@@ -77,8 +79,9 @@ def eval_detector(argv: list[str]) -> int:
         return report("rsc eval detector", exc)
     if args.split == "ood" and args.source != "gen":
         return report("rsc eval detector", ValueError("--split ood needs --source gen"))
-    sets = build_sets(args.source, args.split, args.trials, args.seed, det.feature_config, args.workers, True)
-    rep, _ = evaluate(det, sets, progress=True)
+    sets = build_sets(args.source, args.split, args.trials, args.seed, det.feature_config, args.workers, True,
+                      Path(args.cache) if args.cache else None)
+    rep, _ = evaluate(det, sets, progress=True, with_operating_points=True)
     rep["source"] = args.source
     rep["split"] = args.split
     rep["seed"] = args.seed

@@ -216,7 +216,7 @@ def run_training(
     base = BaselineSlipDetector(fcfg, b_params, b_decision)
     evaluations: dict[str, dict] = {}
     for name, sets in eval_sets.items():
-        g_rep, g_dec = evaluate(gru, sets, progress=progress)
+        g_rep, g_dec = evaluate(gru, sets, progress=progress, with_operating_points=True)
         b_rep, b_dec = evaluate(base, sets, progress=progress)
         evaluations[name] = {"gru": g_rep, "baseline": b_rep}
         if name == "test":

@@ -20,7 +20,7 @@ from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDe
 from rsc_slip_detector.factors import against_targets, per_event_travel, per_factor, summary
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.metrics import aggregate, score_trial
-from rsc_slip_detector.train import pick_setting, score_sets, setting_summary
+from rsc_slip_detector.train import decision_grid, pick_setting, score_sets, setting_summary
 from rsc_slip_detector.trials import FrameSet
 
 
@@ -51,10 +51,11 @@ def run_detector(det: StreamingDetector, fs: FrameSet) -> list[SlipDecision]:
 
 
 def evaluate(
-    det: StreamingDetector, sets: Sequence[FrameSet], progress: bool = False
+    det: StreamingDetector, sets: Sequence[FrameSet], progress: bool = False, with_operating_points: bool = False
 ) -> tuple[dict, list[list[SlipDecision]]]:
     """Report of ``det`` over ``sets`` (aggregate of :func:`metrics.score_trial`), with its
-    :func:`factors.summary` against the targets and, for generated trials, per factor."""
+    :func:`factors.summary` against the targets and, for generated trials, per factor; with
+    ``with_operating_points``, :func:`operating_points` too."""
     scores, all_dec = [], []
     for fs in tqdm(sets, desc=f"evaluate {det.name}", unit="trial", disable=not progress):
         dec = run_detector(det, fs)
@@ -73,9 +74,43 @@ def evaluate(
     factors = [fs.trial.info.get("factors") for fs in sets]
     if sets and all(factors):
         rep["per_factor"] = per_factor(scores, factors, det.name)
+    if with_operating_points:
+        rep["operating_points"] = operating_points(all_dec, sets, det.name)
     ct = np.array([d.compute_time_ms for dd in all_dec for d in dd])
     rep["compute_ms_per_frame"] = {"median": float(np.median(ct)), "p99": float(np.percentile(ct, 99))} if ct.size else {}
     return rep, all_dec
+
+
+#: [false alarms / min of no-slip trials] the caps of :func:`operating_points`.
+FA_CAPS = (1.0, 5.0, 20.0)
+
+
+def operating_points(decisions: Sequence[Sequence[SlipDecision]], sets: Sequence[FrameSet], name: str,
+                     caps: Sequence[float] = FA_CAPS, warmup_frames: int = 3) -> dict:
+    """What a detector's probabilities could give at equal false alarms: for each cap, the
+    hysteresis setting of :func:`train.decision_grid` with the best recall among those at or
+    under ``cap`` false alarms per minute of no-slip trials, chosen **on these trials** (an
+    oracle: it compares models at a matched false-alarm rate, which a comparison at each
+    model's own tuned threshold does not; it is not a tuning), with its onset delays and
+    flag-on time without slip. The decisions' grasp probability (max over the gated pads) is
+    re-decided, so the node's own settings do not enter."""
+    p = [np.array([d.probability.max() for d in dd], float) for dd in decisions]
+    rows = []
+    for dec in decision_grid(warmup_frames):
+        rep = score_sets(p, sets, dec, name)
+        fa = rep.get("false_alarms_per_min_no_slip_trials")
+        rows.append((fa if fa is not None else rep["false_alarms_per_min"] or 0.0, rep, dec))
+    out = {}
+    for cap in caps:
+        ok = [r for r in rows if r[0] <= cap]
+        if not ok:
+            out[f"{cap:g}"] = None
+            continue
+        fa, rep, dec = max(ok, key=lambda r: (round(r[1]["recall"] or 0.0, 4), -(r[1]["onset_delay_ms"]["p95"] or 1e9)))
+        out[f"{cap:g}"] = {"recall": rep["recall"], "onset_median_ms": rep["onset_delay_ms"]["median"],
+                           "onset_p95_ms": rep["onset_delay_ms"]["p95"], "false_alarms_per_min_no_slip": fa,
+                           "flag_on_no_slip_fraction": rep["flag_on_no_slip_fraction"], "decision": asdict(dec)}
+    return out
 
 
 def baseline_probabilities(feature_config: FeatureConfig, params: BaselineParams, sets: Sequence[FrameSet]) -> list:

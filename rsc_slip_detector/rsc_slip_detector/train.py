@@ -414,6 +414,12 @@ def pick_setting(grid: Sequence[dict]) -> dict:
     return min(grid, key=lambda g: (fa(g), on_time(g), -rec(g)))
 
 
+def decision_grid(warmup_frames: int = 3) -> list[DecisionConfig]:
+    """The hysteresis settings the GRU's tuning chooses from."""
+    return [DecisionConfig(on, off, n_on, n_off, warmup_frames) for on, off, n_on, n_off in itertools.product(
+        (0.4, 0.5, 0.6, 0.7, 0.8, 0.9), (0.2, 0.3, 0.4, 0.5, 0.6), (1, 2, 3), (1, 2, 3, 5)) if off <= on]
+
+
 def tune_decision(
     p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], name: str, warmup_frames: int = 3
 ) -> tuple[DecisionConfig, list[dict]]:
@@ -424,12 +430,7 @@ def tune_decision(
     best recall, then the fewest false alarms.
     """
     grid = []
-    for on, off, n_on, n_off in itertools.product(
-        (0.4, 0.5, 0.6, 0.7, 0.8, 0.9), (0.2, 0.3, 0.4, 0.5, 0.6), (1, 2, 3), (1, 2, 3, 5)
-    ):
-        if off > on:
-            continue
-        dec = DecisionConfig(on, off, n_on, n_off, warmup_frames)
+    for dec in decision_grid(warmup_frames):
         rep = score_sets(p_grasp, sets, dec, name)
         grid.append({"decision": asdict(dec), "report": rep})
 

@@ -127,3 +127,33 @@ def test_symmetry_input_index_equals_assembling_the_relabelled_trial():
         for p, jj in hand_symmetries()[1:]:
             want = assemble_inputs(le[:, p], eff[:, jj], d[:, jj], load[:, p], valid, floor)
             np.testing.assert_array_equal(x[:, symmetry_input_index(p, jj, b, norm)], want)
+
+
+def test_operating_points_compare_at_matched_false_alarms():
+    """The best recall a probability sequence gives at or under each false-alarm cap: a slip
+    read at p 0.6 against a no-slip bump of 0.65 can be had only by paying that false alarm."""
+    from types import SimpleNamespace
+
+    from rsc_sensing.pze_features import FeatureConfig
+    from rsc_slip_detector.evaluation import operating_points
+    from rsc_slip_detector.trials import frame_dataset, synthetic_trial
+
+    cfg = FeatureConfig()
+    slip, calm = frame_dataset(synthetic_trial(1, slip=True), cfg), frame_dataset(synthetic_trial(2, slip=False), cfg)
+    assert slip.labels.any() and not calm.labels.any()
+
+    def decisions(p):
+        return [SimpleNamespace(probability=np.array([v, 0.0])) for v in p]
+
+    def run(p_slip_level, caps):
+        p_slip = np.where(slip.labels.any(axis=1), p_slip_level, 0.05)
+        p_calm = np.where((calm.stamp > 0.6) & (calm.stamp < 0.61), 0.65, 0.05)
+        return operating_points([decisions(p_slip), decisions(p_calm)], [slip, calm], "test", caps=caps)
+
+    strong = run(0.95, (1.0, 1000.0))
+    assert strong["1"]["recall"] == 1.0 and strong["1"]["false_alarms_per_min_no_slip"] == 0.0
+    assert strong["1"]["decision"]["on_threshold"] > 0.65
+    weak = run(0.6, (1.0, 1000.0))
+    assert weak["1"]["recall"] == 0.0  # nothing under 1 FA/min detects a slip read below the bump
+    assert weak["1000"]["recall"] == 1.0 and weak["1000"]["false_alarms_per_min_no_slip"] > 1.0
+    assert weak["1000"]["decision"]["on_threshold"] <= 0.6
