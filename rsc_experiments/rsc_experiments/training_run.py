@@ -75,6 +75,8 @@ PLANS = {
     "quick-hand-norm": replace(_QUICK, train=replace(_HAND, epochs=6, load_norm=True)),
     # ... and half of the training sequences relabelled by a symmetry of the hand (other pads).
     "hand-norm-sym": replace(_FULL, train=replace(_HAND, load_norm=True, pad_permute=0.5)),
+    # The hand model (version 2, no load normalization) with the symmetries.
+    "hand-sym": replace(_FULL, train=replace(_HAND, pad_permute=0.5)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.

@@ -109,6 +109,16 @@ def test_missing_corrupt_and_mismatched_models_raise_model_errors(tmp_path):
         GruSlipDetector.load(wrong)
 
 
+def _rewritten(path: Path, out: Path, edit) -> Path:
+    """A copy of the model file at ``path`` with ``edit(blob)`` applied to its loaded dict."""
+    blob = torch.load(path, weights_only=True)
+    edit(blob)
+    buf = io.BytesIO()
+    torch.save(blob, buf)
+    out.write_bytes(buf.getvalue())
+    return out
+
+
 def test_per_pad_model_round_trips_and_its_metadata_is_checked(tmp_path):
     cfg = FeatureConfig()
     net = SlipGRUNet(per_pad_input_size(cfg.num_bands), 8, 1, 1)
@@ -122,13 +132,7 @@ def test_per_pad_model_round_trips_and_its_metadata_is_checked(tmp_path):
     assert torch.load(path, weights_only=True)["version"] == 3 and det.uses_load
 
     def rewrite(edit) -> Path:
-        blob = torch.load(path, weights_only=True)
-        edit(blob)
-        out = tmp_path / "edited.pt"
-        buf = io.BytesIO()
-        torch.save(blob, buf)
-        out.write_bytes(buf.getvalue())
-        return out
+        return _rewritten(path, tmp_path / "edited.pt", edit)
 
     with pytest.raises(ModelError, match="per_pad metadata disagree"):
         GruSlipDetector.load(rewrite(lambda b: b.__setitem__("version", 2)))
@@ -175,13 +179,7 @@ def test_load_normalized_model_round_trips_and_its_metadata_is_checked(tmp_path)
     assert torch.load(path, weights_only=True)["version"] == 4
 
     def rewrite(edit) -> Path:
-        blob = torch.load(path, weights_only=True)
-        edit(blob)
-        out = tmp_path / "edited.pt"
-        buf = io.BytesIO()
-        torch.save(blob, buf)
-        out.write_bytes(buf.getvalue())
-        return out
+        return _rewritten(path, tmp_path / "edited.pt", edit)
 
     with pytest.raises(ModelError, match="load_norm metadata disagree"):
         GruSlipDetector.load(rewrite(lambda b: b.__setitem__("version", 2)))
