@@ -238,6 +238,7 @@ def train_gru(
     opt = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(cfg.epochs, 1))
     loss_fn = nn.BCEWithLogitsLoss(pos_weight=torch.tensor(cfg.pos_weight), reduction="none")
+    symmetries: list[tuple[np.ndarray, np.ndarray]] = []  # whole hand with pad_permute only
     if layout is not None:
         # Each touching pad of each trial is one sequence (the network runs per pad).
         data = [seq for s in train_sets for seq in pad_sequences(s, layout, cfg)]
@@ -247,8 +248,9 @@ def train_gru(
         data = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in train_sets]
         val = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in val_sets]
         c_out = c
-        symmetries = [(p_src, symmetry_input_index(p_src, j_src, b, cfg.load_norm))
-                      for p_src, j_src in hand_symmetries()[1:]] if cfg.pad_permute else []
+        if cfg.pad_permute:
+            symmetries = [(p_src, symmetry_input_index(p_src, j_src, b, cfg.load_norm))
+                          for p_src, j_src in hand_symmetries()[1:]]
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
     bar = tqdm(range(cfg.epochs), desc="train GRU", unit="epoch", disable=not progress)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rsc_slip_detector.train import onset_emphasis
 
@@ -157,3 +158,30 @@ def test_operating_points_compare_at_matched_false_alarms():
     assert weak["1"]["recall"] == 0.0  # nothing under 1 FA/min detects a slip read below the bump
     assert weak["1000"]["recall"] == 1.0 and weak["1000"]["false_alarms_per_min_no_slip"] > 1.0
     assert weak["1000"]["decision"]["on_threshold"] <= 0.6
+
+
+def test_whole_hand_training_with_load_norm_and_symmetries_gives_a_loadable_v4_model(tmp_path):
+    import torch
+
+    from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+    from rsc_sensing.pze_features import FeatureConfig
+    from rsc_slip_detector.gru import GruSlipDetector, save_model
+    from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
+    from rsc_slip_detector.trials import frame_dataset, synthetic_trial
+
+    cfg = FeatureConfig()
+    sets = [frame_dataset(synthetic_trial(s, slip=s % 2 == 0), cfg) for s in range(3)]
+    tcfg = TrainConfig(epochs=1, hidden_size=8, num_layers=1, batch_size=2, per_pad=False, load_norm=True,
+                       pad_permute=1.0)
+    net, history = train_gru(sets[:2], sets[2:], cfg, len(JOINT_NAMES), tcfg, progress=False)
+    assert net.load_norm_floor is not None and np.isfinite(history["best_val_loss"])
+
+    dec, _ = tune_decision([sequence_probabilities(net, fs).max(axis=1) for fs in sets[2:]], sets[2:], "gru")
+    save_model(tmp_path / "m.pt", net, cfg, PAD_NAMES, JOINT_NAMES, dec, {"source": "test"})
+    assert torch.load(tmp_path / "m.pt", weights_only=True)["version"] == 4
+    det = GruSlipDetector.load(tmp_path / "m.pt")
+    assert len(det.run(sets[0].frames[:20], sets[0].effort[:20])) == 20
+    with pytest.raises(ValueError, match="pad_permute"):
+        TrainConfig(per_pad=True, pad_permute=0.5)
+    with pytest.raises(ValueError, match="load_norm"):
+        TrainConfig(per_pad=True, load_norm=True)
