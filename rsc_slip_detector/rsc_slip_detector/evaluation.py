@@ -20,7 +20,13 @@ from rsc_slip_detector.detector import DecisionConfig, SlipDecision, StreamingDe
 from rsc_slip_detector.factors import against_targets, per_event_travel, per_factor, summary
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 from rsc_slip_detector.metrics import aggregate, score_trial
-from rsc_slip_detector.train import decision_grid, pick_setting, score_sets, setting_summary
+from rsc_slip_detector.train import (
+    decision_grid,
+    no_slip_false_alarms_per_min,
+    pick_setting,
+    score_sets,
+    setting_summary,
+)
 from rsc_slip_detector.trials import FrameSet
 
 
@@ -98,8 +104,7 @@ def operating_points(decisions: Sequence[Sequence[SlipDecision]], sets: Sequence
     rows = []
     for dec in decision_grid(warmup_frames):
         rep = score_sets(p, sets, dec, name)
-        fa = rep.get("false_alarms_per_min_no_slip_trials")
-        rows.append((fa if fa is not None else rep["false_alarms_per_min"] or 0.0, rep, dec))
+        rows.append((no_slip_false_alarms_per_min(rep), rep, dec))
     out = {}
     for cap in caps:
         ok = [r for r in rows if r[0] <= cap]

@@ -381,6 +381,13 @@ def setting_summary(g: dict) -> dict:
     }
 
 
+def no_slip_false_alarms_per_min(report: dict) -> float:
+    """False alarms per minute of the trials without any slip event (else of the no-slip
+    manipulation scenario, else of all trials), as the tuning rule counts them."""
+    v = report.get("false_alarms_per_min_no_slip_trials")
+    return (v if v is not None else report["false_alarms_per_min"]) or 0.0
+
+
 def pick_setting(grid: Sequence[dict]) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
@@ -394,9 +401,7 @@ def pick_setting(grid: Sequence[dict]) -> dict:
     """
 
     def fa(g: dict) -> float:
-        r = g["report"]
-        v = r.get("false_alarms_per_min_no_slip_trials")
-        return (v if v is not None else r["false_alarms_per_min"]) or 0.0
+        return no_slip_false_alarms_per_min(g["report"])
 
     def on_time(g: dict) -> float:
         return g["report"].get("flag_on_no_slip_fraction") or 0.0
