@@ -98,6 +98,18 @@ class GraphCollector:
                 probe.create_subscription(PzeFeatures, "tactile/pze/features", self.on_features, SENSOR),
             ]
 
+    def drained(self) -> bool:
+        """Whether every slip state due for the simulated time so far has arrived (the next
+        frame, one hop after the last, would be stamped past the last bench step) and the
+        controller's cycle for the last one too (its status, when the graph has a controller)."""
+        c = self.c
+        if not c.bench_t or len(c.slip_t) < 2:
+            return False
+        hop = c.slip_t[-1] - c.slip_t[-2]
+        if c.slip_t[-1] + hop <= c.bench_t[-1] + 1e-9:
+            return False
+        return not c.status_t or c.status_t[-1] >= c.slip_t[-1] - 1e-9
+
     # -- callbacks -------------------------------------------------------------------
     def on_bench(self, m: BenchState) -> None:
         c = self.c

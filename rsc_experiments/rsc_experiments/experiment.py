@@ -173,8 +173,10 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
             runner.kill(kill[0])
             killed = (kill[0],)
         runner.run(timeout=timeout)
-        # Let the last messages in flight arrive.
-        runner.run(timeout=0.3)
+        # The simulator has stopped; wait for the slip states and controller cycles of its last
+        # chunks, still in flight (beside a CPU hog they can lag by 100 ms and more). A killed
+        # node may never deliver them: then a short bound.
+        runner.run(until=col.drained, timeout=30.0 if kill is None else 3.0)
     finally:
         runner.stop()
     runner.check_exit_codes(killed=killed)

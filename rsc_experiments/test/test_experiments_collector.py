@@ -1,0 +1,36 @@
+"""The trial collector's drain condition: a trial's figures are taken only once the slip
+states and controller cycles of the simulator's last chunks have arrived (issue 11: beside a
+CPU hog they lag the simulator's end by 100 ms and more, and a fixed grace period cut them)."""
+
+from __future__ import annotations
+
+from rsc_experiments.collector import GraphCollector
+
+
+class _Probe:
+    def create_subscription(self, *args, **kwargs):
+        return None
+
+
+def _collector() -> GraphCollector:
+    return GraphCollector(_Probe(), timing=False)
+
+
+def test_not_drained_while_a_frame_is_still_due_for_the_simulated_time():
+    col = _collector()
+    assert not col.drained()  # nothing yet
+    col.c.bench_t += [0.001 * k for k in range(1, 2001)]  # the simulator ran to 2.0 s
+    col.c.slip_t += [0.0063 + 0.0016 * k for k in range(1000)]  # frames to 1.5947 s only
+    assert not col.drained()
+    col.c.slip_t += [0.0063 + 0.0016 * k for k in range(1000, 1247)]  # the last one, 1.9999 s
+    col.c.status_t += col.c.slip_t[:-1]  # ... but not yet its controller cycle
+    assert not col.drained()
+    col.c.status_t.append(col.c.slip_t[-1])
+    assert col.drained()
+
+
+def test_a_graph_without_controller_statuses_is_drained_by_its_slip_states():
+    col = _collector()
+    col.c.bench_t += [0.5, 1.0]
+    col.c.slip_t += [0.0063 + 0.0016 * k for k in range(622)]  # last frame 0.9999 s
+    assert col.drained()
