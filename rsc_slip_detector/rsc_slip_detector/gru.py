@@ -47,6 +47,7 @@ from __future__ import annotations
 import hashlib
 import io
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -82,12 +83,70 @@ class ModelError(ValueError):
     """A model file is missing, unreadable, or does not match what is expected."""
 
 
+@dataclass(frozen=True)
+class HandSlots:
+    """Where each input of a whole-hand model sits in its input vector, in :func:`assemble_inputs`
+    order: C x B log band energies (pad-major), J efforts, J effort changes; with ``pad_load``
+    (versions 2 and 4) C x len(LOAD_FEATURES) load features (pad-major) and the paired flag;
+    with ``load_norm`` (version 4) C x B load-normalized energies. The one statement of the
+    layout: assembling (training), the node's per-frame fill, training's augmentations and the
+    hand's relabellings all read it from here."""
+
+    num_channels: int
+    num_bands: int
+    num_joints: int
+    pad_load: bool = False
+    load_norm: bool = False
+
+    def __post_init__(self) -> None:
+        if self.load_norm and not self.pad_load:
+            raise ValueError("load-normalized inputs need the pad loads")
+
+    @property
+    def energy(self) -> slice:
+        return slice(0, self.num_channels * self.num_bands)
+
+    @property
+    def effort(self) -> slice:
+        at = self.energy.stop
+        return slice(at, at + self.num_joints)
+
+    @property
+    def d_effort(self) -> slice:
+        at = self.effort.stop
+        return slice(at, at + self.num_joints)
+
+    @property
+    def load(self) -> slice:
+        """The load features, C x len(LOAD_FEATURES) (empty without ``pad_load``)."""
+        at = self.d_effort.stop
+        return slice(at, at + (self.num_channels * len(LOAD_FEATURES) if self.pad_load else 0))
+
+    @property
+    def paired(self) -> int | None:
+        """Index of the paired flag (None without ``pad_load``)."""
+        return self.load.stop if self.pad_load else None
+
+    @property
+    def load_and_paired(self) -> slice:
+        """The load features and the paired flag: what an unpaired frame gets neutral values in."""
+        return slice(self.load.start, self.load.stop + (1 if self.pad_load else 0))
+
+    @property
+    def norm(self) -> slice:
+        """The load-normalized energies, C x B (empty without ``load_norm``)."""
+        at = self.load_and_paired.stop
+        return slice(at, at + (self.num_channels * self.num_bands if self.load_norm else 0))
+
+    @property
+    def width(self) -> int:
+        return self.norm.stop
+
+
 def input_size(num_channels: int, num_bands: int, num_joints: int, pad_load: bool = False,
                load_norm: bool = False) -> int:
     """Input width of a whole-hand model (versions 1, 2, and 4 with ``load_norm``)."""
-    extra = num_channels * len(LOAD_FEATURES) + 1 if pad_load else 0
-    norm = num_channels * num_bands if load_norm else 0
-    return num_channels * num_bands + 2 * num_joints + extra + norm
+    return HandSlots(num_channels, num_bands, num_joints, pad_load, load_norm).width
 
 
 def load_normalized(log_energy: np.ndarray, load: np.ndarray | None, floor: float = LOAD_NORM_FLOOR_N) -> np.ndarray:
@@ -329,18 +388,16 @@ class GruSlipDetector(StreamingDetector):
             self._neutral_own_effort = float(net.in_mean[self._load_slots.stop + 1])  # after the paired flag
             self._neutral_load = net.in_mean[self._load_slots].numpy().astype(np.float32)
             return
-        # Effort fed when no joint state is known: the training mean (normalizes to 0).
-        n_le = fcfg.num_channels * fcfg.num_bands
-        self._neutral_effort = net.in_mean[n_le : n_le + len(self.joint_names)].numpy().astype(np.float32)
-        # Pad loads fed when no PzR frame is paired: their training mean, and "not paired".
-        self._load_at = n_le + 2 * len(self.joint_names)
         self._norm_floor = load_norm_floor(metadata)
         if self._norm_floor is not None and net.load_norm_floor != self._norm_floor:
             raise ModelError(f"load_norm floor {self._norm_floor} N of the metadata differs from the "
                              f"network's {net.load_norm_floor}")
-        # Version 4: the load-normalized energies after the loads (C x B).
-        self._load_end = net.gru.input_size - (n_le if self._norm_floor is not None else 0)
-        self._neutral_load = net.in_mean[self._load_at : self._load_end].numpy().astype(np.float32)
+        self._slots = slots = HandSlots(fcfg.num_channels, fcfg.num_bands, len(self.joint_names), self.uses_load,
+                                        self._norm_floor is not None)
+        # Effort fed when no joint state is known: the training mean (normalizes to 0).
+        self._neutral_effort = net.in_mean[slots.effort].numpy().astype(np.float32)
+        # Pad loads fed when no PzR frame is paired: their training mean, and "not paired".
+        self._neutral_load = net.in_mean[slots.load_and_paired].numpy().astype(np.float32)
         if self.uses_load:
             self._neutral_load[-1] = 0.0
         self._x = np.zeros(net.gru.input_size, np.float32)
@@ -422,30 +479,28 @@ class GruSlipDetector(StreamingDetector):
         if self.per_pad is not None:
             return self._per_pad_probabilities(log_energy, valid, effort, d_effort, load)
         fcfg = self.feature_config
-        n_le = fcfg.num_channels * fcfg.num_bands
+        sl = self._slots
         x = self._x
         le = np.asarray(log_energy, dtype=np.float32).reshape(-1)
         # An invalid channel is fed its training mean (normalized 0), like a silent average pad.
         if not valid.all():
-            le = np.where(np.repeat(~valid, fcfg.num_bands), self._in_mean[:n_le], le)
-        x[:n_le] = le
-        nj = len(self.joint_names)
-        x[n_le : n_le + nj] = effort if effort is not None else self._neutral_effort
-        x[n_le + nj : self._load_at] = d_effort
+            le = np.where(np.repeat(~valid, fcfg.num_bands), self._in_mean[sl.energy], le)
+        x[sl.energy] = le
+        x[sl.effort] = effort if effort is not None else self._neutral_effort
+        x[sl.d_effort] = d_effort
         if self.uses_load:
-            end = self._load_end
             lf = None if load is None else load.features()
             if lf is None:
-                x[self._load_at : end] = self._neutral_load
+                x[sl.load_and_paired] = self._neutral_load
             else:
-                x[self._load_at : end - 1] = lf.reshape(-1)
-                x[end - 1] = 1.0
+                x[sl.load] = lf.reshape(-1)
+                x[sl.paired] = 1.0
             if self._norm_floor is not None:  # version 4; no pairing: the energies unchanged
-                x[end:] = le if lf is None else load_normalized(
+                x[sl.norm] = le if lf is None else load_normalized(
                     le.reshape(fcfg.num_channels, fcfg.num_bands), lf, self._norm_floor).reshape(-1)
                 if not valid.all():  # an invalid channel: its training mean, as its energies
-                    bad = np.repeat(~valid, fcfg.num_bands)
-                    x[end:][bad] = self._in_mean[end:][bad]
+                    bad = np.flatnonzero(np.repeat(~valid, fcfg.num_bands)) + sl.norm.start
+                    x[bad] = self._in_mean[bad]
         if self._h is None:
             self._h = self._step.initial_state()
         # ValueError on a non-finite normalized input: the step is refused, the state kept.

@@ -29,6 +29,7 @@ from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, Hysteresis
 from rsc_slip_detector.gru import (
     LOAD_NORM_FLOOR_N,
+    HandSlots,
     PerPadLayout,
     SlipGRUNet,
     assemble_inputs,
@@ -121,14 +122,13 @@ def symmetry_input_index(p_src: np.ndarray, j_src: np.ndarray, num_bands: int, l
     """Column index of a whole-hand input (:func:`assemble_inputs` order) after the relabelling
     (``x[:, index]``): the energies, loads and normalized energies of pad ``p_src[i]`` go to pad
     i, effort and its change of joint ``j_src[i]`` to joint i."""
-    c, nj, nl = len(p_src), len(j_src), len(LOAD_FEATURES)
-    b = np.arange(num_bands)
-    le = (p_src[:, None] * num_bands + b[None, :]).reshape(-1)
-    parts = [le, c * num_bands + j_src, c * num_bands + nj + j_src]
-    at = c * num_bands + 2 * nj
-    parts += [at + (p_src[:, None] * nl + np.arange(nl)[None, :]).reshape(-1), np.array([at + c * nl])]
+    sl = HandSlots(len(p_src), num_bands, len(j_src), pad_load=True, load_norm=load_norm)
+    nl = len(LOAD_FEATURES)
+    le = (p_src[:, None] * num_bands + np.arange(num_bands)[None, :]).reshape(-1)
+    parts = [sl.energy.start + le, sl.effort.start + j_src, sl.d_effort.start + j_src,
+             sl.load.start + (p_src[:, None] * nl + np.arange(nl)[None, :]).reshape(-1), np.array([sl.paired])]
     if load_norm:
-        parts.append(at + c * nl + 1 + le)
+        parts.append(sl.norm.start + le)
     return np.concatenate(parts)
 
 
@@ -227,10 +227,11 @@ def train_gru(
         # gain of a channel shifts its own energies and their difference to the median pad.
         slots = per_pad_load_slots(b)
         load_at, load_end, jitter_slots = slots.start, slots.stop + 1, 2 * b
+        norm_slots = slice(0, 0)
     else:
-        load_at, jitter_slots = c * b + 2 * num_joints, c * b
-        # Version 4: the load-normalized energies follow the loads (and the paired flag).
-        load_end = load_at + c * len(LOAD_FEATURES) + 1 if cfg.load_norm else None
+        hand = HandSlots(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm)
+        load_at, load_end, jitter_slots = hand.load_and_paired.start, hand.load_and_paired.stop, hand.energy.stop
+        norm_slots = hand.norm  # version 4: the load-normalized energies (empty otherwise)
     neutral_load = mean[load_at:load_end].copy()
     neutral_load[-1] = 0.0  # what GruSlipDetector feeds when no PzR frame is paired
     net.in_mean.copy_(torch.from_numpy(mean))
@@ -273,7 +274,7 @@ def train_gru(
                 if rng.random() < cfg.pzr_dropout:  # the PzR stream is down for this sequence
                     xb[k, : len(x), load_at:load_end] = neutral_load
                     if cfg.load_norm:  # unpaired: the normalized energies read the energies
-                        xb[k, : len(x), load_end:] = xb[k, : len(x), :jitter_slots]
+                        xb[k, : len(x), norm_slots] = xb[k, : len(x), :jitter_slots]
                 # Per-channel gain jitter: shifts all bands of a channel (log energy + log gain^2).
                 if cfg.per_pad:
                     xb[k, : len(x), :jitter_slots] += np.float32(rng.normal(0, cfg.gain_jitter))
@@ -281,7 +282,7 @@ def train_gru(
                     gain = np.repeat(rng.normal(0, cfg.gain_jitter, c).astype(np.float32), b)[None, :]
                     xb[k, : len(x), :jitter_slots] += gain
                     if cfg.load_norm:  # the same gain shifts the normalized energies
-                        xb[k, : len(x), load_end:] += gain
+                        xb[k, : len(x), norm_slots] += gain
                 yb[k, : len(y)] = y
                 mb[k, : len(y)] = w
             xt, yt, mt = torch.from_numpy(xb), torch.from_numpy(yb), torch.from_numpy(mb)

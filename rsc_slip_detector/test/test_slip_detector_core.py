@@ -29,7 +29,9 @@ from rsc_slip_detector.detector import (
 from rsc_slip_detector.gru import (
     LOAD_NORM_FLOOR_N,
     GruSlipDetector,
+    HandSlots,
     SlipGRUNet,
+    assemble_inputs,
     input_size,
     load_normalized,
     per_pad_input_size,
@@ -123,6 +125,37 @@ def test_streaming_gru_equals_the_sequence_forward_pass(tmp_path, per_pad):
     whole = sequence_probabilities(det.net, fs)
     assert np.ptp(whole) > 1e-3, "a constant output would make the comparison empty"
     np.testing.assert_allclose(streamed, whole, atol=2e-5)
+
+
+@pytest.mark.parametrize("pad_load,load_norm", [(False, False), (True, False), (True, True)])
+def test_the_hand_slots_name_the_columns_assemble_inputs_builds(pad_load, load_norm):
+    """Each part of a whole-hand input, assembled with distinct values, is found where
+    HandSlots says, and the slots cover the input exactly once."""
+    t, c, b, j = 3, 4, 5, 6
+    le = np.arange(t * c * b, dtype=np.float32).reshape(t, c, b)
+    eff, d_eff = 1000 + np.arange(t * j, dtype=np.float32).reshape(t, j), -1000 - np.arange(t * j, dtype=np.float32).reshape(t, j)
+    load = np.log1p(np.full((t, c, 3), 3.0, np.float32)) if pad_load else None
+    valid = np.array([True, False, True]) if pad_load else None
+    x = assemble_inputs(le, eff, d_eff, load, valid, 1.0 if load_norm else None)
+    sl = HandSlots(c, b, j, pad_load, load_norm)
+    assert x.shape == (t, sl.width)
+    np.testing.assert_array_equal(x[:, sl.energy], le.reshape(t, -1))
+    np.testing.assert_array_equal(x[:, sl.effort], eff)
+    np.testing.assert_array_equal(x[:, sl.d_effort], d_eff)
+    covered = np.zeros(sl.width, int)
+    for part in (sl.energy, sl.effort, sl.d_effort, sl.load_and_paired, sl.norm):
+        covered[part] += 1
+    assert (covered == 1).all()
+    if pad_load:
+        np.testing.assert_array_equal(x[:, sl.load], load.reshape(t, -1))
+        np.testing.assert_array_equal(x[:, sl.paired], valid.astype(np.float32))
+    if load_norm:
+        np.testing.assert_allclose(x[0, sl.norm], load_normalized(le[0], load[0]).reshape(-1))
+        np.testing.assert_array_equal(x[1, sl.norm], le[1].reshape(-1))  # unpaired: unchanged
+    else:
+        assert sl.norm.stop == sl.norm.start
+    with pytest.raises(ValueError, match="pad loads"):
+        HandSlots(c, b, j, pad_load=False, load_norm=True)
 
 
 def test_load_normalized_energies_take_the_load_out_above_the_floor():
