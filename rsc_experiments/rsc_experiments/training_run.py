@@ -77,6 +77,11 @@ PLANS = {
     "hand-norm-sym": replace(_FULL, train=replace(_HAND, load_norm=True, pad_permute=0.5)),
     # The hand model (version 2, no load normalization) with the symmetries.
     "hand-sym": replace(_FULL, train=replace(_HAND, pad_permute=0.5)),
+    # The hand model with the band energies over their causal noise floor too (version 5),
+    # without and with the load-normalized energies.
+    "hand-floor": replace(_FULL, train=replace(_HAND, noise_floor=True)),
+    "hand-norm-floor": replace(_FULL, train=replace(_HAND, load_norm=True, noise_floor=True)),
+    "quick-hand-norm-floor": replace(_QUICK, train=replace(_HAND, epochs=6, load_norm=True, noise_floor=True)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.

@@ -16,6 +16,14 @@ scales with the pad's normal load, so a 4 N distal pad's slip reads ~0.8 log10 u
 than a 10 N pad's; normalized, both read alike, and the raw energies beside them still tell
 a slip from the noise floor.
 
+**Whole hand, over the noise floor** (version 5): the inputs of version 2 (or of version 4,
+with ``load_norm``) followed by C x B more, each band's log energy above its causal noise
+floor (:func:`noise_floor_excess`): the floor follows a band's quietest frames since the
+(re)start and rises by at most ``rise_per_frame`` log10 units per frame (1 decade a second),
+so a stationary noise (amplifier noise, mains hum, a pad resonance) reads 0 whatever its
+level, while a slip, a knock or a creep that lasts under a second stands out. Amplifier
+noise and hum at levels the training never drew read as they do at the trained ones.
+
 **Per pad** (version 3): one GRU with shared weights runs once per pad, its hidden state
 per pad, and answers for that pad only. Its input is what a pad sees, in the same terms
 for every pad (:data:`PER_PAD_FEATURES`): the pad's B log band energies, the same minus
@@ -37,6 +45,8 @@ Model file (``torch.save`` of a plain dict, loaded with ``weights_only=True``)::
      "metadata": {"feature_config": {...}, "channel_names": [...], "joint_names": [...],
                   "pad_load": {"features": [...], "lag": PZR_LAG} (versions 2 and 3),
                   "per_pad": {"features": [...], "own_joint": [...], "finger_joints": [[...], ...]} (version 3),
+                  "load_norm": {"floor_n": ...} (version 4, and 5 with the normalized energies),
+                  "noise_floor": {"rise_per_frame": ..., "rise_per_s": ...} (version 5),
                   "architecture": {"input_size", "hidden_size", "num_layers", "output_size"},
                   "decision": {...}, "training": {...}},
      "state_dict": {...}}
@@ -63,14 +73,17 @@ from rsc_slip_detector.detector import DecisionConfig, StreamingDetector
 from rsc_slip_detector.pairing import PZR_LAG
 
 FORMAT = "rsc-slip-gru"
-VERSION = 4
+VERSION = 5
 #: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads), 3 (per pad, shared weights),
-#: 4 (whole hand, version 2's inputs + the band energies normalized by each pad's load).
-VERSIONS = (1, 2, 3, 4)
+#: 4 (whole hand, version 2's inputs + the band energies normalized by each pad's load),
+#: 5 (whole hand, version 2's or 4's inputs + the band energies over their causal noise floor).
+VERSIONS = (1, 2, 3, 4, 5)
 #: [N] version 4: a pad's log band energies less 2 log10(max(force, floor) / 1 N); a pad
 #: below the floor (touching lightly, or not at all), or a frame without a PzR pairing, reads
 #: its energies unchanged.
 LOAD_NORM_FLOOR_N = 1.0
+#: [log10 units / s] version 5: how fast a band's noise floor may rise (:func:`noise_floor_excess`).
+NOISE_FLOOR_RISE_PER_S = 1.0
 MAX_MODEL_BYTES = 1_000_000
 #: The inputs of a per-pad model (version 3), for B bands: what one pad sees.
 PER_PAD_FEATURES = ("log_energy[B]", "log_energy_minus_median_pad[B]", "median_pad_log_energy[B]",
@@ -97,10 +110,13 @@ class HandSlots:
     num_joints: int
     pad_load: bool = False
     load_norm: bool = False
+    noise_floor: bool = False
 
     def __post_init__(self) -> None:
         if self.load_norm and not self.pad_load:
             raise ValueError("load-normalized inputs need the pad loads")
+        if self.noise_floor and not self.pad_load:
+            raise ValueError("the energies over their noise floor are for a model with pad loads")
 
     @property
     def energy(self) -> slice:
@@ -139,14 +155,60 @@ class HandSlots:
         return slice(at, at + (self.num_channels * self.num_bands if self.load_norm else 0))
 
     @property
+    def excess(self) -> slice:
+        """The energies over their noise floor, C x B (empty without ``noise_floor``)."""
+        at = self.norm.stop
+        return slice(at, at + (self.num_channels * self.num_bands if self.noise_floor else 0))
+
+    @property
     def width(self) -> int:
-        return self.norm.stop
+        return self.excess.stop
 
 
 def input_size(num_channels: int, num_bands: int, num_joints: int, pad_load: bool = False,
-               load_norm: bool = False) -> int:
-    """Input width of a whole-hand model (versions 1, 2, and 4 with ``load_norm``)."""
-    return HandSlots(num_channels, num_bands, num_joints, pad_load, load_norm).width
+               load_norm: bool = False, noise_floor: bool = False) -> int:
+    """Input width of a whole-hand model (versions 1, 2, 4 with ``load_norm``, 5 with ``noise_floor``)."""
+    return HandSlots(num_channels, num_bands, num_joints, pad_load, load_norm, noise_floor).width
+
+
+def noise_floor_excess(log_energy: np.ndarray, rise_per_frame: float) -> np.ndarray:
+    """Version 5's extra inputs: (T, C, B) log10 band energies of frames 0..T-1 since a (re)start
+    less their causal noise floor, float32.
+
+    The floor of frame t is min over s <= t of (le_s + r (t - s)), r = ``rise_per_frame``: a
+    band's quietest frame so far, allowed to rise by r a frame since. So the excess is >= 0, 0 on
+    a new quietest frame, and a stationary noise reads ~0 at any level. Computed as
+    r t + cummin(le_s - r s), in float32, exactly as :class:`NoiseFloor` does it frame by frame."""
+    le = np.asarray(log_energy, dtype=np.float32)
+    drift = np.float32(rise_per_frame) * np.arange(le.shape[0], dtype=np.float32)
+    drift = drift.reshape((-1,) + (1,) * (le.ndim - 1))
+    floor = drift + np.minimum.accumulate(le - drift, axis=0)
+    return (le - floor).astype(np.float32)
+
+
+class NoiseFloor:
+    """:func:`noise_floor_excess` one frame at a time (the node's side): the same float32
+    arithmetic, so a stream and its whole sequence give identical inputs."""
+
+    def __init__(self, rise_per_frame: float) -> None:
+        self.rise = np.float32(rise_per_frame)
+        self.reset()
+
+    def reset(self) -> None:
+        self.frames = 0
+        self._low: np.ndarray | None = None  # min over the frames so far of le_s - r s
+
+    def peek(self, log_energy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(excess of this frame, the state after it), without keeping it (:meth:`commit`)."""
+        le = np.asarray(log_energy, dtype=np.float32)
+        drift = self.rise * np.float32(self.frames)
+        cand = le - drift
+        low = cand if self._low is None else np.minimum(self._low, cand)
+        return (le - (drift + low)).astype(np.float32), low
+
+    def commit(self, low: np.ndarray) -> None:
+        self._low = low
+        self.frames += 1
 
 
 def load_normalized(log_energy: np.ndarray, load: np.ndarray | None, floor: float = LOAD_NORM_FLOOR_N) -> np.ndarray:
@@ -238,10 +300,12 @@ class SlipGRUNet(nn.Module):
     """
 
     def __init__(self, input_size: int, hidden_size: int, num_layers: int, output_size: int,
-                 load_norm_floor: float | None = None) -> None:
+                 load_norm_floor: float | None = None, noise_floor_rise: float | None = None) -> None:
         super().__init__()
         #: [N] version 4 (load-normalized energies appended to the inputs), else None.
         self.load_norm_floor = load_norm_floor
+        #: [log10 units / frame] version 5 (energies over their noise floor appended), else None.
+        self.noise_floor_rise = noise_floor_rise
         self.register_buffer("in_mean", torch.zeros(input_size))
         self.register_buffer("in_std", torch.ones(input_size))
         self.gru = nn.GRU(input_size, hidden_size, num_layers=num_layers, batch_first=True)
@@ -271,10 +335,12 @@ def assemble_inputs(
     load: np.ndarray | None = None,
     load_valid: np.ndarray | None = None,
     load_norm_floor: float | None = None,
+    noise_floor_rise: float | None = None,
 ) -> np.ndarray:
     """Stack the inputs of a sequence: (T, C, B), (T, J), (T, J)[, (T, C, 3), (T,)] -> (T, input_size) float32;
     with ``load_norm_floor`` (version 4) the :func:`load_normalized` energies follow (unchanged
-    energies on frames without a PzR pairing)."""
+    energies on frames without a PzR pairing); with ``noise_floor_rise`` (version 5) the
+    :func:`noise_floor_excess` energies last (the sequence is frames 0..T-1 since a start)."""
     le = np.asarray(log_energy, dtype=np.float32)
     parts = [le.reshape(le.shape[0], -1), np.asarray(effort, np.float32), np.asarray(d_effort, np.float32)]
     if load is not None:
@@ -286,6 +352,10 @@ def assemble_inputs(
         paired = np.asarray(load_valid, bool).reshape(-1, 1, 1)
         norm = np.where(paired, load_normalized(le, ld, load_norm_floor), le)
         parts.append(norm.reshape(le.shape[0], -1))
+    if noise_floor_rise is not None:
+        if load is None:
+            raise ValueError("the energies over their noise floor are for a model with pad loads")
+        parts.append(noise_floor_excess(le, noise_floor_rise).reshape(le.shape[0], -1))
     return np.concatenate(parts, axis=1)
 
 
@@ -334,14 +404,23 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
             load_norm_floor(meta)
         except ValueError as exc:
             raise ModelError(f"model file {path}: invalid load_norm metadata ({exc})") from exc
-    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load, load_norm)
+    noise = meta.get("noise_floor") is not None
+    if noise:
+        if not pad_load:
+            raise ModelError(f"model file {path}: the energies over their noise floor need the pad_load metadata")
+        try:
+            noise_floor_rise(meta)
+        except ValueError as exc:
+            raise ModelError(f"model file {path}: invalid noise_floor metadata ({exc})") from exc
+    expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load, load_norm, noise)
     if arch["input_size"] != expect_in or arch["output_size"] != fcfg.num_channels:
         loads = f" + {fcfg.num_channels} x {len(LOAD_FEATURES)} pad loads + 1" if pad_load else ""
         norm = f" + {fcfg.num_channels} x {fcfg.num_bands} load-normalized" if load_norm else ""
+        over = f" + {fcfg.num_channels} x {fcfg.num_bands} over the noise floor" if noise else ""
         raise ModelError(
             f"model file {path}: architecture {arch} does not match the feature layout "
             f"(input {expect_in} = {fcfg.num_channels} ch x {fcfg.num_bands} bands + 2 x {len(joints)} joints"
-            f"{loads}{norm}, output {fcfg.num_channels})"
+            f"{loads}{norm}{over}, output {fcfg.num_channels})"
         )
     return fcfg, arch, dec
 
@@ -355,6 +434,17 @@ def load_norm_floor(meta: dict) -> float | None:
     if not isinstance(floor, (int, float)) or not (np.isfinite(floor) and floor > 0.0):
         raise ValueError(f"floor_n must be a finite force > 0 N, got {floor!r}")
     return float(floor)
+
+
+def noise_floor_rise(meta: dict) -> float | None:
+    """The noise floor's rise [log10 units / frame] of a version 5 model's metadata, None for the others."""
+    nf = meta.get("noise_floor")
+    if nf is None:
+        return None
+    rise = nf.get("rise_per_frame") if isinstance(nf, dict) else None
+    if not isinstance(rise, (int, float)) or not (np.isfinite(rise) and rise > 0.0):
+        raise ValueError(f"rise_per_frame must be a finite rate > 0, got {rise!r}")
+    return float(rise)
 
 
 class GruSlipDetector(StreamingDetector):
@@ -392,8 +482,12 @@ class GruSlipDetector(StreamingDetector):
         if self._norm_floor is not None and net.load_norm_floor != self._norm_floor:
             raise ModelError(f"load_norm floor {self._norm_floor} N of the metadata differs from the "
                              f"network's {net.load_norm_floor}")
+        rise = noise_floor_rise(metadata)
+        if rise is not None and net.noise_floor_rise != rise:
+            raise ModelError(f"noise_floor rise {rise} of the metadata differs from the network's {net.noise_floor_rise}")
+        self._noise = NoiseFloor(rise) if rise is not None else None
         self._slots = slots = HandSlots(fcfg.num_channels, fcfg.num_bands, len(self.joint_names), self.uses_load,
-                                        self._norm_floor is not None)
+                                        self._norm_floor is not None, rise is not None)
         # Effort fed when no joint state is known: the training mean (normalizes to 0).
         self._neutral_effort = net.in_mean[slots.effort].numpy().astype(np.float32)
         # Pad loads fed when no PzR frame is paired: their training mean, and "not paired".
@@ -440,7 +534,10 @@ class GruSlipDetector(StreamingDetector):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its pad_load metadata disagree")
         if (blob.get("version") == 3) != bool((blob.get("metadata") or {}).get("per_pad")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its per_pad metadata disagree")
-        if (blob.get("version") == 4) != bool((blob.get("metadata") or {}).get("load_norm")):
+        md = blob.get("metadata") or {}
+        if (blob.get("version") == 5) != bool(md.get("noise_floor")):
+            raise ModelError(f"model file {path}: version {blob.get('version')} and its noise_floor metadata disagree")
+        if blob.get("version") != 5 and (blob.get("version") == 4) != bool(md.get("load_norm")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its load_norm metadata disagree")
         meta = blob.get("metadata")
         fcfg, arch, _dec = _check_metadata(meta, path)
@@ -453,7 +550,7 @@ class GruSlipDetector(StreamingDetector):
         if expect_joints is not None and list(expect_joints) != list(meta["joint_names"]):
             raise ModelError(f"model file {path}: joints {meta['joint_names']} differ from {list(expect_joints)}")
         net = SlipGRUNet(arch["input_size"], arch["hidden_size"], arch["num_layers"], arch["output_size"],
-                         load_norm_floor(meta))
+                         load_norm_floor(meta), noise_floor_rise(meta))
         try:
             net.load_state_dict(blob["state_dict"], strict=True)
         except (KeyError, RuntimeError, TypeError) as exc:
@@ -467,6 +564,8 @@ class GruSlipDetector(StreamingDetector):
 
     def _reset_model(self) -> None:
         self._h = None
+        if getattr(self, "_noise", None) is not None:
+            self._noise.reset()
 
     def _probabilities(
         self,
@@ -501,10 +600,19 @@ class GruSlipDetector(StreamingDetector):
                 if not valid.all():  # an invalid channel: its training mean, as its energies
                     bad = np.flatnonzero(np.repeat(~valid, fcfg.num_bands)) + sl.norm.start
                     x[bad] = self._in_mean[bad]
+        low = None
+        if self._noise is not None:  # version 5: the floor follows the energies the model is fed
+            x[sl.excess], low = self._noise.peek(le)
+            if not valid.all():  # an invalid channel: its training mean
+                bad = np.flatnonzero(np.repeat(~valid, fcfg.num_bands)) + sl.excess.start
+                x[bad] = self._in_mean[bad]
         if self._h is None:
             self._h = self._step.initial_state()
-        # ValueError on a non-finite normalized input: the step is refused, the state kept.
+        # ValueError on a non-finite normalized input: the step is refused, the state kept
+        # (the noise floor's too).
         p, self._h = self._step(x, self._h)
+        if low is not None:
+            self._noise.commit(low)
         return p
 
     def _per_pad_probabilities(self, log_energy: np.ndarray, valid: np.ndarray, effort: np.ndarray | None,
@@ -627,10 +735,19 @@ def save_model(
             raise ModelError("load-normalized energies are for a whole-hand model with pad loads")
         meta["load_norm"] = {"floor_n": float(net.load_norm_floor),
                              "features": "log_energy - 2 log10(max(force, floor_n) / 1 N), per pad"}
+    if net.noise_floor_rise is not None:
+        if net.per_pad or not pad_load:
+            raise ModelError("the energies over their noise floor are for a whole-hand model with pad loads")
+        hop_s = feature_config.hop_samples / feature_config.sample_rate
+        meta["noise_floor"] = {"rise_per_frame": float(net.noise_floor_rise),
+                               "rise_per_s": float(net.noise_floor_rise) / hop_s,
+                               "features": "log_energy - min over frames s <= t since the (re)start of "
+                                           "(log_energy_s + rise_per_frame (t - s))"}
     _check_metadata(meta, Path(path))
     buf = io.BytesIO()
     state = {k: v.detach().clone().contiguous() for k, v in net.state_dict().items()}
-    version = 3 if net.per_pad else 4 if net.load_norm_floor is not None else 2 if pad_load else 1
+    version = (3 if net.per_pad else 5 if net.noise_floor_rise is not None else 4 if net.load_norm_floor is not None
+               else 2 if pad_load else 1)
     torch.save({"format": FORMAT, "version": version, "metadata": meta, "state_dict": state}, buf)
     data = buf.getvalue()
     try:  # the file must load the way GruSlipDetector.load reads it (plain types only)

@@ -29,6 +29,7 @@ from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.detector import DecisionConfig, Hysteresis
 from rsc_slip_detector.gru import (
     LOAD_NORM_FLOOR_N,
+    NOISE_FLOOR_RISE_PER_S,
     HandSlots,
     PerPadLayout,
     SlipGRUNet,
@@ -60,6 +61,7 @@ class TrainConfig:
     light_load_n: float = 0.0  # [N] a touching pad loaded below this ...
     light_load_weight: float = 1.0  # ... has all its frames weighted this much (its PzE signature is weak)
     load_norm: bool = False  # whole hand: append the load-normalized energies (model version 4)
+    noise_floor: bool = False  # whole hand: append the energies over their causal noise floor (model version 5)
     # Whole hand: share of training sequences relabelled by a symmetry of the hand (phalanges of
     # every finger reordered, f1 <-> f3 and f2 <-> f4 swapped; :func:`hand_symmetries`), so the
     # network sees every pad position slip, not only those the families touch with.
@@ -69,6 +71,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.load_norm and self.per_pad:
             raise ValueError("load_norm is for the whole-hand model (per_pad=False)")
+        if self.noise_floor and self.per_pad:
+            raise ValueError("noise_floor is for the whole-hand model (per_pad=False)")
         if not 0.0 <= self.pad_permute <= 1.0 or (self.pad_permute and self.per_pad):
             raise ValueError(f"pad_permute must be in [0, 1] and for the whole-hand model, got {self.pad_permute!r}")
 
@@ -80,13 +84,13 @@ def _layout(net: SlipGRUNet) -> PerPadLayout | None:
     return PerPadLayout(JOINT_NAMES, own, finger)
 
 
-def _xy(fs: FrameSet, layout: PerPadLayout | None = None, load_norm_floor: float | None = None
-        ) -> tuple[np.ndarray, np.ndarray]:
+def _xy(fs: FrameSet, layout: PerPadLayout | None = None, load_norm_floor: float | None = None,
+        noise_floor_rise: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Inputs (F, input_size), or (F, C, input_size) per pad, and labels (F, C)."""
     load, valid = fs.load_features()
     if layout is not None:
         return layout.inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid), fs.labels.astype(np.float32)
-    x = assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid, load_norm_floor)
+    x = assemble_inputs(fs.log_energy, fs.effort, fs.d_effort, load, valid, load_norm_floor, noise_floor_rise)
     return x, fs.labels.astype(np.float32)
 
 
@@ -118,17 +122,20 @@ def hand_symmetries(pad_names: Sequence[str] = PAD_NAMES, joint_names: Sequence[
     return out
 
 
-def symmetry_input_index(p_src: np.ndarray, j_src: np.ndarray, num_bands: int, load_norm: bool) -> np.ndarray:
+def symmetry_input_index(p_src: np.ndarray, j_src: np.ndarray, num_bands: int, load_norm: bool,
+                         noise_floor: bool = False) -> np.ndarray:
     """Column index of a whole-hand input (:func:`assemble_inputs` order) after the relabelling
     (``x[:, index]``): the energies, loads and normalized energies of pad ``p_src[i]`` go to pad
     i, effort and its change of joint ``j_src[i]`` to joint i."""
-    sl = HandSlots(len(p_src), num_bands, len(j_src), pad_load=True, load_norm=load_norm)
+    sl = HandSlots(len(p_src), num_bands, len(j_src), pad_load=True, load_norm=load_norm, noise_floor=noise_floor)
     nl = len(LOAD_FEATURES)
     le = (p_src[:, None] * num_bands + np.arange(num_bands)[None, :]).reshape(-1)
     parts = [sl.energy.start + le, sl.effort.start + j_src, sl.d_effort.start + j_src,
              sl.load.start + (p_src[:, None] * nl + np.arange(nl)[None, :]).reshape(-1), np.array([sl.paired])]
     if load_norm:
         parts.append(sl.norm.start + le)
+    if noise_floor:
+        parts.append(sl.excess.start + le)
     return np.concatenate(parts)
 
 
@@ -191,11 +198,12 @@ def pad_sequences(
 
 
 def normalization(sets: Sequence[FrameSet], layout: PerPadLayout | None = None,
-                  load_norm_floor: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  load_norm_floor: float | None = None, noise_floor_rise: float | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
     if layout is not None:
         xs = [x for s in sets for x, _, _ in pad_sequences(s, layout)]
     else:
-        xs = [_xy(s, None, load_norm_floor)[0] for s in sets]
+        xs = [_xy(s, None, load_norm_floor, noise_floor_rise)[0] for s in sets]
     x = np.concatenate([v.reshape(-1, v.shape[-1]) for v in xs], axis=0).astype(np.float64)
     mean = x.mean(axis=0)
     std = x.std(axis=0)
@@ -218,10 +226,11 @@ def train_gru(
         net = SlipGRUNet(per_pad_input_size(b), cfg.hidden_size, cfg.num_layers, 1)
     else:
         floor = LOAD_NORM_FLOOR_N if cfg.load_norm else None
-        net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm), cfg.hidden_size,
-                         cfg.num_layers, c, load_norm_floor=floor)
+        rise = NOISE_FLOOR_RISE_PER_S * feature_config.hop_samples / feature_config.sample_rate if cfg.noise_floor else None
+        net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm, noise_floor=cfg.noise_floor),
+                         cfg.hidden_size, cfg.num_layers, c, load_norm_floor=floor, noise_floor_rise=rise)
     layout = _layout(net)
-    mean, std = normalization(train_sets, layout, net.load_norm_floor)
+    mean, std = normalization(train_sets, layout, net.load_norm_floor, net.noise_floor_rise)
     if cfg.per_pad:
         # Per pad: the load slots (3 features + paired) after the 3 B energy slots; the
         # gain of a channel shifts its own energies and their difference to the median pad.
@@ -229,7 +238,7 @@ def train_gru(
         load_at, load_end, jitter_slots = slots.start, slots.stop + 1, 2 * b
         norm_slots = slice(0, 0)
     else:
-        hand = HandSlots(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm)
+        hand = HandSlots(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm, noise_floor=cfg.noise_floor)
         load_at, load_end, jitter_slots = hand.load_and_paired.start, hand.load_and_paired.stop, hand.energy.stop
         norm_slots = hand.norm  # version 4: the load-normalized energies (empty otherwise)
     neutral_load = mean[load_at:load_end].copy()
@@ -246,11 +255,11 @@ def train_gru(
         val = [seq for s in val_sets for seq in pad_sequences(s, layout, cfg)]
         c_out = 1
     else:
-        data = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in train_sets]
-        val = [(*_xy(s, None, net.load_norm_floor), _weight(s, cfg)) for s in val_sets]
+        data = [(*_xy(s, None, net.load_norm_floor, net.noise_floor_rise), _weight(s, cfg)) for s in train_sets]
+        val = [(*_xy(s, None, net.load_norm_floor, net.noise_floor_rise), _weight(s, cfg)) for s in val_sets]
         c_out = c
         if cfg.pad_permute:
-            symmetries = [(p_src, symmetry_input_index(p_src, j_src, b, cfg.load_norm))
+            symmetries = [(p_src, symmetry_input_index(p_src, j_src, b, cfg.load_norm, cfg.noise_floor))
                           for p_src, j_src in hand_symmetries()[1:]]
     history: dict = {"train_loss": [], "val_loss": [], "epoch_s": []}
     best = (math.inf, None)
@@ -283,6 +292,8 @@ def train_gru(
                     xb[k, : len(x), :jitter_slots] += gain
                     if cfg.load_norm:  # the same gain shifts the normalized energies
                         xb[k, : len(x), norm_slots] += gain
+                    # The energies over their noise floor do not move: a constant gain shifts
+                    # a band's floor as much as its energy.
                 yb[k, : len(y)] = y
                 mb[k, : len(y)] = w
             xt, yt, mt = torch.from_numpy(xb), torch.from_numpy(yb), torch.from_numpy(mb)
@@ -337,7 +348,7 @@ def sequence_probabilities(net: SlipGRUNet, fs: FrameSet) -> np.ndarray:
     Equal (to float rounding) to streaming the frames one by one through the detector
     when every channel is valid (contact gating included); used to tune thresholds fast.
     """
-    x, _ = _xy(fs, _layout(net), net.load_norm_floor)
+    x, _ = _xy(fs, _layout(net), net.load_norm_floor, net.noise_floor_rise)
     logits, _ = net(torch.from_numpy(x)[None])
     return gate(torch.sigmoid(logits[0]).numpy(), fs)
 

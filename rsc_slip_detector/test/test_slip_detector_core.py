@@ -30,10 +30,12 @@ from rsc_slip_detector.gru import (
     LOAD_NORM_FLOOR_N,
     GruSlipDetector,
     HandSlots,
+    NoiseFloor,
     SlipGRUNet,
     assemble_inputs,
     input_size,
     load_normalized,
+    noise_floor_excess,
     per_pad_input_size,
     save_model,
 )
@@ -47,13 +49,22 @@ J = len(JOINT_NAMES)
 TOUCHING = PadLoad(0.0, np.full(12, 2.0, np.float32), np.zeros(12, np.float32), np.ones(12, bool), np.ones(12, bool))
 
 
-def random_gru(tmp_path, seed: int = 0, per_pad: bool = False, load_norm: bool = False) -> GruSlipDetector:
+def random_gru(tmp_path, seed: int = 0, per_pad: bool = False, load_norm: bool = False,
+               noise_floor: bool = False) -> GruSlipDetector:
     torch.manual_seed(seed)
     if per_pad:  # version 3: one GRU per pad, shared weights
         net = SlipGRUNet(per_pad_input_size(CFG.num_bands), 32, 2, 1)
         net.in_mean.zero_()
         net.in_mean[: CFG.num_bands] = -6.0
         net.in_mean[2 * CFG.num_bands : 3 * CFG.num_bands] = -6.0
+    elif noise_floor:  # version 5: the energies over their noise floor last (and load-normalized ones)
+        sl = HandSlots(12, CFG.num_bands, J, pad_load=True, load_norm=load_norm, noise_floor=True)
+        net = SlipGRUNet(sl.width, 32, 2, 12, load_norm_floor=LOAD_NORM_FLOOR_N if load_norm else None,
+                         noise_floor_rise=0.01)
+        net.in_mean.zero_()
+        net.in_mean[sl.energy] = -6.0
+        net.in_mean[sl.norm] = -7.0
+        net.in_mean[sl.excess] = 0.3
     elif load_norm:  # version 4: the load-normalized energies after the loads
         net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True, load_norm=True), 32, 2, 12,
                          load_norm_floor=LOAD_NORM_FLOOR_N)
@@ -64,7 +75,7 @@ def random_gru(tmp_path, seed: int = 0, per_pad: bool = False, load_norm: bool =
         net = SlipGRUNet(input_size(12, CFG.num_bands, J, pad_load=True), 32, 2, 12)
         net.in_mean.fill_(-6.0)
         net.in_mean[12 * CFG.num_bands :] = 0.0
-    path = tmp_path / f"gru{seed}{'_pad' if per_pad else ''}{'_norm' if load_norm else ''}.pt"
+    path = tmp_path / f"gru{seed}{'_pad' if per_pad else ''}{'_norm' if load_norm else ''}{'_floor' if noise_floor else ''}.pt"
     save_model(path, net, CFG, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
     return GruSlipDetector.load(path)
 
@@ -173,13 +184,46 @@ def test_load_normalized_energies_take_the_load_out_above_the_floor():
     np.testing.assert_array_equal(load_normalized(le, None), le)
 
 
-def test_streaming_load_normalized_gru_equals_the_sequence_forward_pass_with_pad_loads(tmp_path):
-    """Version 4 in the node's per-frame path and in training's whole-sequence path see the same
-    inputs: pad loads that change, pads below the floor and not touching (gated), and frames
-    without a paired PzR frame (the first ones)."""
-    det = random_gru(tmp_path, seed=3, load_norm=True)
-    assert torch.load(det.path, weights_only=True)["version"] == 4
-    assert det.metadata["load_norm"]["floor_n"] == LOAD_NORM_FLOOR_N
+def test_the_noise_floor_is_the_quietest_frame_so_far_rising_at_most_its_rate():
+    """noise_floor_excess against its definition, the recursion floor_t = min(le_t, floor_t-1 + r):
+    >= 0, 0 on a new quietest frame; a stationary noise reads the same excess at any level
+    (shifted by 2 decades: to rounding), and NoiseFloor gives it frame by frame bit for bit."""
+    rng = np.random.default_rng(4)
+    le = (rng.normal(-6.0, 0.3, (400, 3, 2)) + np.linspace(0, 1.0, 400)[:, None, None]).astype(np.float32)
+    le[200:230, 1, 0] += 2.0  # a burst (a slip) on one band
+    r = 0.004
+    ex = noise_floor_excess(le, r)
+    floor = le[0].astype(np.float64)
+    for t in range(1, len(le)):
+        floor = np.minimum(le[t], floor + r)
+        np.testing.assert_allclose(ex[t], le[t] - floor, atol=1e-4)
+    assert ex.min() >= -1e-5 and np.all(ex[0] == 0.0)
+    assert ex[200:230, 1, 0].mean() > ex[100:200, 1, 0].mean() + 1.5  # the burst (+2 decades) stands out
+    np.testing.assert_allclose(noise_floor_excess(le + np.float32(2.0), r), ex, atol=2e-5)
+    nf = NoiseFloor(r)
+    for t in range(len(le)):
+        e, low = nf.peek(le[t])
+        if t == 3:  # a refused step keeps nothing
+            nf.peek(le[t] - 5.0)
+        nf.commit(low)
+        assert np.array_equal(e, ex[t])
+    nf.reset()
+    assert np.array_equal(nf.peek(le[5])[0], np.zeros_like(le[5]))  # a restart starts a new floor
+
+
+@pytest.mark.parametrize("version,noise_floor,load_norm", [(4, False, True), (5, True, True), (5, True, False)])
+def test_streaming_load_normalized_gru_equals_the_sequence_forward_pass_with_pad_loads(tmp_path, version,
+                                                                                       noise_floor, load_norm):
+    """Versions 4 and 5 in the node's per-frame path and in training's whole-sequence path see the
+    same inputs: pad loads that change, pads below the floor and not touching (gated), frames
+    without a paired PzR frame (the first ones), and (version 5) the noise floor carried frame to
+    frame."""
+    det = random_gru(tmp_path, seed=3, load_norm=load_norm, noise_floor=noise_floor)
+    assert torch.load(det.path, weights_only=True)["version"] == version
+    if load_norm:
+        assert det.metadata["load_norm"]["floor_n"] == LOAD_NORM_FLOOR_N
+    if noise_floor:
+        assert det.metadata["noise_floor"]["rise_per_frame"] == 0.01
     fs = frame_dataset(synthetic_trial(4), CFG)
     rng = np.random.default_rng(9)
     n_loads = len(fs.frames) // 10 + 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -198,3 +199,39 @@ def test_load_normalized_model_round_trips_and_its_metadata_is_checked(tmp_path)
         GruSlipDetector.load(tmp_path / "v2as4.pt")
     with pytest.raises(ModelError, match="whole-hand model with pad loads"):
         save_model(tmp_path / "x.pt", net, cfg, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {}, pad_load=False)
+
+
+def test_noise_floor_model_round_trips_and_its_metadata_is_checked(tmp_path):
+    """Version 5 (whole hand + energies over their noise floor, with or without the
+    load-normalized ones): saved with its rise per frame and per second, refused when
+    version, rise or width disagree, and reset with the detector."""
+    cfg = FeatureConfig()
+    base = input_size(len(PAD_NAMES), cfg.num_bands, len(JOINT_NAMES), pad_load=True, load_norm=True)
+    n = input_size(len(PAD_NAMES), cfg.num_bands, len(JOINT_NAMES), pad_load=True, load_norm=True, noise_floor=True)
+    assert n == base + 12 * cfg.num_bands
+    rise = 1.0 * cfg.hop_samples / cfg.sample_rate
+    net = SlipGRUNet(n, 8, 1, len(PAD_NAMES), load_norm_floor=LOAD_NORM_FLOOR_N, noise_floor_rise=rise)
+    path = tmp_path / "floor.pt"
+    save_model(path, net, cfg, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"})
+    det = GruSlipDetector.load(path, expect_config=cfg, expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
+    assert det.net.noise_floor_rise == rise and det.net.load_norm_floor == LOAD_NORM_FLOOR_N
+    blob = torch.load(path, weights_only=True)
+    assert blob["version"] == 5 and blob["metadata"]["noise_floor"]["rise_per_s"] == pytest.approx(1.0)
+
+    def rewrite(edit) -> Path:
+        return _rewritten(path, tmp_path / "edited.pt", edit)
+
+    with pytest.raises(ModelError, match="noise_floor metadata disagree"):
+        GruSlipDetector.load(rewrite(lambda b: b.__setitem__("version", 4)))
+    with pytest.raises(ModelError, match="noise_floor metadata disagree"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"].pop("noise_floor")))
+    with pytest.raises(ModelError, match="invalid noise_floor metadata"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["noise_floor"].__setitem__("rise_per_frame", float("nan"))))
+    with pytest.raises(ModelError, match="over the noise floor"):
+        GruSlipDetector.load(rewrite(lambda b: b["metadata"]["architecture"].__setitem__("input_size", base)))
+    # The floor is part of the model's state: a reset forgets it.
+    frame = np.full((len(PAD_NAMES), cfg.num_bands), -6.0, np.float32)
+    det._noise.commit(det._noise.peek(frame)[1])
+    assert det._noise.frames == 1
+    det.reset()
+    assert det._noise.frames == 0

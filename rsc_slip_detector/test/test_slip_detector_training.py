@@ -122,12 +122,13 @@ def test_symmetry_input_index_equals_assembling_the_relabelled_trial():
     eff, d = rng.normal(0, 1, (t, j)).astype(np.float32), rng.normal(0, 1, (t, j)).astype(np.float32)
     load = np.abs(rng.normal(1, 1, (t, c, 3))).astype(np.float32)
     valid = rng.random(t) > 0.2
-    for norm in (False, True):
+    for norm, noise in ((False, False), (True, False), (True, True), (False, True)):
         floor = LOAD_NORM_FLOOR_N if norm else None
-        x = assemble_inputs(le, eff, d, load, valid, floor)
+        rise = 0.002 if noise else None
+        x = assemble_inputs(le, eff, d, load, valid, floor, rise)
         for p, jj in hand_symmetries()[1:]:
-            want = assemble_inputs(le[:, p], eff[:, jj], d[:, jj], load[:, p], valid, floor)
-            np.testing.assert_array_equal(x[:, symmetry_input_index(p, jj, b, norm)], want)
+            want = assemble_inputs(le[:, p], eff[:, jj], d[:, jj], load[:, p], valid, floor, rise)
+            np.testing.assert_array_equal(x[:, symmetry_input_index(p, jj, b, norm, noise)], want)
 
 
 def test_operating_points_compare_at_matched_false_alarms():
@@ -160,7 +161,8 @@ def test_operating_points_compare_at_matched_false_alarms():
     assert weak["1000"]["decision"]["on_threshold"] <= 0.6
 
 
-def test_whole_hand_training_with_load_norm_and_symmetries_gives_a_loadable_v4_model(tmp_path):
+@pytest.mark.parametrize("noise_floor,version", [(False, 4), (True, 5)])
+def test_whole_hand_training_with_load_norm_symmetries_and_noise_floor_gives_a_loadable_model(tmp_path, noise_floor, version):
     import torch
 
     from rsc_description.hand import JOINT_NAMES, PAD_NAMES
@@ -172,15 +174,18 @@ def test_whole_hand_training_with_load_norm_and_symmetries_gives_a_loadable_v4_m
     cfg = FeatureConfig()
     sets = [frame_dataset(synthetic_trial(s, slip=s % 2 == 0), cfg) for s in range(3)]
     tcfg = TrainConfig(epochs=1, hidden_size=8, num_layers=1, batch_size=2, per_pad=False, load_norm=True,
-                       pad_permute=1.0)
+                       pad_permute=1.0, noise_floor=noise_floor)
     net, history = train_gru(sets[:2], sets[2:], cfg, len(JOINT_NAMES), tcfg, progress=False)
     assert net.load_norm_floor is not None and np.isfinite(history["best_val_loss"])
+    assert (net.noise_floor_rise is not None) == noise_floor
 
     dec, _ = tune_decision([sequence_probabilities(net, fs).max(axis=1) for fs in sets[2:]], sets[2:], "gru")
     save_model(tmp_path / "m.pt", net, cfg, PAD_NAMES, JOINT_NAMES, dec, {"source": "test"})
-    assert torch.load(tmp_path / "m.pt", weights_only=True)["version"] == 4
+    assert torch.load(tmp_path / "m.pt", weights_only=True)["version"] == version
     det = GruSlipDetector.load(tmp_path / "m.pt")
     assert len(det.run(sets[0].frames[:20], sets[0].effort[:20])) == 20
+    with pytest.raises(ValueError, match="noise_floor"):
+        TrainConfig(per_pad=True, noise_floor=True)
     with pytest.raises(ValueError, match="pad_permute"):
         TrainConfig(per_pad=True, pad_permute=0.5)
     with pytest.raises(ValueError, match="load_norm"):
