@@ -81,6 +81,8 @@ PLANS = {
     # without and with the load-normalized energies.
     "hand-floor": replace(_FULL, train=replace(_HAND, noise_floor=True)),
     "hand-norm-floor": replace(_FULL, train=replace(_HAND, load_norm=True, noise_floor=True)),
+    # ... and half of the training sequences relabelled by a symmetry of the hand.
+    "hand-norm-floor-sym": replace(_FULL, train=replace(_HAND, load_norm=True, noise_floor=True, pad_permute=0.5)),
     "quick-hand-norm-floor": replace(_QUICK, train=replace(_HAND, epochs=6, load_norm=True, noise_floor=True)),
 }
 
