@@ -396,22 +396,20 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
             raise ModelError(f"model file {path}: architecture {arch} does not match the per-pad layout "
                              f"(input {want} = {len(PER_PAD_FEATURES)} features with {fcfg.num_bands} bands, output 1)")
         return fcfg, arch, dec
-    load_norm = meta.get("load_norm") is not None
-    if load_norm:
+    # The extra whole-hand inputs of versions 4 and 5: each needs the pad loads and a valid setting.
+    present = {}
+    for section, read, what in (("load_norm", load_norm_floor, "load-normalized energies"),
+                                ("noise_floor", noise_floor_rise, "the energies over their noise floor")):
+        present[section] = meta.get(section) is not None
+        if not present[section]:
+            continue
         if not pad_load:
-            raise ModelError(f"model file {path}: load-normalized energies need the pad_load metadata")
+            raise ModelError(f"model file {path}: {what} need the pad_load metadata")
         try:
-            load_norm_floor(meta)
+            read(meta)
         except ValueError as exc:
-            raise ModelError(f"model file {path}: invalid load_norm metadata ({exc})") from exc
-    noise = meta.get("noise_floor") is not None
-    if noise:
-        if not pad_load:
-            raise ModelError(f"model file {path}: the energies over their noise floor need the pad_load metadata")
-        try:
-            noise_floor_rise(meta)
-        except ValueError as exc:
-            raise ModelError(f"model file {path}: invalid noise_floor metadata ({exc})") from exc
+            raise ModelError(f"model file {path}: invalid {section} metadata ({exc})") from exc
+    load_norm, noise = present["load_norm"], present["noise_floor"]
     expect_in = input_size(fcfg.num_channels, fcfg.num_bands, len(joints), pad_load, load_norm, noise)
     if arch["input_size"] != expect_in or arch["output_size"] != fcfg.num_channels:
         loads = f" + {fcfg.num_channels} x {len(LOAD_FEATURES)} pad loads + 1" if pad_load else ""
@@ -425,26 +423,26 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
     return fcfg, arch, dec
 
 
-def load_norm_floor(meta: dict) -> float | None:
-    """The load-normalization floor [N] of a version 4 model's metadata, None for the others."""
-    ln = meta.get("load_norm")
-    if ln is None:
+def _positive_setting(meta: dict, section: str, key: str, what: str) -> float | None:
+    """``meta[section][key]``, a finite number > 0 (ValueError naming it otherwise); None
+    without the section."""
+    part = meta.get(section)
+    if part is None:
         return None
-    floor = ln.get("floor_n") if isinstance(ln, dict) else None
-    if not isinstance(floor, (int, float)) or not (np.isfinite(floor) and floor > 0.0):
-        raise ValueError(f"floor_n must be a finite force > 0 N, got {floor!r}")
-    return float(floor)
+    value = part.get(key) if isinstance(part, dict) else None
+    if not isinstance(value, (int, float)) or not (np.isfinite(value) and value > 0.0):
+        raise ValueError(f"{key} must be {what} > 0, got {value!r}")
+    return float(value)
+
+
+def load_norm_floor(meta: dict) -> float | None:
+    """The load-normalization floor [N] of a version 4 (or 5) model's metadata, None for the others."""
+    return _positive_setting(meta, "load_norm", "floor_n", "a finite force [N]")
 
 
 def noise_floor_rise(meta: dict) -> float | None:
     """The noise floor's rise [log10 units / frame] of a version 5 model's metadata, None for the others."""
-    nf = meta.get("noise_floor")
-    if nf is None:
-        return None
-    rise = nf.get("rise_per_frame") if isinstance(nf, dict) else None
-    if not isinstance(rise, (int, float)) or not (np.isfinite(rise) and rise > 0.0):
-        raise ValueError(f"rise_per_frame must be a finite rate > 0, got {rise!r}")
-    return float(rise)
+    return _positive_setting(meta, "noise_floor", "rise_per_frame", "a finite rate [log10 units / frame]")
 
 
 class GruSlipDetector(StreamingDetector):
