@@ -461,6 +461,7 @@ class GruSlipDetector(StreamingDetector):
 
     def __init__(self, net: SlipGRUNet, metadata: dict, decision: DecisionConfig | None = None) -> None:
         fcfg, _arch, dec = _check_metadata(metadata, Path("<memory>"))
+        self._noise: NoiseFloor | None = None  # version 5's noise floor (the base class resets it)
         super().__init__(fcfg, decision or dec, metadata["channel_names"], metadata["joint_names"])
         torch.set_num_threads(1)
         self.net = net.eval()
@@ -562,7 +563,7 @@ class GruSlipDetector(StreamingDetector):
 
     def _reset_model(self) -> None:
         self._h = None
-        if getattr(self, "_noise", None) is not None:
+        if self._noise is not None:
             self._noise.reset()
 
     def _probabilities(
@@ -579,9 +580,12 @@ class GruSlipDetector(StreamingDetector):
         sl = self._slots
         x = self._x
         le = np.asarray(log_energy, dtype=np.float32).reshape(-1)
-        # An invalid channel is fed its training mean (normalized 0), like a silent average pad.
-        if not valid.all():
-            le = np.where(np.repeat(~valid, fcfg.num_bands), self._in_mean[sl.energy], le)
+        # An invalid channel is fed its training mean (normalized 0), like a silent average pad,
+        # in each part that derives from its energies.
+        bad = None if valid.all() else np.flatnonzero(np.repeat(~valid, fcfg.num_bands))
+        if bad is not None:
+            le = le.copy()
+            le[bad] = self._in_mean[sl.energy][bad]
         x[sl.energy] = le
         x[sl.effort] = effort if effort is not None else self._neutral_effort
         x[sl.d_effort] = d_effort
@@ -595,15 +599,13 @@ class GruSlipDetector(StreamingDetector):
             if self._norm_floor is not None:  # version 4; no pairing: the energies unchanged
                 x[sl.norm] = le if lf is None else load_normalized(
                     le.reshape(fcfg.num_channels, fcfg.num_bands), lf, self._norm_floor).reshape(-1)
-                if not valid.all():  # an invalid channel: its training mean, as its energies
-                    bad = np.flatnonzero(np.repeat(~valid, fcfg.num_bands)) + sl.norm.start
-                    x[bad] = self._in_mean[bad]
+                if bad is not None:
+                    x[bad + sl.norm.start] = self._in_mean[bad + sl.norm.start]
         low = None
         if self._noise is not None:  # version 5: the floor follows the energies the model is fed
             x[sl.excess], low = self._noise.peek(le)
-            if not valid.all():  # an invalid channel: its training mean
-                bad = np.flatnonzero(np.repeat(~valid, fcfg.num_bands)) + sl.excess.start
-                x[bad] = self._in_mean[bad]
+            if bad is not None:
+                x[bad + sl.excess.start] = self._in_mean[bad + sl.excess.start]
         if self._h is None:
             self._h = self._step.initial_state()
         # ValueError on a non-finite normalized input: the step is refused, the state kept
@@ -736,9 +738,8 @@ def save_model(
     if net.noise_floor_rise is not None:
         if net.per_pad or not pad_load:
             raise ModelError("the energies over their noise floor are for a whole-hand model with pad loads")
-        hop_s = feature_config.hop_samples / feature_config.sample_rate
         meta["noise_floor"] = {"rise_per_frame": float(net.noise_floor_rise),
-                               "rise_per_s": float(net.noise_floor_rise) / hop_s,
+                               "rise_per_s": float(net.noise_floor_rise) / feature_config.hop_s,
                                "features": "log_energy - min over frames s <= t since the (re)start of "
                                            "(log_energy_s + rise_per_frame (t - s))"}
     _check_metadata(meta, Path(path))

@@ -226,7 +226,7 @@ def train_gru(
         net = SlipGRUNet(per_pad_input_size(b), cfg.hidden_size, cfg.num_layers, 1)
     else:
         floor = LOAD_NORM_FLOOR_N if cfg.load_norm else None
-        rise = NOISE_FLOOR_RISE_PER_S * feature_config.hop_samples / feature_config.sample_rate if cfg.noise_floor else None
+        rise = NOISE_FLOOR_RISE_PER_S * feature_config.hop_s if cfg.noise_floor else None
         net = SlipGRUNet(input_size(c, b, num_joints, pad_load=True, load_norm=cfg.load_norm, noise_floor=cfg.noise_floor),
                          cfg.hidden_size, cfg.num_layers, c, load_norm_floor=floor, noise_floor_rise=rise)
     layout = _layout(net)
