@@ -51,6 +51,46 @@ def test_a_node_refusing_its_parameters_fails_the_graph_with_its_log(tmp_path):
         runner.stop()
 
 
+def _feed(runner: GraphRunner) -> None:
+    """The probe publishes the relay's input, so that the graph can connect."""
+    from rsc_common.qos import SENSOR
+    from rsc_msgs.msg import PzeChunk
+
+    runner.probe.create_publisher(PzeChunk, "tactile/pze/raw", SENSOR)
+
+
+def test_a_second_runner_on_the_same_folder_is_refused_before_it_launches_anything(tmp_path):
+    """Two runs on one folder overwrote each other's params.yaml: the later run's nodes
+    started with the other run's parameters (session 15, two `experiment generated` runs
+    gave identical figures for two models). The second runner must fail at once, leave
+    the first run's parameter file as it was and start no process."""
+    from rsc_common.processes import DirInUse
+
+    first = GraphRunner(parse_graph(RELAY), tmp_path)
+    other = GraphRunner(parse_graph(RELAY).with_overrides(["pze_stream.hop_samples=8"]), tmp_path)
+    try:
+        first.start()
+        params = (tmp_path / "params.yaml").read_text()
+        with pytest.raises(DirInUse, match="in use by another run"):
+            other.start()
+        assert other.procs == []
+        assert (tmp_path / "params.yaml").read_text() == params
+        _feed(first)
+        first.wait_connected(timeout=60.0)
+    finally:
+        other.stop()
+        first.stop()
+    # The first run ended: the folder is free for the next.
+    again = GraphRunner(parse_graph(RELAY), tmp_path)
+    try:
+        again.start()
+        _feed(again)
+        again.wait_connected(timeout=60.0)
+    finally:
+        again.stop()
+    again.check_exit_codes()
+
+
 def test_composed_mode_runs_all_nodes_in_one_process(tmp_path):
     import yaml
 

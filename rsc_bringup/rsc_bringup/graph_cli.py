@@ -134,6 +134,7 @@ def run(argv: list[str]) -> int:
         return run_composed(g, log_dir)
 
     from rsc_bringup.runner import GraphError, GraphRunner
+    from rsc_common.processes import DirInUse
 
     print(f"[rsc] starting {len(g.nodes)} nodes of {g.name!r}; logs in {log_dir}", flush=True)
     runner = GraphRunner(g, log_dir, isolate=a.isolate)
@@ -147,6 +148,10 @@ def run(argv: list[str]) -> int:
         health.print_all()
     except KeyboardInterrupt:
         print("[rsc] interrupted", flush=True)
+    except DirInUse as exc:  # another run on the same --log-dir
+        runner.stop()
+        print(f"rsc graph run: {exc}", file=sys.stderr, flush=True)
+        return 2
     except GraphError as exc:
         refused = refusal_of(runner)
         runner.stop()

@@ -27,7 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from rsc_bringup.graph import GraphSpec
-from rsc_common.processes import executable_path, stop_process
+from rsc_common.processes import DirClaim, executable_path, stop_process
 
 
 class GraphError(RuntimeError):
@@ -61,7 +61,10 @@ class GraphRunner:
     graph : GraphSpec
         What to start.
     log_dir : Path
-        One log file per node and the generated parameter file go here.
+        One log file per node and the generated parameter file go here. The runner claims
+        it from :meth:`start` to :meth:`stop` (:class:`~rsc_common.processes.DirClaim`): a
+        second runner on the same folder fails to start with ``DirInUse`` instead of
+        launching its nodes on the first one's parameter file.
     probe : Node, optional
         A node (in its own context) used to observe the graph; one is created otherwise.
     isolate : bool
@@ -73,6 +76,7 @@ class GraphRunner:
                  env: dict[str, str] | None = None, isolate: bool = False) -> None:
         self.graph = graph
         self.log_dir = Path(log_dir)
+        self._claim = DirClaim(self.log_dir)
         self.env = env or os.environ.copy()
         self.env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         self._domain_cm = None
@@ -103,7 +107,7 @@ class GraphRunner:
         """Create the probe, call ``before_launch(probe)`` (subscribe there to see every
         message from the first one on), then launch every node; returns what
         ``before_launch`` returned."""
-        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self._claim.acquire()
         params = self.log_dir / "params.yaml"
         params.write_text(yaml.safe_dump(self.graph.params_yaml(), sort_keys=False))
         if self._own_probe:
@@ -260,6 +264,7 @@ class GraphRunner:
         if self._domain_cm is not None:
             self._domain_cm.__exit__(None, None, None)
             self._domain_cm = None
+        self._claim.release()
         return dict(self.exit_codes)
 
     def check_exit_codes(self, killed: tuple[str, ...] = ()) -> None:

@@ -7,12 +7,14 @@ the tests; test-only helpers are in :mod:`rsc_common.testing`.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import IO
 
 from ament_index_python.packages import get_package_prefix
 
@@ -23,6 +25,65 @@ def executable_path(package: str, executable: str) -> Path:
     if not (path.is_file() and os.access(path, os.X_OK)):
         raise FileNotFoundError(f"no executable {executable!r} in package {package!r} (looked at {path})")
     return path
+
+
+class DirInUse(RuntimeError):
+    """Another run holds the folder (:class:`DirClaim`)."""
+
+
+class DirClaim:
+    """An exclusive claim on a run's folder for as long as the run lasts.
+
+    Two runs writing one folder overwrite each other's parameter file and logs: the nodes of
+    the later one may start with the earlier one's parameters (another model, another
+    scenario) and nothing says so. A claim is an advisory ``flock`` on ``<folder>/.claim``,
+    released by :meth:`release` or when the process ends (a crashed run leaves no stale
+    claim). The file keeps the pid of the holder, for the error message.
+    """
+
+    FILE = ".claim"
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        self._file: IO[str] | None = None
+
+    def acquire(self) -> None:
+        """Claim the folder (creating it).
+
+        Raises
+        ------
+        DirInUse
+            If another process (or another claim in this one) holds it.
+        """
+        if self._file is not None:
+            return
+        self.folder.mkdir(parents=True, exist_ok=True)
+        f = open(self.folder / self.FILE, "a+")  # noqa: SIM115 - held open for the claim's lifetime
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "unknown"
+            f.close()
+            raise DirInUse(
+                f"{self.folder} is in use by another run (pid {holder}); give this run a folder of its own "
+                "(--work-dir) or wait for the other to end"
+            ) from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        self._file = f
+
+    def release(self) -> None:
+        if self._file is not None:
+            fcntl.flock(self._file, fcntl.LOCK_UN)
+            self._file.close()
+            self._file = None
+
+    @property
+    def held(self) -> bool:
+        return self._file is not None
 
 
 def list_executables(package: str) -> list[str]:

@@ -108,38 +108,44 @@ def experiment(argv: list[str]) -> int:
         ap.error("--trials must be >= 1")
     seeds = list(range(a.seed, a.seed + n))
     t0 = time.monotonic()
-    if a.name == "faults":
-        from rsc_experiments.faults import FAULT_NODES, run_faults
+    from rsc_common.processes import DirInUse
 
-        try:
-            data = run_faults(a.work_dir / "faults", tuple(a.nodes or FAULT_NODES), seed=a.seed, kill_at=a.kill_at,
-                              duration=a.duration)
-        except ValueError as exc:
-            ap.error(str(exc))
-    elif a.name == "controlled_trials":
-        data = controlled_trials(seeds, a.detector)
-    elif a.name == "generated":
-        from rsc_experiments.generated import run_generated
+    try:
+        if a.name == "faults":
+            from rsc_experiments.faults import FAULT_NODES, run_faults
 
-        data, _ = run_generated(a.split, seeds, a.work_dir / "generated", config=(a.configs or ["integrated"])[0],
-                                overrides=graph_overrides)
-    elif a.loop == "oracle":
-        try:
-            data, _ = run_online_oracle(a.name, a.configs or ["integrated", "uniform", "off"], seeds)
-        except ValueError as exc:
-            ap.error(str(exc))
-    else:
-        from rsc_bringup.runner import GraphError
+            try:
+                data = run_faults(a.work_dir / "faults", tuple(a.nodes or FAULT_NODES), seed=a.seed, kill_at=a.kill_at,
+                                  duration=a.duration)
+            except ValueError as exc:
+                ap.error(str(exc))
+        elif a.name == "controlled_trials":
+            data = controlled_trials(seeds, a.detector)
+        elif a.name == "generated":
+            from rsc_experiments.generated import run_generated
 
-        try:
-            data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds,
-                                 a.work_dir / a.name, time_mode=a.time, real_time_factor=a.real_time_factor,
-                                 overrides=graph_overrides, pze_input=a.pze_input)
-        except GraphError as exc:
-            code = _refused("rsc experiment", exc)
-            if code is None:
-                raise
-            return code
+            data, _ = run_generated(a.split, seeds, a.work_dir / "generated", config=(a.configs or ["integrated"])[0],
+                                    overrides=graph_overrides)
+        elif a.loop == "oracle":
+            try:
+                data, _ = run_online_oracle(a.name, a.configs or ["integrated", "uniform", "off"], seeds)
+            except ValueError as exc:
+                ap.error(str(exc))
+        else:
+            from rsc_bringup.runner import GraphError
+
+            try:
+                data, _ = run_online(a.name, a.configs or ["prototype", "integrated", "uniform"], seeds,
+                                     a.work_dir / a.name, time_mode=a.time, real_time_factor=a.real_time_factor,
+                                     overrides=graph_overrides, pze_input=a.pze_input)
+            except GraphError as exc:
+                code = _refused("rsc experiment", exc)
+                if code is None:
+                    raise
+                return code
+    except DirInUse as exc:  # another run on the same --work-dir: its files would mix with ours
+        print(f"rsc experiment: {exc}", file=sys.stderr, flush=True)
+        return 2
     data["wall_s"] = time.monotonic() - t0
     data["paper"] = report.PAPER
     _write_json(a.json, data)
