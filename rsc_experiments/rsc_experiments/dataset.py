@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from rsc_slip_detector.trials import Trial, synthetic_trial
 
-SPLIT_OFFSET = {"train": 0, "val": 1_000_000, "test": 2_000_000, "ood": 3_000_000}
+SPLIT_OFFSET = {"train": 0, "val": 1_000_000, "test": 2_000_000, "ood": 3_000_000, "family": 4_000_000}
 
 #: Simulator scenarios used for training and evaluation (DESIGN.md / rsc_sim_bridge).
 SIM_SCENARIOS: tuple[str, ...] = (

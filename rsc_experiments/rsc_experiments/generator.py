@@ -15,8 +15,11 @@ Splits: ``train`` and ``val`` (and ``test``, held out by seed) draw the training
 distribution; ``ood`` draws each trial with exactly one held-out condition
 (:data:`HELD_OUT_FAMILIES` or one of :data:`HELD_OUT_RANGES`), every other factor from
 the training distribution, and names it in ``factors["held_out"]``. The training splits
-never draw a held-out family or a value in a held-out range. :func:`describe` says it in
-words.
+never draw a held-out family or a value in a held-out range. ``family`` draws a held-out
+family with every other factor from the training distribution (the ood split's "family"
+group on other seeds): a plan that trains on every pad of the hand adds these to its
+training trials (``RunPlan.n_train_family``), and the ood split's family group is then no
+longer out of distribution for that model. :func:`describe` says it in words.
 
 Families are the five shipped scenarios plus the grasp templates in ``families/*.yaml``
 (same schema). The load levels are set from each family's friction capacity: the sum of
@@ -38,8 +41,8 @@ import numpy as np
 
 from rsc_description.paths import shipped_path
 
-SPLITS: tuple[str, ...] = ("train", "val", "test", "ood")
-_SPLIT_CODE = {"train": 0x7A11, "val": 0x7A12, "test": 0x7A13, "ood": 0x7A14}
+SPLITS: tuple[str, ...] = ("train", "val", "test", "ood", "family")
+_SPLIT_CODE = {"train": 0x7A11, "val": 0x7A12, "test": 0x7A13, "ood": 0x7A14, "family": 0x7A15}
 
 _FAMILY_DIR = Path(__file__).resolve().parent / "families"
 
@@ -319,7 +322,7 @@ def _pad_force_max(pad: str) -> float:
 
 
 def draw(seed: int, split: str) -> Draw:
-    """The trial of ``seed`` in ``split`` ("train", "val", "test" or "ood").
+    """The trial of ``seed`` in ``split`` ("train", "val", "test", "ood" or "family").
 
     Raises
     ------
@@ -332,7 +335,7 @@ def draw(seed: int, split: str) -> Draw:
         raise ValueError(f"seed must be a non-negative int, got {seed!r}")
     seed = int(seed)
     rng = _Rng(seed, split)
-    held = rng.choice(HELD_OUT_GROUPS) if split == "ood" else "none"
+    held = rng.choice(HELD_OUT_GROUPS) if split == "ood" else "family" if split == "family" else "none"
     sim_seed = 4 * seed + SPLITS.index(split)
     f: dict[str, float | str] = {}
     ov: dict[str, Any] = {}
@@ -561,8 +564,11 @@ def run(d: Draw, **kwargs: Any):
     return run_trial(d.scenario, d.sim_seed, d.duration, overrides=d.overrides, **kwargs)
 
 
-def describe() -> list[str]:
-    """What the training distribution covers and what it was never shown, in plain words."""
+def describe(held_out_families_trained: bool = False) -> list[str]:
+    """What the training distribution covers and what it was never shown, in plain words.
+
+    ``held_out_families_trained``: the plan added ``family``-split trials to its training
+    (every pad of the hand seen), so the held-out families are listed as trained on."""
     t = TRAIN_RANGES
     fam_lines = []
     for name in FAMILIES:
@@ -575,10 +581,18 @@ def describe() -> list[str]:
         tag = " [HELD OUT]" if name in HELD_OUT_FAMILIES else ""
         fam_lines.append(f"  - {name}{tag}: fingers {fingers} on the {'+'.join(pads)} pads of a {shape} ({size}), "
                          f"{forces} N")
+    if held_out_families_trained:
+        trained = [ln.replace(" [HELD OUT]", " [from the family split]") for ln in fam_lines]
+        families = [f"- grasp families ({len(FAMILIES)} of {len(FAMILIES)}; the held-out ones from the family split, "
+                    "so the ood split's family group is NOT out of distribution for this model):", *trained]
+        never = []
+    else:
+        families = [f"- grasp families ({len(TRAIN_FAMILIES)} of {len(FAMILIES)}):",
+                    *[ln for ln in fam_lines if "[HELD OUT]" not in ln]]
+        never = [ln for ln in fam_lines if "[HELD OUT]" in ln]
     return [
         "Training distribution (train, val and test splits; test is held out by seed):",
-        f"- grasp families ({len(TRAIN_FAMILIES)} of {len(FAMILIES)}):",
-        *[ln for ln in fam_lines if "[HELD OUT]" not in ln],
+        *families,
         f"- object friction {t['friction'][0]}-{t['friction'][1]}, each grasping pad x{t['pad_friction'][0]}-"
         f"{t['pad_friction'][1]}",
         f"- texture wavelength {t['texture_wavelength_mm'][0]}-{t['texture_wavelength_mm'][1]} mm, pad resonances "
@@ -604,7 +618,7 @@ def describe() -> list[str]:
         "the joint torque limits); its spontaneous triggers sometimes squeeze before a slip load and prevent "
         "the slip (labels come from the simulated truth, not from the design)",
         "Never shown in training (the ood split, one condition per trial):",
-        *[ln for ln in fam_lines if "[HELD OUT]" in ln],
+        *never,
         "  - amplifier noise x4-x6",
         "  - mains hum x5-x8 at 60 Hz",
         "  - slow creeps rising over 1.0-1.5 s",

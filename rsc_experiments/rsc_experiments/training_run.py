@@ -47,6 +47,14 @@ class RunPlan:
     n_shipped: int = 0  # shipped-scenario test trials (source sim)
     n_train_shipped: int = 0  # shipped-scenario trials added to the training split (source gen)
     n_val_shipped: int = 0  # ... and to the validation split
+    # Trials of the held-out grasp families (generator split "family": every other factor
+    # from the training distribution) added to the training and validation splits, so that
+    # every pad of the hand is seen; the ood split's family group is then in distribution.
+    n_train_family: int = 0
+    n_val_family: int = 0
+
+#: Seed offset of the validation trials of the "family" split (its training trials start at 0).
+FAMILY_VAL_SEED = 100_000
 
 
 # Per-pad models (the default): each touching pad of a trial is one sequence, so a batch
@@ -84,6 +92,11 @@ PLANS = {
     # ... and half of the training sequences relabelled by a symmetry of the hand.
     "hand-norm-floor-sym": replace(_FULL, train=replace(_HAND, load_norm=True, noise_floor=True, pad_permute=0.5)),
     "quick-hand-norm-floor": replace(_QUICK, train=replace(_HAND, epochs=6, load_norm=True, noise_floor=True)),
+    # hand-norm-floor trained on every pad of the hand: the held-out family (tri_proximal,
+    # the only grasp on the proximal pads) drawn with the training factors, about as many
+    # trials as each other family gets (~85 of the 500), plus 14 for validation.
+    "hand-norm-floor-all": replace(_FULL, n_train_family=85, n_val_family=14,
+                                   train=replace(_HAND, load_norm=True, noise_floor=True)),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
@@ -185,6 +198,11 @@ def run_training(
         # the generator's families replace): what worked on them must keep working.
         train_sets += build_sets("sim", "train", plan.n_train_shipped, seed, fcfg, workers, progress, cache)
         val_sets += build_sets("sim", "val", plan.n_val_shipped, seed, fcfg, workers, progress, cache)
+        if plan.n_train_family:
+            train_sets += build_sets("gen", "family", plan.n_train_family, seed, fcfg, workers, progress, cache)
+        if plan.n_val_family:
+            val_sets += build_sets("gen", "family", plan.n_val_family, seed + FAMILY_VAL_SEED, fcfg, workers,
+                                   progress, cache)
     eval_sets = {"test": build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)}
     if source == "gen" and plan.n_ood:
         eval_sets["ood"] = build_sets(source, "ood", plan.n_ood, seed, fcfg, workers, progress, cache)
@@ -209,6 +227,7 @@ def run_training(
         "seed": seed,
         "plan": plan_name,
         "trials": {"train": len(train_sets), "val": len(val_sets), **{k: len(v) for k, v in eval_sets.items()}},
+        "held_out_families_trained": plan.n_train_family > 0,
         "train_config": asdict(tcfg),
         "best_val_loss": history["best_val_loss"],
         "git_commit": _git_commit(),
@@ -237,7 +256,7 @@ def run_training(
     if source == "gen":
         from rsc_experiments.generator import describe
 
-        never_shown = describe()
+        never_shown = describe(held_out_families_trained=plan.n_train_family > 0)
     report = {
         "gru": gru_rep,
         "baseline": base_rep,

@@ -116,7 +116,7 @@ def test_factors_recorded(draws):
             assert d.family == d.factors["family"]
             assert d.duration == d.factors["duration"] == d.overrides["duration"]
             assert 1.5 <= d.duration <= 3.0
-            if split != "ood":
+            if split not in ("ood", "family"):
                 assert d.factors["held_out"] == "none"
 
 
@@ -147,6 +147,21 @@ def test_ood_draws_have_exactly_one_held_out_condition(draws):
         if groups[0] == "texture_wavelength":
             assert min(d.overrides["pze.texture_wavelength"]) >= 0.8e-3
     assert seen == {"family", *HELD_OUT_RANGES}
+
+
+def test_family_split_draws_held_out_families_with_training_factors_only(draws):
+    """The trials a plan adds to cover every pad: a held-out family, nothing else held out,
+    and the ood split's family group on other seeds (same family, training-range factors)."""
+    for d in draws["family"]:
+        assert d.family in HELD_OUT_FAMILIES
+        assert d.factors["held_out"] == "family"
+        assert gen.held_out_groups(d.factors) == ["family"], (d.seed, gen.held_out_groups(d.factors))
+        lo, hi = d.overrides["pze.texture_wavelength"]
+        assert hi < 0.8e-3 and lo >= 0.1e-3
+        assert d.overrides["pze.amp_noise"] < 4.0 * 1.5e-3
+    loads = {d.factors["load"] for d in draws["family"]}
+    assert loads == {"none", "step", "ramp", "creep"}, loads
+    assert draws["family"][0] != draws["ood"][0]
 
 
 def test_distribution_shares(draws):
@@ -189,6 +204,13 @@ def test_describe():
     assert all(isinstance(ln, str) for ln in lines)
     for word in ("tri_proximal", "x4-x6", "60 Hz", "0.8-1.2 mm", "300-500 Hz", "1.0-1.5 s"):
         assert word in text
+    never = text.split("Never shown")[1]
+    assert "tri_proximal" in never
+    # A plan trained on the family split: the held-out family is listed as trained on.
+    trained = "\n".join(describe(held_out_families_trained=True))
+    shown, never = trained.split("Never shown")
+    assert "tri_proximal [from the family split]" in shown and "NOT out of distribution" in shown
+    assert "tri_proximal" not in never and "x4-x6" in never
 
 
 # ----------------------------------------------------------------------------- draws, simulated
