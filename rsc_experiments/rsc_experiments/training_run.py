@@ -128,9 +128,7 @@ def build_sets(
     """Frame sets of a split; with ``cache``, stored/reused as a pickle keyed by everything that matters."""
     path = None
     if cache is not None:
-        key = hashlib.sha256(json.dumps([source, split, count, seed, config.to_dict(), _sim_commit(), CACHE_VERSION,
-                                         _generator_digest() if source == "gen" else ""]).encode())
-        path = Path(cache) / f"{split}_{source}_{count}_{seed}_{key.hexdigest()[:12]}.pkl"
+        path = Path(cache) / f"{split}_{source}_{count}_{seed}_{set_key(source, split, count, seed, config)}.pkl"
         if path.is_file():
             with open(path, "rb") as fh:
                 return pickle.load(fh)
@@ -145,6 +143,51 @@ def build_sets(
             pickle.dump(sets, fh, protocol=pickle.HIGHEST_PROTOCOL)
         tmp.replace(path)
     return sets
+
+
+def set_key(source: str, split: str, count: int, seed: int, config: FeatureConfig) -> str:
+    """What a cached trial set depends on, hashed (its file name's suffix)."""
+    key = hashlib.sha256(json.dumps([source, split, count, seed, config.to_dict(), _sim_commit(), CACHE_VERSION,
+                                     _generator_digest() if source == "gen" else ""]).encode())
+    return key.hexdigest()[:12]
+
+
+def _baseline_digest() -> str:
+    """Hash of the code a baseline tuning depends on besides its trials: the detector, its
+    decision rule, the scoring and the tuning rule."""
+    import rsc_slip_detector.baseline as b
+    import rsc_slip_detector.detector as d
+    import rsc_slip_detector.evaluation as e
+    import rsc_slip_detector.metrics as m
+
+    h = hashlib.sha256()
+    for mod in (b, d, e, m):
+        h.update(Path(mod.__file__).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def tuned_baseline(config: FeatureConfig, val_sets: list[FrameSet], val_keys: list[str], progress: bool,
+                   cache: Path | None) -> tuple:
+    """:func:`tune_baseline` on ``val_sets``, or its stored result when the same validation
+    trials (``val_keys``: their :func:`set_key` s), feature configuration and baseline code
+    were tuned before (~6 min of a training run that no model change affects)."""
+    from rsc_slip_detector.baseline import BaselineParams
+    from rsc_slip_detector.detector import DecisionConfig
+
+    path = None
+    if cache is not None:
+        key = hashlib.sha256(json.dumps([val_keys, config.to_dict(), _baseline_digest()]).encode()).hexdigest()[:12]
+        path = Path(cache) / f"baseline_tuning_{key}.json"
+        if path.is_file():
+            d = json.loads(path.read_text())
+            return BaselineParams(**d["params"]), DecisionConfig(**d["decision"]), d["grid"]
+    params, decision, grid = tune_baseline(config, val_sets, progress=progress)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"params": params.to_dict(), "decision": asdict(decision), "grid": grid}))
+        tmp.replace(path)
+    return params, decision, grid
 
 
 def _generator_digest() -> str:
@@ -191,18 +234,18 @@ def run_training(
     timings: dict[str, float] = {}
 
     t = time.perf_counter()
+    val_specs = [(source, "val", plan.n_val, seed)]
     train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress, cache)
-    val_sets = build_sets(source, "val", plan.n_val, seed, fcfg, workers, progress, cache)
     if source == "gen":
         # The shipped scenarios too (their regrasp, grip ramps and postures are confounders
         # the generator's families replace): what worked on them must keep working.
         train_sets += build_sets("sim", "train", plan.n_train_shipped, seed, fcfg, workers, progress, cache)
-        val_sets += build_sets("sim", "val", plan.n_val_shipped, seed, fcfg, workers, progress, cache)
+        val_specs.append(("sim", "val", plan.n_val_shipped, seed))
         if plan.n_train_family:
             train_sets += build_sets("gen", "family", plan.n_train_family, seed, fcfg, workers, progress, cache)
         if plan.n_val_family:
-            val_sets += build_sets("gen", "family", plan.n_val_family, seed + FAMILY_VAL_SEED, fcfg, workers,
-                                   progress, cache)
+            val_specs.append(("gen", "family", plan.n_val_family, seed + FAMILY_VAL_SEED))
+    val_sets = [fs for spec in val_specs for fs in build_sets(*spec, fcfg, workers, progress, cache)]
     eval_sets = {"test": build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)}
     if source == "gen" and plan.n_ood:
         eval_sets["ood"] = build_sets(source, "ood", plan.n_ood, seed, fcfg, workers, progress, cache)
@@ -219,7 +262,8 @@ def run_training(
     t = time.perf_counter()
     p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in val_sets]
     decision, grid = tune_decision(p_val, val_sets, "gru")
-    b_params, b_decision, b_grid = tune_baseline(fcfg, val_sets, progress=progress)
+    b_params, b_decision, b_grid = tuned_baseline(fcfg, val_sets, [set_key(*spec, fcfg) for spec in val_specs],
+                                                  progress, cache)
     timings["tune_s"] = time.perf_counter() - t
 
     provenance = {

@@ -39,6 +39,37 @@ def test_training_is_seeded_reproducible_and_writes_model_report_and_plots(tmp_p
     assert det.metadata["per_pad"]["own_joint"], "training makes per-pad models (version 3) by default"
 
 
+def test_the_baseline_tuning_is_reused_only_for_the_same_validation_trials(tmp_path, monkeypatch):
+    """train-detector re-tuned the classical baseline at every run (~6 min that no model
+    change affects). With a cache it is stored under a key of the validation trials, the
+    feature configuration and the baseline's code, and tuned again when any of them differs."""
+    import rsc_experiments.training_run as tr
+    from rsc_experiments.training_run import build_sets, set_key, tuned_baseline
+
+    from rsc_sensing.pze_features import FeatureConfig
+
+    cfg = FeatureConfig()
+    sets = build_sets("synthetic", "val", 3, 5, cfg, 1, False, tmp_path)
+    calls = []
+    real = tr.tune_baseline
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(tr, "tune_baseline", counted)
+    keys = [set_key("synthetic", "val", 3, 5, cfg)]
+    first = tuned_baseline(cfg, sets, keys, False, tmp_path)
+    again = tuned_baseline(cfg, sets, keys, False, tmp_path)
+    assert len(calls) == 1, "the second run must reuse the stored tuning"
+    assert again[0] == first[0] and again[1] == first[1] and again[2] == first[2]
+    other = build_sets("synthetic", "val", 3, 6, cfg, 1, False, tmp_path)
+    tuned_baseline(cfg, other, [set_key("synthetic", "val", 3, 6, cfg)], False, tmp_path)
+    assert len(calls) == 2, "other validation trials: tuned again"
+    tuned_baseline(cfg, sets, keys, False, None)
+    assert len(calls) == 3, "no cache: always tuned"
+
+
 def test_bench_command_prints_per_hop_statistics(tmp_path):
     out = tmp_path / "bench.json"
     res = subprocess.run([str(ROOT / "rsc"), "bench", "detector", "--hops", "200", "--json", str(out)],
