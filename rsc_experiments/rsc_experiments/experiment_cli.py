@@ -70,8 +70,9 @@ def experiment(argv: list[str]) -> int:
     ap.add_argument("name", choices=["controlled_trials", "faults", "generated", *ONLINE_SCENARIOS],
                     help="faults: kill -9 each node of the closed loop at --kill-at (sim time) on tri_asym_10N; "
                          "generated: the integrated loop on draws of the detector's trial generator (--split)")
-    ap.add_argument("--split", choices=["test", "ood"], default="ood",
-                    help="generated: the training distribution on new seeds, or held-out families and ranges")
+    ap.add_argument("--split", choices=["test", "ood", "family"], default="ood",
+                    help="generated: the training distribution on new seeds, held-out families and ranges, or the "
+                         "held-out families with training-range factors")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here (default: stdout)")
     ap.add_argument("--trials", type=int, default=None,
                     help="trials per configuration (default: 20 for controlled_trials, 3 online)")
