@@ -97,6 +97,8 @@ PLANS = {
     # trials as each other family gets (~85 of the 500), plus 14 for validation.
     "hand-norm-floor-all": replace(_FULL, n_train_family=85, n_val_family=14,
                                    train=replace(_HAND, load_norm=True, noise_floor=True)),
+    # The general model's recipe (version 2) on every pad, the same trials.
+    "hand-all": replace(_FULL, n_train_family=85, n_val_family=14, train=_HAND),
 }
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
