@@ -236,6 +236,7 @@ def run_training(
     timings: dict[str, float] = {}
 
     t = time.perf_counter()
+    family_trained = source == "gen" and plan.n_train_family > 0
     val_specs = [(source, "val", plan.n_val, seed)]
     train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress, cache)
     if source == "gen":
@@ -243,7 +244,7 @@ def run_training(
         # the generator's families replace): what worked on them must keep working.
         train_sets += build_sets("sim", "train", plan.n_train_shipped, seed, fcfg, workers, progress, cache)
         val_specs.append(("sim", "val", plan.n_val_shipped, seed))
-        if plan.n_train_family:
+        if family_trained:
             train_sets += build_sets("gen", "family", plan.n_train_family, seed, fcfg, workers, progress, cache)
         if plan.n_val_family:
             val_specs.append(("gen", "family", plan.n_val_family, seed + FAMILY_VAL_SEED))
@@ -273,7 +274,7 @@ def run_training(
         "seed": seed,
         "plan": plan_name,
         "trials": {"train": len(train_sets), "val": len(val_sets), **{k: len(v) for k, v in eval_sets.items()}},
-        "held_out_families_trained": plan.n_train_family > 0,
+        "held_out_families_trained": family_trained,
         "train_config": asdict(tcfg),
         "best_val_loss": history["best_val_loss"],
         "git_commit": _git_commit(),
@@ -302,7 +303,7 @@ def run_training(
     if source == "gen":
         from rsc_experiments.generator import describe
 
-        never_shown = describe(held_out_families_trained=plan.n_train_family > 0)
+        never_shown = describe(held_out_families_trained=family_trained)
     report = {
         "gru": gru_rep,
         "baseline": base_rep,
