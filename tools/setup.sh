@@ -133,6 +133,10 @@ build_hash="$( { build_inputs; sha256sum "$LOCK"; } | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$RSC_ROOT/install/.rsc-build-hash" 2>/dev/null)" != "$build_hash" ]; then
   say "building the workspace with colcon"
   mkdir -p build  # a checkout whose venv was installed elsewhere has none yet
+  # --symlink-install leaves a link in build/ and install/ to every data file it installed;
+  # once the source file is renamed or removed the link dangles and setup.py's glob
+  # (run in build/<package>) would list it: colcon then fails with "can't copy". Drop them.
+  find build/rsc_* install/share/rsc_* -xtype l -delete 2>/dev/null || true
   mapfile -t pkgs < <(ls -d rsc_*/ | tr -d /)
   if ! colcon --log-base build/log build --merge-install --symlink-install \
         --base-paths "${pkgs[@]}" --build-base build --install-base install \

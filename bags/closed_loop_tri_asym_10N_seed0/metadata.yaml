@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 13032665420
+    nanoseconds: 14999549178
   starting_time:
-    nanoseconds_since_epoch: 1797890285803394516
-  message_count: 16040
+    nanoseconds_since_epoch: 1798110921002754431
+  message_count: 15703
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_26888adac2245c70d91817bb92483182de657b8f0cb5c4744cecae4a2f18dfd4
-    message_count: 200
+    message_count: 199
   - topic_metadata:
       name: /grasp/model
       type: rsc_msgs/msg/GraspModel
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d0b5496244e8cf727b677fb1e9c9ed082299a5e7543cbfce11559b1383d47d04
-    message_count: 200
+    message_count: 199
   - topic_metadata:
       name: /slip/state
       type: rsc_msgs/msg/SlipState
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 2126
+    message_count: 2024
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 1374
+    message_count: 1254
   - topic_metadata:
       name: /controller/status
       type: rsc_msgs/msg/ControllerStatus
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_d6b9a4e5711e33ca4f432dd3250b411a3ffc88574cec6b58f72a6e5664e16a15
-    message_count: 1374
+    message_count: 1254
   - topic_metadata:
       name: /bench/state
       type: rsc_msgs/msg/BenchState
@@ -269,7 +269,7 @@ rosbag2_bagfile_information:
           sec: 0
           nsec: 0
         avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_4c06eecfe8a8b058d9f1651bc8e88d9c10e641822996564ed95e33f4da07eea0
+      type_description_hash: RIHS01_da3e9181e87e94d1476fc9d7fee0e47697f1458ea920bc2098e5942e5607d39e
     message_count: 2000
   - topic_metadata:
       name: /viz/grasp
@@ -314,7 +314,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 72
+    message_count: 79
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -322,10 +322,10 @@ rosbag2_bagfile_information:
   files:
   - path: closed_loop_tri_asym_10N_seed0_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797890285803394516
+      nanoseconds_since_epoch: 1798110921002754431
     duration:
-      nanoseconds: 13032665420
-    message_count: 16040
+      nanoseconds: 14999549178
+    message_count: 15703
   custom_data:
     writer: rsc_bag
   ros_distro: jazzy

@@ -21,12 +21,12 @@ def _root() -> Path:
 @exits_on_config_error("rsc train-detector")
 def train_detector(argv: list[str]) -> int:
     """Generate simulator trials, train the GRU slip detector, tune, evaluate, write model + report."""
-    from rsc_experiments.training_run import PLANS, run_training
+    from rsc_experiments.training_run import DEFAULT_PLAN, PLANS, run_training
 
     ap = argparse.ArgumentParser(prog="rsc train-detector", description=train_detector.__doc__)
     ap.add_argument("--quick", action="store_true", help="small run for CI (a few minutes on 2 cores)")
     ap.add_argument("--plan", choices=sorted(PLANS), help="trial counts and training settings "
-                    "(default: quick with --quick, else full)")
+                    f"(default: quick with --quick, else {DEFAULT_PLAN}, the shipped default model's recipe)")
     ap.add_argument("--out", help="output folder (default: the package's models/ for a full run, "
                     "build/train-detector-quick for --quick)")
     ap.add_argument("--seed", type=int, default=0)

@@ -347,9 +347,11 @@ def run_online_oracle(scenario: str, configs: list[str], seeds: list[int],
     return online_summary(scenario, seeds, results, mode), results
 
 
-def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = True) -> dict[str, Any]:
+def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = True,
+                      model_path: Path | None = None) -> dict[str, Any]:
     """The paper's controlled trials: predefined traction and grip trajectories, detection
     offline on the recorded PzE (as in the paper), scored like the closed-loop trials.
+    ``model_path``: the GRU's model file (default: the shipped default model).
 
     The grasp reaction time of each trial is its predefined one (t_step + delay).
     """
@@ -359,9 +361,10 @@ def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = 
     from rsc_sim_bridge.scenarios import load_scenario
     from rsc_sim_bridge.sim import run_trial
     from rsc_slip_detector.evaluation import make_detector, run_detector
+    from rsc_slip_detector.gru import default_model_path
     from rsc_slip_detector.trials import frame_dataset
 
-    det = make_detector(detector)
+    det = make_detector(detector, model_path=model_path)
     rows = []
     for seed in tqdm(seeds, desc="controlled_trials", unit="trial", disable=not progress):
         rec = run_trial("controlled_trials", seed=seed)
@@ -387,6 +390,8 @@ def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = 
         rows.append({"seed": seed, "variables": dict(rec.variables), **m})
     out: dict[str, Any] = {"experiment": "controlled_trials", "detector": detector, "seeds": seeds,
                            "mode": "simulator core, predefined trajectories, offline detection"}
+    if detector == "gru":
+        out["model"] = str(model_path or default_model_path())
     for k in ("onset_delay_ms", "offset_delay_ms", "reaction_to_stop_ms", "displacement_during_reaction_mm",
               "travel_mm", "false_alarms"):
         out[k] = summarize([r[k] for r in rows])

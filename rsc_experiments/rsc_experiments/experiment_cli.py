@@ -96,7 +96,7 @@ def experiment(argv: list[str]) -> int:
                     help="faults: trial duration [s] (long enough for the node to restart and rejoin)")
     ap.add_argument("--nodes", nargs="+", default=None, help="faults: the nodes to kill (default: every product node)")
     ap.add_argument("--model", type=Path, default=None,
-                    help="graph loop: the slip detector's GRU model file (default: the shipped one), e.g. "
+                    help="controlled_trials and the graph loop: the slip detector's GRU model file (default: the shipped one), e.g. "
                          "rsc_slip_detector/models/slip_gru_general.pt")
     a = ap.parse_args(argv)
     graph_overrides = [f"slip_detector.model_path={a.model.resolve()}"] if a.model else None
@@ -121,7 +121,7 @@ def experiment(argv: list[str]) -> int:
             except ValueError as exc:
                 ap.error(str(exc))
         elif a.name == "controlled_trials":
-            data = controlled_trials(seeds, a.detector)
+            data = controlled_trials(seeds, a.detector, model_path=a.model)
         elif a.name == "generated":
             from rsc_experiments.generated import run_generated
 

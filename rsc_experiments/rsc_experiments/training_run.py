@@ -69,6 +69,11 @@ _FULL = RunPlan(n_train=500, n_val=80, n_test=120, n_ood=100, n_shipped=50, n_tr
 # ~15 of 30).
 _HAND = TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16, per_pad=False, onset_weight=4.0)
 
+# Every pad of the hand: the held-out family (tri_proximal, the only grasp on the proximal
+# pads) drawn with the training factors, about as many trials as each other family gets
+# (~85 of the 500), plus 14 for validation.
+_ALL_PADS = replace(_FULL, n_train_family=85, n_val_family=14)
+
 PLANS = {
     "quick": _QUICK,
     "full": _FULL,
@@ -92,14 +97,15 @@ PLANS = {
     # ... and half of the training sequences relabelled by a symmetry of the hand.
     "hand-norm-floor-sym": replace(_FULL, train=replace(_HAND, load_norm=True, noise_floor=True, pad_permute=0.5)),
     "quick-hand-norm-floor": replace(_QUICK, train=replace(_HAND, epochs=6, load_norm=True, noise_floor=True)),
-    # hand-norm-floor trained on every pad of the hand: the held-out family (tri_proximal,
-    # the only grasp on the proximal pads) drawn with the training factors, about as many
-    # trials as each other family gets (~85 of the 500), plus 14 for validation.
-    "hand-norm-floor-all": replace(_FULL, n_train_family=85, n_val_family=14,
-                                   train=replace(_HAND, load_norm=True, noise_floor=True)),
+    # hand-norm-floor trained on every pad of the hand (the shipped default's recipe).
+    "hand-norm-floor-all": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True)),
     # The general model's recipe (version 2) on every pad, the same trials.
-    "hand-all": replace(_FULL, n_train_family=85, n_val_family=14, train=_HAND),
+    "hand-all": replace(_ALL_PADS, train=_HAND),
 }
+
+#: The plan of a run without --plan or --quick: the shipped default model's recipe
+#: (``models/slip_gru.pt``), so that a full run into ``models/`` reproduces it.
+DEFAULT_PLAN = "hand-norm-floor-all"
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
 CACHE_VERSION = "pad-load-1"
@@ -225,10 +231,10 @@ def run_training(
     plan_name: str | None = None,
 ) -> dict:
     """The whole pipeline; returns the report (also written to ``out``). ``plan_name``
-    picks one of :data:`PLANS` (else ``quick`` or ``full``); ``plan`` overrides both."""
+    picks one of :data:`PLANS` (else ``quick`` or :data:`DEFAULT_PLAN`); ``plan`` overrides both."""
     t_start = time.perf_counter()
     torch.set_num_threads(1)
-    plan_name = plan_name or ("quick" if quick else "full")
+    plan_name = plan_name or ("quick" if quick else DEFAULT_PLAN)
     plan = plan or PLANS[plan_name]
     fcfg = feature_config or FeatureConfig()
     out = Path(out)

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rsc_description.hand import JOINT_NAMES
+from rsc_description.hand import JOINT_NAMES, PAD_NAMES
+from rsc_sensing.pad_load import PadLoad
 from rsc_sensing.pze_features import CONTINUITY_BRIDGED, FeatureConfig, extract_all
 from rsc_slip_detector.baseline import BaselineSlipDetector
 from rsc_slip_detector.detector import STATUS_DEGRADED, STATUS_INPUT_RESET, STATUS_OK, SlipDecision
@@ -109,8 +110,13 @@ def test_a_bridged_frame_keeps_the_model_state_and_is_reported_degraded(kind):
     marked = [dataclasses.replace(f, continuity=CONTINUITY_BRIDGED, status_message=msg) if 60 <= k < 64 else f
               for k, f in enumerate(frames)]
     plain, bridged = make(), make()
-    a = [plain.step(f, eff) for f in frames]
-    b = [bridged.step(f, eff) for f in marked]
+    # Every pad touching at 3 N (a model that reads pad loads is degraded without them).
+    touching = np.ones(len(PAD_NAMES), bool)
+    def load(f):
+        return PadLoad(f.stamp, np.full(len(PAD_NAMES), 3.0, np.float32), np.zeros(len(PAD_NAMES), np.float32),
+                       touching, touching)
+    a = [plain.step(f, eff, None, load(f)) for f in frames]
+    b = [bridged.step(f, eff, None, load(f)) for f in marked]
     # No reset, no warm-up: the same probabilities and flags as the unmarked stream.
     for x, y in zip(a, b, strict=True):
         assert np.array_equal(x.probability, y.probability) and x.slip == y.slip

@@ -30,6 +30,7 @@ from rsc_slip_detector.gru import (
 def test_shipped_model_is_small_complete_and_loads():
     path = default_model_path()
     assert path.is_file(), path
+    assert path.name == "slip_gru.pt"
     assert path.stat().st_size < MAX_MODEL_BYTES
     det = GruSlipDetector.load(path, expect_config=FeatureConfig(), expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
     meta = det.metadata
@@ -40,14 +41,21 @@ def test_shipped_model_is_small_complete_and_loads():
     assert 0 <= dec.off_threshold <= dec.on_threshold <= 1 and params.z_threshold > 0
 
 
-@pytest.mark.parametrize("name", ["slip_gru_general.pt", "slip_gru_per_pad.pt", "slip_gru_load_norm.pt",
-                                  "slip_gru_floor.pt", "slip_gru_all_pads.pt"])
+def test_former_default_model_still_loads_without_pad_loads():
+    """slip_gru_v1.pt (format v1, the default until 24 Dec): PzE and efforts only, opt-in."""
+    det = GruSlipDetector.load(default_model_path().parent / "slip_gru_v1.pt", expect_config=FeatureConfig(),
+                               expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
+    assert not det.uses_load and det.net.noise_floor_rise is None
+
+
+@pytest.mark.parametrize("name", ["slip_gru.pt", "slip_gru_general.pt", "slip_gru_per_pad.pt", "slip_gru_load_norm.pt",
+                                  "slip_gru_floor.pt"])
 def test_shipped_pad_load_models_read_pad_loads_and_are_gated(tmp_path, name):
     """slip_gru_general.pt (format v2: pad loads, whole hand), slip_gru_per_pad.pt (v3: one
     GRU per pad), slip_gru_load_norm.pt (v4: v2 + load-normalized energies) and
-    slip_gru_floor.pt (v5: v4 + the energies over their noise floor) and slip_gru_all_pads.pt
-    (v5, trained on every pad of the hand): without a PzR frame they say so, with one they
-    gate the pads that touch nothing."""
+    slip_gru_floor.pt (v5: v4 + the energies over their noise floor) and the default
+    slip_gru.pt (v5, trained on every pad of the hand): without a PzR frame they say so, with
+    one they gate the pads that touch nothing."""
     import numpy as np
 
     from rsc_sensing.pad_load import PadLoad
@@ -58,12 +66,11 @@ def test_shipped_pad_load_models_read_pad_loads_and_are_gated(tmp_path, name):
     det = GruSlipDetector.load(path, expect_config=FeatureConfig(), expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
     assert det.uses_load and det.metadata["pad_load"]["features"] == ["log_force", "rate", "recent_contact"]
     assert (det.per_pad is not None) == (name == "slip_gru_per_pad.pt")
-    v5 = ("slip_gru_floor.pt", "slip_gru_all_pads.pt")
+    v5 = ("slip_gru_floor.pt", "slip_gru.pt")
     assert (det.net.load_norm_floor is not None) == (name in ("slip_gru_load_norm.pt", *v5))
     assert (det.net.noise_floor_rise is not None) == (name in v5)
-    # The model trained on every pad says so in its provenance; the others were not.
-    assert det.metadata["training"].get("held_out_families_trained", False) == (name == "slip_gru_all_pads.pt")
-    assert not GruSlipDetector.load(default_model_path()).uses_load
+    # The default, trained on every pad, says so in its provenance; the others were not.
+    assert det.metadata["training"].get("held_out_families_trained", False) == (name == "slip_gru.pt")
     assert {"trials", "train_config", "git_commit"} <= set(det.metadata["training"])
     rng = np.random.default_rng(0)
     touching = np.zeros(12, bool)

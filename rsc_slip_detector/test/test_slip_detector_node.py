@@ -18,6 +18,7 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_msgs.msg import PzeFeatures, SlipState
 from rsc_sensing.pze_features import CONTINUITY_GAP, FeatureConfig
 from rsc_slip_detector.evaluation import make_detector
+from rsc_slip_detector.gru import default_model_path
 from rsc_slip_detector.replay import read_bag
 from rsc_slip_detector.trials import Trial, frame_dataset
 
@@ -84,7 +85,11 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
     gap_at = 300
     frames[gap_at] = dataclasses.replace(frames[gap_at], continuity=CONTINUITY_GAP, status_message="gap of 5 samples")
     efforts = fs.effort
-    det = make_detector(kind)
+    # This test publishes no PzR frames: the GRU is the shipped model that reads no pad
+    # loads (the default reads them, and would be degraded throughout; it is tested through
+    # the nodes with the bags' PzR in test_slip_detector_replay).
+    model = default_model_path().parent / "slip_gru_v1.pt"
+    det = make_detector(kind, model_path=model)
     expected = [det.step(f, efforts[k], f.stamp) for k, f in enumerate(frames)]
 
     got: list[SlipState] = []
@@ -96,7 +101,8 @@ def test_slip_detector_node_matches_the_core_and_survives_bad_input(kind, order,
     # frame and the joint state after it; the budget path is tested on the core
     # (test_slip_detector_pairing), here every pairing must be final.
     proc = start_node("rsc_slip_detector", "slip_detector",
-                      [*RELIABLE_ARGS, "-p", f"detector:={kind}", "-p", "effort_wait:=1.0"], log_path=log)
+                      [*RELIABLE_ARGS, "-p", f"detector:={kind}", "-p", "effort_wait:=1.0", "-p", f"model_path:={model}"],
+                      log_path=log)
     spin = lambda: ex.spin_once(timeout_sec=0.02)  # noqa: E731
     try:
         assert wait_for(lambda: fpub.get_subscription_count() > 0 and jpub.get_subscription_count() > 0
