@@ -35,3 +35,17 @@ def test_experiment_reports_a_refused_configuration_in_one_line(monkeypatch, cap
     monkeypatch.setattr(experiment_cli, "run_online", broken)
     with pytest.raises(GraphError):  # not a configuration error: it stays a failure with its details
         experiment_cli.experiment(["tri_asym_10N", "--trials", "1"])
+
+
+def test_controlled_trials_run_the_model_they_are_given(tmp_path):
+    """``--model`` reaches the controlled trials' detector: a missing file is refused before
+    any trial runs, and the figures name the model that made them."""
+    from rsc_experiments.experiment import controlled_trials
+    from rsc_slip_detector.gru import ModelError, default_model_path
+
+    with pytest.raises(ModelError, match="missing.pt"):
+        controlled_trials([0], model_path=tmp_path / "missing.pt", progress=False)
+    v1 = default_model_path().parent / "slip_gru_v1.pt"
+    out = controlled_trials([0], model_path=v1, progress=False)
+    assert out["model"] == str(v1) and out["recall"] == 1.0
+    assert controlled_trials([0], detector="baseline", progress=False).get("model") is None
