@@ -41,6 +41,7 @@ def test_controlled_trials_run_the_model_they_are_given(tmp_path):
     """``--model`` reaches the controlled trials' detector: a missing file is refused before
     any trial runs, and the figures name the model that made them."""
     from rsc_experiments.experiment import controlled_trials
+
     from rsc_slip_detector.gru import ModelError, default_model_path
 
     with pytest.raises(ModelError, match="missing.pt"):
