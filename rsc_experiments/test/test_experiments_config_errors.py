@@ -44,7 +44,7 @@ def test_controlled_trials_run_the_model_they_are_given(tmp_path):
 
     from rsc_slip_detector.gru import ModelError, default_model_path
 
-    with pytest.raises(ModelError, match="missing.pt"):
+    with pytest.raises(ModelError, match=r"missing\.pt"):
         controlled_trials([0], model_path=tmp_path / "missing.pt", progress=False)
     v1 = default_model_path().parent / "slip_gru_v1.pt"
     out = controlled_trials([0], model_path=v1, progress=False)
