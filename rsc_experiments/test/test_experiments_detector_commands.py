@@ -78,3 +78,20 @@ def test_bench_command_prints_per_hop_statistics(tmp_path):
     rep = json.loads(out.read_text())
     assert {"median", "p99"} <= set(rep["per_hop_ms"]) and rep["channels"] == 12
     assert rep["per_hop_ms"]["median"] > 0 and rep["cpu_share_at_full_rate"] > 0
+
+
+def test_the_default_plan_is_the_shipped_default_models_recipe():
+    """A full ``train-detector`` run without --plan reproduces the default model's recipe:
+    the plan, trial counts and training settings its provenance records."""
+    from dataclasses import asdict
+
+    from rsc_experiments.training_run import DEFAULT_PLAN, PLANS
+
+    from rsc_slip_detector.gru import GruSlipDetector, default_model_path
+
+    meta = GruSlipDetector.load(default_model_path()).metadata["training"]
+    plan = PLANS[DEFAULT_PLAN]
+    assert meta["plan"] == DEFAULT_PLAN
+    assert meta["train_config"] == asdict(plan.train)
+    assert meta["trials"]["train"] == plan.n_train + plan.n_train_shipped + plan.n_train_family
+    assert meta["trials"]["val"] == plan.n_val + plan.n_val_shipped + plan.n_val_family
