@@ -364,7 +364,9 @@ def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = 
     from rsc_slip_detector.gru import default_model_path
     from rsc_slip_detector.trials import frame_dataset
 
-    det = make_detector(detector, model_path=model_path)
+    # Resolved once: the file the figures name is the file that was loaded.
+    model = (model_path or default_model_path()) if detector == "gru" else None
+    det = make_detector(detector, model_path=model)
     rows = []
     for seed in tqdm(seeds, desc="controlled_trials", unit="trial", disable=not progress):
         rec = run_trial("controlled_trials", seed=seed)
@@ -390,8 +392,8 @@ def controlled_trials(seeds: list[int], detector: str = "gru", progress: bool = 
         rows.append({"seed": seed, "variables": dict(rec.variables), **m})
     out: dict[str, Any] = {"experiment": "controlled_trials", "detector": detector, "seeds": seeds,
                            "mode": "simulator core, predefined trajectories, offline detection"}
-    if detector == "gru":
-        out["model"] = str(model_path or default_model_path())
+    if model is not None:
+        out["model"] = str(model)
     for k in ("onset_delay_ms", "offset_delay_ms", "reaction_to_stop_ms", "displacement_during_reaction_mm",
               "travel_mm", "false_alarms"):
         out[k] = summarize([r[k] for r in rows])
