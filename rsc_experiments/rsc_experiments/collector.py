@@ -85,8 +85,9 @@ class GraphCollector:
         self.pad_index = {p: i for i, p in enumerate(PAD_NAMES)}
         lo, hi = default_hand().torque_limits()
         self.limits = {n: (lo[i], hi[i]) for i, n in enumerate(JOINT_NAMES)}
+        self.probe = probe
+        # Ground truth comes last (observe_bench): the bridge's first step waits for its reader.
         self.subs = [
-            probe.create_subscription(BenchState, "bench/state", self.on_bench, DEEP_RELIABLE),
             probe.create_subscription(SlipState, slip_topic, self.on_slip, DEEP_RELIABLE),
             probe.create_subscription(ControllerStatus, "controller/status", self.on_status, DEEP_RELIABLE),
             probe.create_subscription(TorqueCommand, "hand/torque_command", self.on_cmd, DEEP_RELIABLE),
@@ -97,6 +98,18 @@ class GraphCollector:
                 probe.create_subscription(PzeChunk, "tactile/pze/raw", self.on_chunk, SENSOR),
                 probe.create_subscription(PzeFeatures, "tactile/pze/features", self.on_features, SENSOR),
             ]
+
+    def observing(self) -> bool:
+        """Whether each of the probe's readers is matched to every publisher the graph has on
+        its topic. A message published before its reader is matched is lost to the probe
+        (reliable, volatile): beside a CPU hog the slip states of the first 0.3 s were."""
+        return all(s.get_publisher_count() >= self.probe.count_publishers(s.topic_name) for s in self.subs)
+
+    def observe_bench(self) -> None:
+        """Subscribe to the ground truth. With ``wait_for_observer`` the bridge's first step
+        waits for this reader, so call it once :meth:`observing` holds: the whole trial, from
+        t = 0, reaches every reader of the probe."""
+        self.subs.append(self.probe.create_subscription(BenchState, "bench/state", self.on_bench, DEEP_RELIABLE))
 
     def drained(self) -> bool:
         """Whether every slip state due for the simulated time so far has arrived (the next

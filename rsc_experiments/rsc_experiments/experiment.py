@@ -27,7 +27,7 @@ import numpy as np
 
 from rsc_bringup.graph import PZE_INPUTS, GraphSpec, NodeSpec, as_fused, as_streamed, load_graph
 from rsc_bringup.launch_description import recorder_node
-from rsc_bringup.runner import GraphRunner
+from rsc_bringup.runner import GraphError, GraphRunner
 from rsc_experiments.collector import GraphCollector
 from rsc_experiments.metrics import TrialTrace, set_trial_context, summarize, trial_metrics
 
@@ -161,13 +161,19 @@ def run_trial_graph(scenario: str, seed: int, config: str, work_dir: Path, recor
     runner = GraphRunner(g, work_dir, isolate=True)
     killed: tuple[str, ...] = ()
     try:
-        # The collector subscribes before any node starts: no ground truth is missed.
+        # The collector subscribes before any node starts; the simulator's first step waits
+        # for its ground-truth reader (wait_for_observer), opened once its other readers are
+        # matched: no message of the trial is missed.
         col = runner.start(before_launch=GraphCollector)
         runner.wait_connected(120.0)
         if record is not None:
             from rsc_bag.recorder_node import GRAPH_TOPICS
 
             runner.wait_subscribed("recorder", [t for t, _, _ in GRAPH_TOPICS])
+        why = runner.run(until=col.observing, timeout=60.0)
+        if why != "condition met":
+            raise GraphError(f"the experiment's probe is not matched to the graph's publishers ({why})")
+        col.observe_bench()
         if kill is not None:
             runner.run(until=lambda: bool(col.c.bench_t) and col.c.bench_t[-1] >= kill[1], timeout=timeout)
             runner.kill(kill[0])
