@@ -29,7 +29,10 @@ def train_detector(argv: list[str]) -> int:
                     f"(default: quick with --quick, else {DEFAULT_PLAN}, the shipped default model's recipe)")
     ap.add_argument("--out", help="output folder (default: the package's models/ for a full run, "
                     "build/train-detector-quick for --quick)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="draws the trials (and seeds the training, "
+                    "unless --train-seed is given)")
+    ap.add_argument("--train-seed", type=int, help="seeds the weights' initialization and the batch order "
+                    "alone: the same trials (--cache) train a model of another seed (default: --seed)")
     ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
                     help="trials: drawn by the generator (simulated), the shipped scenarios, or synthetic signals")
     ap.add_argument("--workers", type=int, default=2, help="processes generating trials")
@@ -40,7 +43,8 @@ def train_detector(argv: list[str]) -> int:
     )
     t0 = time.perf_counter()
     rep = run_training(out, quick=args.quick, seed=args.seed, source=args.source, workers=args.workers,
-                       cache=Path(args.cache) if args.cache else None, plan_name=args.plan)
+                       cache=Path(args.cache) if args.cache else None, plan_name=args.plan,
+                       train_seed=args.train_seed)
     summary = {
         "out": str(out),
         "wall_s": time.perf_counter() - t0,

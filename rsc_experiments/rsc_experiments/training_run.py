@@ -229,9 +229,14 @@ def run_training(
     plan: RunPlan | None = None,
     cache: Path | None = None,
     plan_name: str | None = None,
+    train_seed: int | None = None,
 ) -> dict:
     """The whole pipeline; returns the report (also written to ``out``). ``plan_name``
-    picks one of :data:`PLANS` (else ``quick`` or :data:`DEFAULT_PLAN`); ``plan`` overrides both."""
+    picks one of :data:`PLANS` (else ``quick`` or :data:`DEFAULT_PLAN`); ``plan`` overrides both.
+
+    ``seed`` draws the trials (and, unless ``train_seed`` is given, seeds the training: the
+    shipped models were trained so); ``train_seed`` seeds the weights' initialization and the
+    batch order alone, so the same trials (from the cache) train a model of another seed."""
     t_start = time.perf_counter()
     torch.set_num_threads(1)
     plan_name = plan_name or ("quick" if quick else DEFAULT_PLAN)
@@ -264,7 +269,7 @@ def run_training(
     timings["data_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    tcfg = TrainConfig(**{**asdict(plan.train), "seed": seed})
+    tcfg = TrainConfig(**{**asdict(plan.train), "seed": seed if train_seed is None else train_seed})
     net, history = train_gru(train_sets, val_sets, fcfg, len(JOINT_NAMES), tcfg, progress=progress)
     timings["train_s"] = time.perf_counter() - t
 

@@ -39,6 +39,24 @@ def test_training_is_seeded_reproducible_and_writes_model_report_and_plots(tmp_p
     assert det.metadata["per_pad"]["own_joint"], "training makes per-pad models (version 3) by default"
 
 
+def test_a_training_seed_apart_from_the_trial_seed_trains_other_weights_on_the_same_trials(tmp_path):
+    """``train_seed`` (``--train-seed``) seeds the training alone: the trials stay those of
+    ``seed`` (a seed-variance study reuses the cache), the weights differ, and giving the
+    trial seed as training seed is the run without it (the shipped models were trained so)."""
+    same = run_training(tmp_path / "same", seed=3, train_seed=3, source="synthetic", workers=1, progress=False,
+                        plan=TINY)
+    other = run_training(tmp_path / "other", seed=3, train_seed=4, source="synthetic", workers=1, progress=False,
+                         plan=TINY)
+    default = run_training(tmp_path / "default", seed=3, source="synthetic", workers=1, progress=False, plan=TINY)
+    load = {k: torch.load(tmp_path / k / "slip_gru.pt", weights_only=True)["state_dict"]
+            for k in ("same", "other", "default")}
+    assert all(torch.equal(load["same"][k], load["default"][k]) for k in load["default"])
+    assert not all(torch.equal(load["other"][k], load["default"][k]) for k in load["default"])
+    assert other["provenance"]["train_config"]["seed"] == 4 and other["provenance"]["seed"] == 3
+    assert default["provenance"]["train_config"]["seed"] == 3
+    assert other["provenance"]["trials"] == default["provenance"]["trials"] == same["provenance"]["trials"]
+
+
 def test_the_baseline_tuning_is_reused_only_for_the_same_validation_trials(tmp_path, monkeypatch):
     """train-detector re-tuned the classical baseline at every run (~6 min that no model
     change affects). With a cache it is stored under a key of the validation trials, the
