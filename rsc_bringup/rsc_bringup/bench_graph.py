@@ -65,7 +65,11 @@ PzR frames, ``commands`` = slip states; ``grasp_models`` received only),
 ``commands_total``, ``commands_fallback``, ``cpu_s`` (per node process, or
 ``composed``, and ``player``: utime + stime from /proc/<pid>/stat over the play),
 ``cpu_percent`` (the same per play wall second), ``play_wall_s``, ``priming_attempts``, ``priming_s``,
-``ok`` (no drop and p99 <= 10 ms), ``exit_codes``, ``loadavg_1min``; or ``error``. ``capacity_factor``: the largest rate
+``ok`` (no drop and p99 <= 10 ms), ``exit_codes``, ``loadavg_1min``; or ``error``. Each (mode, rate) runs
+``--repeats`` times (default 3, interleaved with the rates; top-level ``repeats``): its entry is the
+worst run's (an error, else one not ok, else the highest p99), ``ok`` only if every run was, with
+``repeats``, ``repeats_ok``, ``repeat_p99_ms`` and ``repeat_dropped`` (per run, in run order), so one
+lucky run cannot make a rate held. ``capacity_factor``: the largest rate
 that is ok with every lower rate tested ok too (0 if x1 fails). An alone run has
 ``topics`` with its one output (expected: one per driving message), ``latency_ms`` from
 the driving message, and ``outputs_other`` (outputs with no driving message's stamp: the
@@ -83,6 +87,7 @@ import array
 import bisect
 import gc
 import json
+import math
 import os
 import signal
 import struct
@@ -764,6 +769,38 @@ def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, in
 
 
 # -- command line -------------------------------------------------------------------------
+def judge(run: dict[str, Any]) -> dict[str, Any]:
+    """``run`` with ``ok``: nothing dropped and p99 <= :data:`P99_TARGET_MS` (not for an error)."""
+    if "error" not in run:
+        drops = sum(v["dropped"] for v in run["topics"].values() if v["dropped"] is not None)
+        p99 = run["latency_ms"]["p99"]
+        run["ok"] = bool(drops == 0 and p99 is not None and np.isfinite(p99) and p99 <= P99_TARGET_MS)
+    return run
+
+
+def _badness(run: dict[str, Any]) -> tuple[int, float]:
+    if "error" in run:
+        return (2, math.inf)
+    p99 = run["latency_ms"]["p99"]
+    return (0 if run["ok"] else 1, p99 if p99 is not None and np.isfinite(p99) else math.inf)
+
+
+def merge_repeats(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The repeats of one (mode, rate) as one run: the worst of them (an error, else a run
+    that is not ok, else the highest p99) with ``ok`` only if every repeat was ok, and
+    ``repeats`` (how many), ``repeats_ok`` (how many were ok), ``repeat_p99_ms`` and
+    ``repeat_dropped`` (per repeat, in run order; None for an error). One lucky run cannot
+    make a rate held."""
+    worst = dict(max(runs, key=_badness))
+    worst["ok"] = all(r.get("ok", False) for r in runs)
+    worst["repeats"] = len(runs)
+    worst["repeats_ok"] = sum(1 for r in runs if r.get("ok", False))
+    worst["repeat_p99_ms"] = [r["latency_ms"]["p99"] if "latency_ms" in r else None for r in runs]
+    worst["repeat_dropped"] = [sum(v["dropped"] for v in r["topics"].values() if v["dropped"] is not None)
+                               if "topics" in r else None for r in runs]
+    return worst
+
+
 def _capacity(runs: dict[str, dict[str, Any]]) -> float:
     best = 0.0
     for key in sorted(runs, key=float):
@@ -788,7 +825,8 @@ def _table(report: dict[str, Any]) -> str:
             drops = "/".join(str(t[k]["dropped"] if t[k]["dropped"] is not None else "-") for k in keys)
             cpu = sum(v for n, v in r["cpu_percent"].items() if n != "player")
             lines.append(f"{mode:<{W}} {key:>5} {r['achieved_rate']:>6.2f} {lat['p50']:>7.2f} {lat['p95']:>7.2f} "
-                         f"{lat['p99']:>7.2f} {lat['max']:>7.1f}  {drops:<18} {cpu:>6.0f}  {'yes' if r['ok'] else 'no'}")
+                         f"{lat['p99']:>7.2f} {lat['max']:>7.1f}  {drops:<18} {cpu:>6.0f}  {'yes' if r['ok'] else 'no'}"
+                         + (f" ({r['repeats_ok']} of {r['repeats']} runs ok)" if r.get("repeats", 1) > 1 else ""))
         lines.append(f"{mode:<{W}} capacity factor {report['capacity_factor'][mode]:g} "
                      f"(target >= 3, x1 p99 <= {P99_TARGET_MS:g} ms, nothing dropped)")
     return "\n".join(lines)
@@ -826,6 +864,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--json", type=Path, help="write the report here")
     ap.add_argument("--log-dir", type=Path, help="node logs (default: a temporary folder)")
     ap.add_argument("--connect-timeout", type=float, default=120.0, help="[s] for the graph to be ready")
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="runs of each (mode, rate), interleaved; a rate is held only if every run holds it, and "
+                         "the figures are the worst run's (default 3)")
     a = ap.parse_args(argv)
     try:
         rates = [float(r) for r in a.rates.split(",") if r.strip()]
@@ -837,6 +878,8 @@ def main(argv: list[str]) -> int:
         ap.error(f"--modes: {exc}")
     if not rates or any(r <= 0 for r in rates):
         ap.error("--rates must be positive")
+    if a.repeats < 1:
+        ap.error("--repeats must be >= 1")
     if a.duration is not None and a.duration <= 0:
         ap.error("--duration must be > 0")
     bag = Path(a.bag)
@@ -864,29 +907,28 @@ def main(argv: list[str]) -> int:
                   "pze_samples": rec.pze_samples, "stamps_shifted_s": rec.shift_s},
         "rates": rates, "modes": modes,
         "machine": {"cpus": os.cpu_count(), "loadavg_before": list(os.getloadavg())},
-        "runs": {}, "capacity_factor": {},
+        "repeats": a.repeats, "runs": {}, "capacity_factor": {},
         "targets": {"p99_ms_at_x1": P99_TARGET_MS, "capacity_factor": 3.0, "dropped": 0},
         "log_dir": str(log_root),
     }
     failed = False
     signal.signal(signal.SIGTERM, _interrupt)
     for mode in modes:
-        runs: dict[str, Any] = {}
-        for rate in rates:
-            key = f"{rate:g}"
-            print(f"[bench graph] {mode} x{key}: {span:.2f} s of bag ...", file=sys.stderr, flush=True)
-            try:
-                r = run_once(mode, rate, recs[mode], graphs[mode], log_root / f"{mode.replace(':', '_')}_x{key}",
-                             a.connect_timeout)
-            except RuntimeError as exc:
-                r, failed = {"rate": rate, "error": str(exc)}, True
-            if "error" not in r:
-                drops = sum(v["dropped"] for v in r["topics"].values() if v["dropped"] is not None)
-                p99 = r["latency_ms"]["p99"]
-                r["ok"] = bool(drops == 0 and np.isfinite(p99) and p99 <= P99_TARGET_MS)
-                if any(c != 0 for c in r["exit_codes"].values()):
+        reps: dict[str, list[dict[str, Any]]] = {f"{rate:g}": [] for rate in rates}
+        for i in range(a.repeats):  # repeats interleaved with the rates: a slow spell of the machine hits one of each
+            for rate in rates:
+                key = f"{rate:g}"
+                tag = f" (repeat {i + 1} of {a.repeats})" if a.repeats > 1 else ""
+                print(f"[bench graph] {mode} x{key}{tag}: {span:.2f} s of bag ...", file=sys.stderr, flush=True)
+                log = log_root / (f"{mode.replace(':', '_')}_x{key}" + (f"_r{i + 1}" if a.repeats > 1 else ""))
+                try:
+                    r = judge(run_once(mode, rate, recs[mode], graphs[mode], log, a.connect_timeout))
+                except RuntimeError as exc:
+                    r, failed = {"rate": rate, "error": str(exc)}, True
+                if any(c != 0 for c in r.get("exit_codes", {}).values()):
                     failed = True
-            runs[key] = r
+                reps[key].append(r)
+        runs = {key: merge_repeats(rs) for key, rs in reps.items()}
         x1 = runs.get("1", {}).get("latency_ms", {}).get("p99")
         for r in runs.values():
             if "latency_ms" in r:

@@ -25,12 +25,15 @@ from rsc_bringup.bench_graph import (
     PRIME_ROOM_NS,
     RAW,
     SLIP,
+    _capacity,
     alone_graph_spec,
     alone_layouts,
     bench_graph_spec,
     cdr_stamp_ns,
     expected_features,
+    judge,
     load_recording,
+    merge_repeats,
     parse_modes,
 )
 from rsc_bringup.graph import LOCKSTEP_ONLY
@@ -97,7 +100,7 @@ def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path)
     env = os.environ.copy()
     cmd = [sys.executable, "-m", "rsc_bringup.cli", "bench", "graph", "--bag", str(BAG), "--rates", "1",
            "--modes", "processes", "--start", "0.3", "--duration", "0.3", "--json", str(out),
-           "--log-dir", str(tmp_path / "logs")]
+           "--log-dir", str(tmp_path / "logs"), "--repeats", "2"]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     printed = json.loads(proc.stdout)
@@ -127,6 +130,28 @@ def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path)
     assert run["p99_ratio_to_x1"] == 1.0 or (run["latency_ms"]["n"] == 0 and run["p99_ratio_to_x1"] is None)
     assert report["capacity_factor"]["processes"] in (0.0, 1.0)
     assert "capacity factor" in proc.stderr
+    # Two runs of x1, each with its own logs; the entry is the worse one, ok only if both were.
+    assert report["repeats"] == 2 and run["repeats"] == 2 and len(run["repeat_p99_ms"]) == 2
+    assert run["ok"] == (run["repeats_ok"] == 2)
+    assert run["latency_ms"]["p99"] == max(p for p in run["repeat_p99_ms"] if p is not None)
+    assert {d.name for d in (tmp_path / "logs").iterdir()} == {"processes_x1_r1", "processes_x1_r2"}
+
+
+def test_repeats_merge_into_the_worst_run_and_hold_a_rate_only_if_every_run_held_it() -> None:
+    def run(p99: float, dropped: int = 0) -> dict:
+        return judge({"rate": 1.0, "latency_ms": {"p99": p99}, "topics": {"commands": {"dropped": dropped}}})
+
+    lucky = merge_repeats([run(4.0), run(180.0, dropped=200), run(5.0)])
+    assert not lucky["ok"] and lucky["repeats_ok"] == 2 and lucky["repeats"] == 3
+    assert lucky["latency_ms"]["p99"] == 180.0 and lucky["repeat_dropped"] == [0, 200, 0]
+    # A run that is not ok is worse than a higher p99 that is (a drop at a low p99).
+    dropped = merge_repeats([run(9.5), run(3.0, dropped=1)])
+    assert dropped["latency_ms"]["p99"] == 3.0 and not dropped["ok"]
+    held = merge_repeats([run(4.0), run(9.0)])
+    assert held["ok"] and held["repeats_ok"] == 2 and held["latency_ms"]["p99"] == 9.0
+    broken = merge_repeats([run(4.0), {"rate": 1.0, "error": "graph failed"}])
+    assert "error" in broken and not broken["ok"] and broken["repeat_p99_ms"] == [4.0, None]
+    assert _capacity({"0.5": held, "1": lucky}) == 0.5
 
 
 def test_alone_modes_parse_and_each_graph_holds_its_one_node_with_its_inputs() -> None:
