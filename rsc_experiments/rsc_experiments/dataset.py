@@ -22,6 +22,9 @@ from tqdm import tqdm
 from rsc_slip_detector.trials import Trial, synthetic_trial
 
 SPLIT_OFFSET = {"train": 0, "val": 1_000_000, "test": 2_000_000, "ood": 3_000_000, "family": 4_000_000}
+#: The splits a model is scored on (never trained or tuned on): the ``--split`` choices of
+#: ``rsc eval detector`` and ``rsc experiment generated``.
+HELD_OUT_SPLITS: tuple[str, ...] = tuple(s for s in SPLIT_OFFSET if s not in ("train", "val"))
 
 #: Simulator scenarios used for training and evaluation (DESIGN.md / rsc_sim_bridge).
 SIM_SCENARIOS: tuple[str, ...] = (

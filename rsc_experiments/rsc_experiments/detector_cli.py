@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from rsc_common.errors import exits_on_config_error, report
+from rsc_experiments.dataset import HELD_OUT_SPLITS
 from rsc_slip_detector.cli import write_json
 
 
@@ -68,8 +69,9 @@ def eval_detector(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=0, help="base seed (test split: seed + 2000000 + k, ood: + 3000000)")
     ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
                     help="generated trials (default), the shipped scenarios, or synthetic signals")
-    ap.add_argument("--split", choices=("test", "ood"), default="test",
-                    help="gen: the training distribution on new seeds, or the held-out families and ranges")
+    ap.add_argument("--split", choices=HELD_OUT_SPLITS, default="test",
+                    help="gen: the training distribution on new seeds, the held-out families and ranges, or the "
+                         "held-out families with training-range factors")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache", help="folder caching the generated trial features (train-detector's --cache: the "
                                     "same held-out trials are reused)")
@@ -81,8 +83,8 @@ def eval_detector(argv: list[str]) -> int:
         det = make_detector(args.detector, args.model, args.baseline)
     except ValueError as exc:  # a missing or malformed model / baseline file (ModelError)
         return report("rsc eval detector", exc)
-    if args.split == "ood" and args.source != "gen":
-        return report("rsc eval detector", ValueError("--split ood needs --source gen"))
+    if args.split != "test" and args.source != "gen":
+        return report("rsc eval detector", ValueError(f"--split {args.split} needs --source gen"))
     sets = build_sets(args.source, args.split, args.trials, args.seed, det.feature_config, args.workers, True,
                       Path(args.cache) if args.cache else None)
     rep, _ = evaluate(det, sets, progress=True, with_operating_points=True)

@@ -16,6 +16,7 @@ from rsc_bringup.cli import needs_simulator
 from rsc_bringup.graph_cli import refusal_in
 from rsc_common.errors import exits_on_config_error
 from rsc_experiments import report
+from rsc_experiments.dataset import HELD_OUT_SPLITS
 from rsc_experiments.experiment import (
     CONFIGS,
     ONLINE_SCENARIOS,
@@ -70,7 +71,7 @@ def experiment(argv: list[str]) -> int:
     ap.add_argument("name", choices=["controlled_trials", "faults", "generated", *ONLINE_SCENARIOS],
                     help="faults: kill -9 each node of the closed loop at --kill-at (sim time) on tri_asym_10N; "
                          "generated: the integrated loop on draws of the detector's trial generator (--split)")
-    ap.add_argument("--split", choices=["test", "ood", "family"], default="ood",
+    ap.add_argument("--split", choices=HELD_OUT_SPLITS, default="ood",
                     help="generated: the training distribution on new seeds, held-out families and ranges, or the "
                          "held-out families with training-range factors")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here (default: stdout)")

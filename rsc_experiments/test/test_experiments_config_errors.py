@@ -50,3 +50,20 @@ def test_controlled_trials_run_the_model_they_are_given(tmp_path):
     out = controlled_trials([0], model_path=v1, progress=False)
     assert out["model"] == str(v1) and out["recall"] == 1.0
     assert controlled_trials([0], detector="baseline", progress=False).get("model") is None
+
+
+def test_the_held_out_split_choices_are_the_generators_splits_that_train_nothing(capsys):
+    """``--split`` of ``eval detector`` and ``experiment generated`` was listed by hand in
+    each command; both now take the generator's splits less train and val, and a split of
+    generated trials is refused with the other sources, naming the split."""
+    from rsc_experiments.dataset import HELD_OUT_SPLITS, SPLIT_OFFSET
+    from rsc_experiments.detector_cli import eval_detector
+    from rsc_experiments.generator import SPLITS
+
+    assert set(SPLIT_OFFSET) == set(SPLITS)
+    assert HELD_OUT_SPLITS == tuple(s for s in SPLITS if s not in ("train", "val")) == ("test", "ood", "family")
+    for split in ("ood", "family"):
+        assert eval_detector(["--split", split, "--source", "sim"]) == 2
+        assert f"--split {split} needs --source gen" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        eval_detector(["--split", "train"])
