@@ -54,7 +54,8 @@ whole seconds (``slice.stamps_shifted_s``); nothing else in the recorded bytes c
 
 Report (JSON, and a table on stderr). Top level: ``bag``, ``slice`` (``start_s``,
 ``duration_s``, ``messages`` per input topic, ``pze_samples``, ``stamps_shifted_s``), ``rates``, ``modes``,
-``machine`` (``cpus``, ``loadavg_before``, ``loadavg_after``), ``runs[mode][rate]``,
+``machine`` (``cpus``, ``loadavg_before``, ``loadavg_after``, ``speed_ms_before``, ``speed_ms_after``: a
+fixed single-thread workload's time, :func:`machine_speed_ms`), ``runs[mode][rate]``,
 ``capacity_factor[mode]``, ``targets``. Each run: ``rate``, ``achieved_rate`` (bag
 seconds per wall second over the play), ``max_lateness_ms`` (the player behind its
 schedule), ``latency_ms`` (``p50``, ``p95``, ``p99``, ``max``, ``n``: sensor stamp ->
@@ -164,6 +165,30 @@ class Recording:
     counts: dict[str, int] = field(default_factory=dict)
     first_stamp_ns: int = 0  # the earliest header stamp of the slice (after the shift)
     shift_s: int = 0  # whole seconds added to every header stamp (room for the priming)
+
+
+#: Iterations of :func:`machine_speed_ms`'s workload (~30-60 ms on the development VM).
+SPEED_ITERATIONS = 2000
+
+
+def machine_speed_ms(repeats: int = 3) -> float:
+    """Wall time [ms] of a fixed single-thread workload shaped like the nodes' per-message
+    work (small numpy reductions, struct decoding, dict and float arithmetic in Python), the
+    best of ``repeats``. A virtual machine's host can slow it down by 2x for an hour without
+    any load inside it (the load average does not show it); the reports carry it before and
+    after the runs, so runs of different moments are compared at the machine's speed."""
+    payload = struct.pack("<12d", *range(12))
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        acc: dict[str, float] = {}
+        for i in range(SPEED_ITERATIONS):
+            arr = np.frombuffer(payload, dtype="<f8")
+            lo, hi = float(arr.min()), float(arr.max())
+            vals = struct.unpack_from("<6d", payload, 8 * (i % 6))
+            acc[f"k{i % 8}"] = acc.get(f"k{i % 8}", 0.0) + (hi - lo) * 0.5 + sum(vals) / (1.0 + i)
+        best = min(best, time.perf_counter() - t0)
+    return round(best * 1e3, 2)
 
 
 def cdr_stamp_ns(data: bytes) -> int:
@@ -906,7 +931,8 @@ def main(argv: list[str]) -> int:
         "slice": {"start_s": a.start, "duration_s": span, "messages": {t.lstrip("/"): rec.counts[t] for t in INPUTS},
                   "pze_samples": rec.pze_samples, "stamps_shifted_s": rec.shift_s},
         "rates": rates, "modes": modes,
-        "machine": {"cpus": os.cpu_count(), "loadavg_before": list(os.getloadavg())},
+        "machine": {"cpus": os.cpu_count(), "loadavg_before": list(os.getloadavg()),
+                    "speed_ms_before": machine_speed_ms()},
         "repeats": a.repeats, "runs": {}, "capacity_factor": {},
         "targets": {"p99_ms_at_x1": P99_TARGET_MS, "capacity_factor": 3.0, "dropped": 0},
         "log_dir": str(log_root),
@@ -940,6 +966,7 @@ def main(argv: list[str]) -> int:
     if layouts:
         report["alone_layouts"] = layouts
     report["machine"]["loadavg_after"] = list(os.getloadavg())
+    report["machine"]["speed_ms_after"] = machine_speed_ms()
     text = json.dumps(_clean(report), indent=2, allow_nan=False)
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)

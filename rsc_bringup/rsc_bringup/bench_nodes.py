@@ -26,7 +26,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from rsc_bringup.bench_graph import BASE, DEFAULT_BAG, JOINTS, PZR, RAW, load_recording
+from rsc_bringup.bench_graph import BASE, DEFAULT_BAG, JOINTS, PZR, RAW, load_recording, machine_speed_ms
 
 
 class _Ledger:
@@ -115,6 +115,7 @@ def measure(bag: Path, start: float = 0.0, duration: float | None = None) -> dic
         "nodes": per_node,
         "total_cpu_s_per_bag_s": round(sum(e["cpu_s_per_bag_s"] for e in per_node.values()), 4),
         "loadavg_1min": round(os.getloadavg()[0], 2),
+        "machine_speed_ms": machine_speed_ms(),  # bench_graph.machine_speed_ms: the VM host's speed now
     }
 
 

@@ -109,6 +109,7 @@ def test_bench_graph_command_runs_and_prints_the_documented_keys(tmp_path: Path)
     for key in ("bag", "slice", "rates", "modes", "machine", "runs", "capacity_factor", "targets"):
         assert key in report, key
     assert report["rates"] == [1.0] and report["modes"] == ["processes"]
+    assert report["machine"]["speed_ms_before"] > 0 and report["machine"]["speed_ms_after"] > 0
     assert report["slice"]["messages"]["tactile/pze/raw"] == 300
     run = report["runs"]["processes"]["1"]
     assert "error" not in run, run.get("error")
@@ -211,3 +212,14 @@ def test_alone_mode_times_each_output_from_the_input_that_drove_it(tmp_path: Pat
         # Every output counted was timed from its driving input, after it.
         assert run["latency_ms"]["n"] == t["received"] and run["latency_ms"]["p50"] > 0
         assert all(code == 0 for code in run["exit_codes"].values()), run["exit_codes"]
+
+
+def test_the_machine_speed_figure_is_the_best_of_its_repeats_of_a_fixed_workload(monkeypatch) -> None:
+    """machine_speed_ms times one fixed workload and keeps the fastest repeat: a host that
+    slows the VM makes it larger, an interruption of one repeat does not."""
+    import rsc_bringup.bench_graph as bg
+
+    ticks = iter([0.0, 0.050, 1.0, 1.020, 2.0, 2.090])  # three repeats: 50, 20, 90 ms
+    monkeypatch.setattr(bg.time, "perf_counter", lambda: next(ticks))
+    monkeypatch.setattr(bg, "SPEED_ITERATIONS", 3)
+    assert bg.machine_speed_ms() == 20.0

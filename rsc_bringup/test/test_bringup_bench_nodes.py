@@ -25,3 +25,4 @@ def test_bench_nodes_runs_the_whole_chain_on_a_bag_slice(tmp_path, capsys):
     for entry in nodes.values():
         assert entry["cpu_s_per_bag_s"] > 0
         assert all(v["us_per_message"] > 0 for v in entry["inputs"].values())
+    assert report["machine_speed_ms"] > 0
