@@ -6,6 +6,7 @@ import gc
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -205,9 +206,15 @@ def spin(executor: SingleThreadedExecutor, nodes: list[Node]) -> None:
         try:
             fast.spin()
         finally:
-            nodes[0].get_logger().info(
-                f"spin: {fast.waits} waits, {fast.served} messages served, {fast.timers_called} timer calls, "
-                f"{fast.delegated} executor passes, {fast.builds} wait-set builds")
+            line = (f"spin: {fast.waits} waits, {fast.served} messages served, {fast.timers_called} timer calls, "
+                    f"{fast.delegated} executor passes, {fast.builds} wait-set builds")
+            if nodes[0].context.ok():
+                nodes[0].get_logger().info(line)
+            else:
+                # rclpy's stop-signal handler has shut the context down: /rosout is gone (rcl
+                # would print "Failed to publish log message to rosout" at every stop), the
+                # console is not.
+                print(f"[INFO] [{time.time():.9f}] [{nodes[0].get_name()}]: {line}", file=sys.stderr, flush=True)
     raise KeyboardInterrupt(f"stopped by signal {signal.Signals(_stops[0]).name}")
 
 

@@ -109,3 +109,22 @@ def test_without_a_signal_the_node_is_built_and_spun(monkeypatch):
 
     assert node_runtime.run_node(factory, args=["test_node"]) == 0
     assert ticks == [1]
+
+
+def test_a_node_stopped_by_a_signal_while_spinning_says_its_spin_counters_without_an_rcl_error(capfd):
+    """Every node's log ended with ``Failed to publish log message to rosout: publisher's
+    context is invalid`` at each clean stop: the spin counters were logged after rclpy's
+    stop handler had shut the context down. They now go to the console only, then."""
+    from rclpy.node import Node
+
+    def factory():
+        node = Node("runtime_probe_spinning")
+        node.create_timer(0.01, lambda: os.kill(os.getpid(), signal.SIGINT))  # stopped mid-spin
+        return node
+
+    code = _run_node_keeping_signal_handlers(factory)
+    err = capfd.readouterr().err
+    assert code == 0
+    assert "[runtime_probe_spinning]: spin: " in err and "messages served" in err, err
+    assert "Failed to publish log message to rosout" not in err, err
+    assert "Traceback" not in err, err
