@@ -18,7 +18,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from rsc_bringup.graph import GraphSpec, NodeSpec
-from rsc_common.node_runtime import profiled, spin, start_rclpy, stop_signals_held
+from rsc_common.node_runtime import profiled, release_frozen, spin, start_rclpy, stop_signals_held
 from rsc_common.params import ParameterRefused
 
 
@@ -78,4 +78,7 @@ def run_composed(graph: GraphSpec, work_dir: Path) -> int:
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown()
+        nodes.clear()
+        node = executor = None
+        release_frozen()  # the QP of a destroyed controller, freed before the interpreter exits
     return 0

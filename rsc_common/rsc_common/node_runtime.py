@@ -103,7 +103,19 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             raise
     finally:
         _clean_up(node)
+        node = executor = None
+        release_frozen()
     return 0
+
+
+def release_frozen() -> None:
+    """Give back what :func:`spin`'s ``gc.freeze()`` kept: a destroyed node sits in
+    reference cycles (its callbacks hold it) that a frozen collector never frees, so
+    extension objects it holds (the controller's proxsuite QP) were still alive at
+    interpreter exit, and nanobind printed ~30 lines of "leaked instance / types /
+    functions" into every controller log at every stop."""
+    gc.unfreeze()
+    gc.collect()
 
 
 #: The signals a supervisor stops a node with.
