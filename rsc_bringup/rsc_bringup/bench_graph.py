@@ -794,12 +794,16 @@ def _measured_play(rec: Recording, rate: float, probe: Probe, pids: dict[str, in
 
 
 # -- command line -------------------------------------------------------------------------
+def _dropped(run: dict[str, Any]) -> int:
+    """Messages lost over every topic of a run that counts them."""
+    return sum(v["dropped"] for v in run["topics"].values() if v["dropped"] is not None)
+
+
 def judge(run: dict[str, Any]) -> dict[str, Any]:
     """``run`` with ``ok``: nothing dropped and p99 <= :data:`P99_TARGET_MS` (not for an error)."""
     if "error" not in run:
-        drops = sum(v["dropped"] for v in run["topics"].values() if v["dropped"] is not None)
         p99 = run["latency_ms"]["p99"]
-        run["ok"] = bool(drops == 0 and p99 is not None and np.isfinite(p99) and p99 <= P99_TARGET_MS)
+        run["ok"] = bool(_dropped(run) == 0 and p99 is not None and np.isfinite(p99) and p99 <= P99_TARGET_MS)
     return run
 
 
@@ -821,8 +825,7 @@ def merge_repeats(runs: list[dict[str, Any]]) -> dict[str, Any]:
     worst["repeats"] = len(runs)
     worst["repeats_ok"] = sum(1 for r in runs if r.get("ok", False))
     worst["repeat_p99_ms"] = [r["latency_ms"]["p99"] if "latency_ms" in r else None for r in runs]
-    worst["repeat_dropped"] = [sum(v["dropped"] for v in r["topics"].values() if v["dropped"] is not None)
-                               if "topics" in r else None for r in runs]
+    worst["repeat_dropped"] = [_dropped(r) if "topics" in r else None for r in runs]
     return worst
 
 
