@@ -24,6 +24,7 @@ setup(
         # Subcommands of ./rsc (rsc_bringup.cli discovers this group).
         "rsc.commands": [
             "train-detector = rsc_experiments.detector_cli:train_detector",
+            "tune-detector = rsc_experiments.detector_cli:tune_detector",
             "eval.detector = rsc_experiments.detector_cli:eval_detector",
             "eval.tradeoff = rsc_experiments.detector_cli:eval_tradeoff",
             "eval.contacts = rsc_experiments.contact_eval:main",

@@ -26,6 +26,17 @@ SPLIT_OFFSET = {"train": 0, "val": 1_000_000, "test": 2_000_000, "ood": 3_000_00
 #: ``rsc eval detector`` and ``rsc experiment generated``.
 HELD_OUT_SPLITS: tuple[str, ...] = tuple(s for s in SPLIT_OFFSET if s not in ("train", "val"))
 
+#: No-slip pools of the generator (source ``gen``): the draws of a generator split whose
+#: load is designed without slip (knocks, flicks, grip jumps and loads below capacity stay),
+#: from a seed range of their own: ``name -> (generator split, seed offset)``. The mixed
+#: splits hold ~30 % such draws of ~2 s each, about a minute of no-slip time per 100
+#: trials; a false-alarm budget of 1 a minute cannot be tuned or scored on that (one alarm
+#: more or less moves the figure by ~0.7 a minute). ``quiet_val`` is for tuning,
+#: ``quiet_test`` is held out (``rsc eval detector --split quiet_test``).
+QUIET_SPLITS: dict[str, tuple[str, int]] = {"quiet_val": ("val", 1_500_000), "quiet_test": ("test", 2_500_000)}
+#: Where the seed search of a no-slip pool gives up: ~30 % of the draws qualify.
+_QUIET_SEARCH = 20
+
 #: Simulator scenarios used for training and evaluation (DESIGN.md / rsc_sim_bridge).
 SIM_SCENARIOS: tuple[str, ...] = (
     "controlled_trials",
@@ -46,8 +57,12 @@ class TrialSpec:
 
 def specs(source: str, split: str, count: int, base_seed: int, scenarios: Sequence[str] | None = None) -> list[TrialSpec]:
     """``count`` trial specs of a split, cycling through the scenarios."""
+    if split in QUIET_SPLITS:
+        if source != "gen":
+            raise ValueError(f"split {split!r} needs source 'gen', got {source!r}")
+        return quiet_specs(split, count, base_seed)
     if split not in SPLIT_OFFSET:
-        raise ValueError(f"split must be one of {list(SPLIT_OFFSET)}, got {split!r}")
+        raise ValueError(f"split must be one of {[*SPLIT_OFFSET, *QUIET_SPLITS]}, got {split!r}")
     if source == "synthetic":
         scen = list(scenarios or ("synthetic", "synthetic", "synthetic", "synthetic_no_slip"))
     elif source == "sim":
@@ -58,6 +73,24 @@ def specs(source: str, split: str, count: int, base_seed: int, scenarios: Sequen
     else:
         raise ValueError(f"source must be 'gen', 'sim' or 'synthetic', got {source!r}")
     return [TrialSpec(source, scen[k % len(scen)], base_seed + SPLIT_OFFSET[split] + k) for k in range(count)]
+
+
+def quiet_specs(split: str, count: int, base_seed: int) -> list[TrialSpec]:
+    """The first ``count`` draws of a no-slip pool (:data:`QUIET_SPLITS`) from ``base_seed``:
+    seeds ``base_seed + offset + k`` of its generator split, those designed without slip."""
+    from rsc_experiments.generator import draw
+
+    gen_split, offset = QUIET_SPLITS[split]
+    out: list[TrialSpec] = []
+    k = 0
+    while len(out) < count:
+        if k > _QUIET_SEARCH * max(count, 1):
+            raise RuntimeError(f"{split}: only {len(out)} no-slip draws in {k} seeds of split {gen_split!r}")
+        seed = base_seed + offset + k
+        if draw(seed, gen_split).factors["load"] == "none":
+            out.append(TrialSpec("gen", gen_split, seed))
+        k += 1
+    return out
 
 
 def make_trial(spec: TrialSpec) -> Trial:

@@ -1,13 +1,15 @@
-"""``./rsc`` commands that train and evaluate the slip detector on simulated trials:
-train-detector, eval detector, eval tradeoff."""
+"""``./rsc`` commands that train, tune and evaluate the slip detector on simulated trials:
+train-detector, tune-detector, eval detector, eval tradeoff."""
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 from rsc_common.errors import exits_on_config_error, report
@@ -57,6 +59,80 @@ def train_detector(argv: list[str]) -> int:
     return 0
 
 
+#: Below this much no-slip time a tuned false-alarm budget of 1 a minute means little.
+MIN_QUIET_MINUTES = 5.0
+
+
+@exits_on_config_error("rsc tune-detector")
+def tune_detector(argv: list[str]) -> int:
+    """Retune a GRU model's decision (hysteresis) on validation trials plus a no-slip pool: same weights, new file."""
+    from rsc_experiments.training_run import DEFAULT_PLAN, PLANS, build_sets, quiet_spec, validation_specs
+    from rsc_slip_detector.evaluation import make_detector
+    from rsc_slip_detector.gru import ModelError, save_model
+    from rsc_slip_detector.train import score_sets, sequence_probabilities, setting_summary, tune_decision
+
+    ap = argparse.ArgumentParser(prog="rsc tune-detector", description=tune_detector.__doc__)
+    ap.add_argument("--model", help="GRU model file to retune (default: the shipped one)")
+    ap.add_argument("--out", required=True, help="model file to write (the same weights, the retuned decision)")
+    ap.add_argument("--plan", choices=sorted(PLANS), default=DEFAULT_PLAN,
+                    help=f"whose validation trials to tune on (default {DEFAULT_PLAN}, the shipped default's recipe)")
+    ap.add_argument("--quiet-trials", type=int, default=300,
+                    help="no-slip draws (~2 s each, split quiet_val) added to the tuning (default 300, ~10 min)")
+    ap.add_argument("--seed", type=int, default=0, help="base seed of the trials (the training run's --seed)")
+    ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
+                    help="validation trials: the generator's (default, as the shipped default was trained), the "
+                         "shipped scenarios' or synthetic signals (the no-slip pool is the generator's: --quiet-trials 0)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--cache", help="folder caching the generated trial features (train-detector's --cache)")
+    ap.add_argument("--json", help="write the tuning report (chosen setting, its validation figures, the grid) here")
+    args = ap.parse_args(argv)
+    if args.quiet_trials < 0:
+        return report("rsc tune-detector", ValueError(f"--quiet-trials must be >= 0, got {args.quiet_trials}"))
+    if args.quiet_trials and args.source != "gen":
+        return report("rsc tune-detector", ValueError(
+            f"--quiet-trials {args.quiet_trials} needs --source gen (the no-slip pool is drawn by the generator); "
+            "give --quiet-trials 0"))
+    try:
+        det = make_detector("gru", args.model, None)
+    except ValueError as exc:  # a missing or malformed model file (ModelError)
+        return report("rsc tune-detector", exc)
+    out = Path(args.out)
+    src = Path(det.path)
+    if out.resolve() == src.resolve():
+        return report("rsc tune-detector", ValueError(f"--out {out} is the model being retuned; write a new file"))
+    plan = PLANS[args.plan]
+    fcfg = det.feature_config
+    specs_ = validation_specs(plan, args.source, args.seed)
+    if args.quiet_trials:
+        specs_.append(quiet_spec(plan, args.seed, args.quiet_trials))
+    sets = [fs for spec in specs_
+            for fs in build_sets(*spec, fcfg, args.workers, True, Path(args.cache) if args.cache else None)]
+    p = [sequence_probabilities(det.net, fs).max(axis=1) for fs in sets]
+    decision, grid = tune_decision(p, sets, "gru", warmup_frames=det.decision_config.warmup_frames)
+    chosen = setting_summary({"decision": asdict(decision), "report": score_sets(p, sets, decision, "gru")})
+    minutes = chosen["no_slip_trials_minutes"] or 0.0
+    if minutes < MIN_QUIET_MINUTES:
+        print(f"rsc tune-detector: warning: {minutes:.1f} min of no-slip validation trials; a false-alarm budget "
+              "of 1 a minute needs more (--quiet-trials)", file=sys.stderr)
+    meta = det.metadata
+    note = {"from": src.name, "from_sha256": hashlib.sha256(src.read_bytes()).hexdigest(),
+            "from_decision": asdict(det.decision_config), "plan": args.plan, "seed": args.seed, "source": args.source,
+            "trials": {f"{source}:{split}": n for source, split, n, _ in specs_},
+            "no_slip_minutes": minutes, "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    try:
+        sha = save_model(out, det.net, fcfg, meta["channel_names"], meta["joint_names"], decision,
+                         {**meta.get("training", {}), "retuned": note}, pad_load=det.uses_load)
+    except ModelError as exc:
+        return report("rsc tune-detector", exc)
+    result = {"model": str(out), "sha256": sha, "decision": asdict(decision), "validation": chosen,
+              "retuned": note, "grid": grid}
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    print(json.dumps({k: result[k] for k in ("model", "decision", "validation")}, indent=2))
+    return 0
+
+
 @exits_on_config_error("rsc eval detector")
 def eval_detector(argv: list[str]) -> int:
     """Evaluate a slip detector (gru or baseline) on held-out simulated trials; JSON report."""
@@ -69,9 +145,10 @@ def eval_detector(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=0, help="base seed (test split: seed + 2000000 + k, ood: + 3000000)")
     ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
                     help="generated trials (default), the shipped scenarios, or synthetic signals")
-    ap.add_argument("--split", choices=HELD_OUT_SPLITS, default="test",
-                    help="gen: the training distribution on new seeds, the held-out families and ranges, or the "
-                         "held-out families with training-range factors")
+    ap.add_argument("--split", choices=(*HELD_OUT_SPLITS, "quiet_test"), default="test",
+                    help="gen: the training distribution on new seeds, the held-out families and ranges, the "
+                         "held-out families with training-range factors, or no-slip draws of the training "
+                         "distribution (quiet_test: minutes of no-slip time, for the false-alarm rate)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--cache", help="folder caching the generated trial features (train-detector's --cache: the "
                                     "same held-out trials are reused)")

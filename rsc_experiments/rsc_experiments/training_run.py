@@ -52,6 +52,10 @@ class RunPlan:
     # every pad of the hand is seen; the ood split's family group is then in distribution.
     n_train_family: int = 0
     n_val_family: int = 0
+    # No-slip draws (dataset.QUIET_SPLITS "quiet_val", source gen) added to the tuning of the
+    # decision only (not to the training's validation loss): the false-alarm budget is tuned
+    # on minutes of no-slip time instead of about one.
+    n_val_quiet: int = 0
 
 #: Seed offset of the validation trials of the "family" split (its training trials start at 0).
 FAMILY_VAL_SEED = 100_000
@@ -153,6 +157,22 @@ def build_sets(
     return sets
 
 
+def validation_specs(plan: RunPlan, source: str, seed: int) -> list[tuple[str, str, int, int]]:
+    """(source, split, count, seed) of a plan's validation trials (the training's validation
+    loss and the decision's tuning)."""
+    out = [(source, "val", plan.n_val, seed)]
+    if source == "gen":
+        out.append(("sim", "val", plan.n_val_shipped, seed))
+        if plan.n_val_family:
+            out.append(("gen", "family", plan.n_val_family, seed + FAMILY_VAL_SEED))
+    return out
+
+
+def quiet_spec(plan: RunPlan, seed: int, count: int | None = None) -> tuple[str, str, int, int]:
+    """(source, split, count, seed) of the no-slip pool the decision is tuned on too."""
+    return ("gen", "quiet_val", plan.n_val_quiet if count is None else count, seed)
+
+
 def set_key(source: str, split: str, count: int, seed: int, config: FeatureConfig) -> str:
     """What a cached trial set depends on, hashed (its file name's suffix)."""
     key = hashlib.sha256(json.dumps([source, split, count, seed, config.to_dict(), _sim_commit(), CACHE_VERSION,
@@ -248,18 +268,16 @@ def run_training(
 
     t = time.perf_counter()
     family_trained = source == "gen" and plan.n_train_family > 0
-    val_specs = [(source, "val", plan.n_val, seed)]
     train_sets = build_sets(source, "train", plan.n_train, seed, fcfg, workers, progress, cache)
     if source == "gen":
         # The shipped scenarios too (their regrasp, grip ramps and postures are confounders
         # the generator's families replace): what worked on them must keep working.
         train_sets += build_sets("sim", "train", plan.n_train_shipped, seed, fcfg, workers, progress, cache)
-        val_specs.append(("sim", "val", plan.n_val_shipped, seed))
         if family_trained:
             train_sets += build_sets("gen", "family", plan.n_train_family, seed, fcfg, workers, progress, cache)
-        if plan.n_val_family:
-            val_specs.append(("gen", "family", plan.n_val_family, seed + FAMILY_VAL_SEED))
+    val_specs = validation_specs(plan, source, seed)
     val_sets = [fs for spec in val_specs for fs in build_sets(*spec, fcfg, workers, progress, cache)]
+    quiet_sets = build_sets(*quiet_spec(plan, seed), fcfg, workers, progress, cache) if plan.n_val_quiet else []
     eval_sets = {"test": build_sets(source, "test", plan.n_test, seed, fcfg, workers, progress, cache)}
     if source == "gen" and plan.n_ood:
         eval_sets["ood"] = build_sets(source, "ood", plan.n_ood, seed, fcfg, workers, progress, cache)
@@ -274,8 +292,9 @@ def run_training(
     timings["train_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in val_sets]
-    decision, grid = tune_decision(p_val, val_sets, "gru")
+    tune_sets = val_sets + quiet_sets
+    p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in tune_sets]
+    decision, grid = tune_decision(p_val, tune_sets, "gru")
     b_params, b_decision, b_grid = tuned_baseline(fcfg, val_sets, [set_key(*spec, fcfg) for spec in val_specs],
                                                   progress, cache)
     timings["tune_s"] = time.perf_counter() - t
@@ -284,7 +303,8 @@ def run_training(
         "source": source,
         "seed": seed,
         "plan": plan_name,
-        "trials": {"train": len(train_sets), "val": len(val_sets), **{k: len(v) for k, v in eval_sets.items()}},
+        "trials": {"train": len(train_sets), "val": len(val_sets), **({"val_quiet": len(quiet_sets)} if quiet_sets else {}),
+                   **{k: len(v) for k, v in eval_sets.items()}},
         "held_out_families_trained": family_trained,
         "train_config": asdict(tcfg),
         "best_val_loss": history["best_val_loss"],

@@ -319,10 +319,27 @@ def _flag_on_figures(scores: Sequence[TrialScore]) -> dict:
     return out
 
 
-def _no_slip_rate(scores: list[TrialScore]) -> float | None:
+def rate_upper_bound(count: int, minutes: float, confidence: float = 0.95) -> float | None:
+    """[1/min] One-sided exact (Poisson, chi-square) upper confidence bound of an event rate
+    from ``count`` events in ``minutes``; None without time. 0 events in 1.5 min bound the
+    rate at 2.0 a minute: too few minutes cannot show a budget of 1 a minute."""
+    if not minutes > 0.0:
+        return None
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(confidence, 2 * (int(count) + 1)) / 2.0 / minutes)
+
+
+def _no_slip_trials_figures(scores: list[TrialScore]) -> dict:
+    """False alarms per minute of the trials without any slip event (generated trials: the
+    no-slip draws), with the time behind it: its minutes, its count and the rate's 95 % upper
+    bound, so that a figure from a minute of data does not read as evidence."""
     quiet = [s for s in scores if s.events == 0]
     m = sum(s.duration for s in quiet) / 60.0
-    return (sum(s.false_alarms for s in quiet) / m) if m > 0 else None
+    n = sum(s.false_alarms for s in quiet)
+    return {"false_alarms_per_min_no_slip_trials": (n / m) if m > 0 else None,
+            "no_slip_trials": len(quiet), "no_slip_trials_minutes": m, "no_slip_trials_false_alarms": n,
+            "false_alarms_per_min_no_slip_trials_upper95": rate_upper_bound(n, m)}
 
 
 def aggregate(scores: Iterable[TrialScore], detector: str, no_slip_scenario: str = "manipulation_no_slip") -> dict:
@@ -369,7 +386,7 @@ def aggregate(scores: Iterable[TrialScore], detector: str, no_slip_scenario: str
         "false_alarms_per_min_scope": no_slip_scenario if ns_min > 0 else "all",
         "false_alarms_per_min_all": (fa / minutes) if minutes > 0 else None,
         # Over the trials without any slip event (generated trials: the no-slip draws).
-        "false_alarms_per_min_no_slip_trials": _no_slip_rate(scores),
+        **_no_slip_trials_figures(scores),
         "scored_minutes": minutes,
         "no_slip_minutes": ns_min,
         # A flag stuck on matches every event and is one false alarm at most: the time it

@@ -389,6 +389,8 @@ def setting_summary(g: dict) -> dict:
         "offset_median_ms": rep["offset_delay_ms"]["median"],
         "false_alarms_per_min_all": rep["false_alarms_per_min_all"],
         "false_alarms_per_min_no_slip_trials": rep.get("false_alarms_per_min_no_slip_trials"),
+        "false_alarms_per_min_no_slip_trials_upper95": rep.get("false_alarms_per_min_no_slip_trials_upper95"),
+        "no_slip_trials_minutes": rep.get("no_slip_trials_minutes"),
         "flag_on_no_slip_fraction": rep.get("flag_on_no_slip_fraction"),
     }
 

@@ -182,3 +182,30 @@ def test_truth_speed_of_the_wrong_shape_is_refused():
     t = np.arange(0.0, 1.0, 0.001)
     with pytest.raises(ValueError, match="truth_speed"):
         score_trial(t, np.zeros_like(t, bool), t, np.zeros_like(t, bool), truth_speed=np.zeros(3))
+
+
+def test_the_false_alarm_rate_of_no_slip_trials_carries_its_minutes_and_an_exact_upper_bound():
+    """A rate from a minute of data is no evidence for a budget of 1 a minute: the report
+    gives the no-slip minutes, the count and the 95 % (Poisson) upper bound beside it."""
+    from rsc_slip_detector.metrics import rate_upper_bound
+
+    assert rate_upper_bound(0, 1.5) == pytest.approx(-np.log(0.05) / 1.5)  # exact for 0 events: 2.0 a minute
+    assert rate_upper_bound(3, 10.0) == pytest.approx(0.7754, abs=1e-3)  # chi2(0.95, 8) / 2 / 10
+    assert rate_upper_bound(10, 10.0) > 1.0 > rate_upper_bound(0, 3.1)
+    assert rate_upper_bound(0, 0.0) is None
+    dt, t = grid()
+    quiet = score_trial(dt, np.zeros_like(dt, bool), t, np.zeros_like(t, bool), "gen:x", t_start=T_START)
+    alarm = (dt > 1.0) & (dt < 1.02)
+    noisy = score_trial(dt, alarm, t, np.zeros_like(t, bool), "gen:x", t_start=T_START)
+    truth = (t > 1.0) & (t < 1.3)
+    slipping = score_trial(dt, (dt > 1.005) & (dt < 1.3), t, truth, "gen:x", t_start=T_START)
+    rep = aggregate([quiet, noisy, slipping], "x")
+    minutes = (quiet.duration + noisy.duration) / 60.0
+    assert rep["no_slip_trials"] == 2 and rep["no_slip_trials_false_alarms"] == 1
+    assert rep["no_slip_trials_minutes"] == pytest.approx(minutes)
+    assert rep["false_alarms_per_min_no_slip_trials"] == pytest.approx(1 / minutes)
+    assert rep["false_alarms_per_min_no_slip_trials_upper95"] == pytest.approx(rate_upper_bound(1, minutes))
+    assert rep["false_alarms_per_min_no_slip_trials_upper95"] > 50.0  # one alarm in 3.6 s bounds nothing
+    none = aggregate([slipping], "x")
+    assert none["no_slip_trials"] == 0 and none["false_alarms_per_min_no_slip_trials"] is None
+    assert none["false_alarms_per_min_no_slip_trials_upper95"] is None

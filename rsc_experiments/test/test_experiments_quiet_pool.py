@@ -1,0 +1,159 @@
+"""The no-slip pools (dataset.QUIET_SPLITS) and ``rsc tune-detector``: a decision retuned on
+minutes of no-slip time, the weights untouched."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from rsc_experiments.dataset import QUIET_SPLITS, SPLIT_OFFSET, specs
+from rsc_experiments.generator import draw
+from rsc_experiments.training_run import PLANS, RunPlan, build_sets, run_training
+
+from rsc_experiments import detector_cli
+from rsc_experiments import training_run as tr
+from rsc_sensing.pze_features import FeatureConfig
+from rsc_slip_detector.gru import GruSlipDetector
+from rsc_slip_detector.train import TrainConfig, sequence_probabilities, tune_decision
+
+TINY = RunPlan(n_train=6, n_val=4, n_test=4, train=TrainConfig(epochs=1, hidden_size=16, num_layers=1))
+
+
+@pytest.mark.parametrize("split", sorted(QUIET_SPLITS))
+def test_a_quiet_pool_is_the_no_slip_draws_of_its_split_from_seeds_no_other_split_uses(split):
+    gen_split, offset = QUIET_SPLITS[split]
+    pool = specs("gen", split, 12, 0)
+    assert pool == specs("gen", split, 12, 0), "the same command gives the same trials"
+    assert len(pool) == 12 and len({s.seed for s in pool}) == 12
+    for s in pool:
+        assert s.source == "gen" and s.scenario == gen_split
+        assert draw(s.seed, gen_split).factors["load"] == "none"
+        assert offset <= s.seed < offset + 500_000
+    # The draws it skipped were designed to slip: the pool is the split's no-slip part.
+    skipped = set(range(offset, pool[-1].seed)) - {s.seed for s in pool}
+    assert skipped and all(draw(k, gen_split).factors["load"] != "none" for k in skipped)
+    # Never a seed of the mixed splits (up to 100 000 trials of any base seed below 1000).
+    for name, off in SPLIT_OFFSET.items():
+        assert not any(off <= s.seed < off + 101_000 for s in pool), name
+    assert specs("gen", split, 3, 7)[0].seed >= offset + 7
+
+
+def test_a_quiet_pool_needs_the_generator():
+    with pytest.raises(ValueError, match=r"quiet_val.*needs source 'gen'"):
+        specs("sim", "quiet_val", 3, 0)
+    with pytest.raises(ValueError, match="quiet_test"):
+        specs("gen", "nope", 3, 0)
+
+
+def _tiny_model(tmp_path):
+    run_training(tmp_path / "m", seed=3, source="synthetic", workers=1, progress=False, plan=TINY)
+    return tmp_path / "m" / "slip_gru.pt"
+
+
+def test_tune_detector_writes_the_same_weights_with_the_decision_tuned_on_the_validation_trials(tmp_path):
+    model = _tiny_model(tmp_path)
+    out = tmp_path / "retuned.pt"
+    rc = detector_cli.tune_detector(
+        [
+            "--model",
+            str(model),
+            "--out",
+            str(out),
+            "--plan",
+            "quick",
+            "--seed",
+            "3",
+            "--source",
+            "synthetic",
+            "--quiet-trials",
+            "0",
+            "--workers",
+            "1",
+            "--json",
+            str(tmp_path / "t.json"),
+        ]
+    )
+    assert rc == 0
+    a = torch.load(model, weights_only=True)
+    b = torch.load(out, weights_only=True)
+    assert a["version"] == b["version"] and a["state_dict"].keys() == b["state_dict"].keys()
+    assert all(torch.equal(a["state_dict"][k], b["state_dict"][k]) for k in a["state_dict"])
+    # The decision is the tuning rule's choice on the quick plan's validation trials.
+    det = GruSlipDetector.load(model)
+    sets = build_sets("synthetic", "val", PLANS["quick"].n_val, 3, det.feature_config, 1, False)
+    expect, _ = tune_decision(
+        [sequence_probabilities(det.net, fs).max(axis=1) for fs in sets],
+        sets,
+        "gru",
+        warmup_frames=det.decision_config.warmup_frames,
+    )
+    retuned = GruSlipDetector.load(out)
+    assert retuned.decision_config == expect
+    note = retuned.metadata["training"]["retuned"]
+    assert note["from"] == model.name and len(note["from_sha256"]) == 64
+    assert note["trials"] == {"synthetic:val": PLANS["quick"].n_val}
+    assert retuned.metadata["training"]["source"] == "synthetic", "the training provenance is kept"
+    rep = json.loads((tmp_path / "t.json").read_text())
+    assert rep["decision"]["on_threshold"] == expect.on_threshold and rep["grid"]
+
+
+def test_tune_detector_adds_the_no_slip_pool_of_the_generator(tmp_path, monkeypatch, capsys):
+    """The gen path without simulating: build_sets answers synthetic trials and records
+    what it was asked for, so the pool's split, size and seed are checked."""
+    model = _tiny_model(tmp_path)
+    asked = []
+    cfg = FeatureConfig()
+
+    def fake(source, split, count, seed, config, workers, progress, cache=None):
+        asked.append((source, split, count, seed))
+        kind = "test" if split == "quiet_val" else "val"
+        return build_sets("synthetic", kind, min(count, 2), seed, config or cfg, 1, False)
+
+    monkeypatch.setattr(tr, "build_sets", fake)
+    rc = detector_cli.tune_detector(
+        [
+            "--model",
+            str(model),
+            "--out",
+            str(tmp_path / "r.pt"),
+            "--plan",
+            "quick",
+            "--quiet-trials",
+            "7",
+            "--seed",
+            "2",
+            "--workers",
+            "1",
+        ]
+    )
+    assert rc == 0
+    plan = PLANS["quick"]
+    assert asked == [("gen", "val", plan.n_val, 2), ("sim", "val", plan.n_val_shipped, 2), ("gen", "quiet_val", 7, 2)]
+    assert "warning:" in capsys.readouterr().err, "a few seconds of no-slip time are not minutes"
+    note = GruSlipDetector.load(tmp_path / "r.pt").metadata["training"]["retuned"]
+    assert note["trials"]["gen:quiet_val"] == 7
+
+
+def test_tune_detector_refuses_what_it_cannot_do_naming_it(tmp_path, capsys):
+    model = _tiny_model(tmp_path)
+    assert (
+        detector_cli.tune_detector(
+            ["--model", str(model), "--out", str(model), "--source", "synthetic", "--quiet-trials", "0"]
+        )
+        != 0
+    )
+    assert "is the model being retuned" in capsys.readouterr().err
+    assert (
+        detector_cli.tune_detector(["--model", str(model), "--out", str(tmp_path / "x.pt"), "--source", "synthetic"])
+        != 0
+    )
+    assert "--quiet-trials 300 needs --source gen" in capsys.readouterr().err
+    assert (
+        detector_cli.tune_detector(
+            ["--model", str(tmp_path / "missing.pt"), "--out", str(tmp_path / "x.pt"), "--quiet-trials", "0"]
+        )
+        != 0
+    )
+    assert "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "x.pt").exists()
