@@ -114,6 +114,8 @@ def operating_points(decisions: Sequence[Sequence[SlipDecision]], sets: Sequence
         fa, rep, dec = max(ok, key=lambda r: (round(r[1]["recall"] or 0.0, 4), -(r[1]["onset_delay_ms"]["p95"] or 1e9)))
         out[f"{cap:g}"] = {"recall": rep["recall"], "onset_median_ms": rep["onset_delay_ms"]["median"],
                            "onset_p95_ms": rep["onset_delay_ms"]["p95"], "false_alarms_per_min_no_slip": fa,
+                           "no_slip_minutes": rep["no_slip_trials_minutes"],
+                           "false_alarms_per_min_no_slip_upper95": rep["false_alarms_per_min_no_slip_trials_upper95"],
                            "flag_on_no_slip_fraction": rep["flag_on_no_slip_fraction"], "decision": asdict(dec)}
     return out
 

@@ -28,7 +28,8 @@ def summary(scores: Sequence[TrialScore], name: str = "") -> dict:
     """Headline figures of a group of trials.
 
     ``false_alarms_per_min_no_slip`` counts the false alarms of the trials without any slip
-    event over their scored minutes (the no-slip manipulation figure of the targets);
+    event over their scored minutes (the no-slip manipulation figure of the targets), with
+    those minutes and the rate's exact 95 % upper bound beside it;
     ``stuck_trials`` the trials whose flag was stuck on from the scoring start.
     """
     scores = list(scores)
@@ -44,6 +45,8 @@ def summary(scores: Sequence[TrialScore], name: str = "") -> dict:
         "onset_p95_ms": rep["onset_delay_ms"]["p95"],
         "false_alarms": rep["false_alarms"],
         "false_alarms_per_min_no_slip": (sum(s.false_alarms for s in quiet) / quiet_min) if quiet_min > 0 else None,
+        "no_slip_minutes": quiet_min,  # the time behind the rate, and its 95 % upper bound
+        "false_alarms_per_min_no_slip_upper95": rep["false_alarms_per_min_no_slip_trials_upper95"],
         "false_alarms_per_min_all": rep["false_alarms_per_min_all"],
         "flag_on_no_slip_fraction": rep.get("flag_on_no_slip_fraction"),
         "stuck_trials": rep.get("stuck_trials", 0),

@@ -155,6 +155,13 @@ def test_operating_points_compare_at_matched_false_alarms():
     strong = run(0.95, (1.0, 1000.0))
     assert strong["1"]["recall"] == 1.0 and strong["1"]["false_alarms_per_min_no_slip"] == 0.0
     assert strong["1"]["decision"]["on_threshold"] > 0.65
+    # The rate carries the no-slip time behind it: one calm trial bounds it at tens a minute.
+    from rsc_slip_detector.metrics import rate_upper_bound
+
+    minutes = strong["1"]["no_slip_minutes"]
+    assert 0.0 < minutes < 0.1
+    bound = strong["1"]["false_alarms_per_min_no_slip_upper95"]
+    assert bound == pytest.approx(rate_upper_bound(0, minutes)) and bound > 20.0
     weak = run(0.6, (1.0, 1000.0))
     assert weak["1"]["recall"] == 0.0  # nothing under 1 FA/min detects a slip read below the bump
     assert weak["1000"]["recall"] == 1.0 and weak["1000"]["false_alarms_per_min_no_slip"] > 1.0
