@@ -105,6 +105,11 @@ PLANS = {
     "hand-norm-floor-all": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True)),
     # The general model's recipe (version 2) on every pad, the same trials.
     "hand-all": replace(_ALL_PADS, train=_HAND),
+    # The default's recipe and trials with its decision tuned on 300 no-slip draws more
+    # (~10 min of no-slip time instead of 1.5): the same weights as the default, the
+    # false-alarm budget measured (``rsc tune-detector`` does the same to a trained model).
+    "hand-norm-floor-all-quiet": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
+                                         n_val_quiet=300),
 }
 
 #: The plan of a run without --plan or --quick: the shipped default model's recipe
@@ -261,6 +266,9 @@ def run_training(
     torch.set_num_threads(1)
     plan_name = plan_name or ("quick" if quick else DEFAULT_PLAN)
     plan = plan or PLANS[plan_name]
+    if plan.n_val_quiet and source != "gen":
+        raise ValueError(f"plan {plan_name!r} tunes on the generator's no-slip pool (n_val_quiet "
+                         f"{plan.n_val_quiet}): it needs source 'gen', got {source!r}")
     fcfg = feature_config or FeatureConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

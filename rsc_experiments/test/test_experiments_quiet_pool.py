@@ -157,3 +157,39 @@ def test_tune_detector_refuses_what_it_cannot_do_naming_it(tmp_path, capsys):
     )
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "x.pt").exists()
+
+
+
+def test_a_plan_with_a_no_slip_pool_tunes_on_it_but_trains_as_without(tmp_path, monkeypatch):
+    """``n_val_quiet``: the pool enters the decision's tuning only, so the weights are those
+    of the same plan without it (the training's validation loss does not see it), and the
+    provenance counts it. A source without the generator's pool is refused. Every set
+    asked for is answered with synthetic trials (the pool: synthetic no-slip trials), so
+    nothing is simulated."""
+    from dataclasses import replace
+
+    real = tr.build_sets
+    asked = []
+
+    def fake(source, split, count, seed, config, workers, progress, cache=None):
+        asked.append((source, split, count))
+        if split == "quiet_val":
+            pool = [fs for fs in real("synthetic", "test", 8 * count, seed, config, 1, False) if not fs.labels.any()]
+            assert len(pool) >= count
+            return pool[:count]
+        return real("synthetic", split, count, seed, config, 1, False)
+
+    quiet = replace(TINY, n_val_quiet=3)
+    with pytest.raises(ValueError, match="needs source 'gen'"):
+        run_training(tmp_path / "x", seed=3, source="synthetic", workers=1, progress=False, plan=quiet)
+    monkeypatch.setattr(tr, "build_sets", fake)
+    without = run_training(tmp_path / "a", seed=3, source="gen", workers=1, progress=False, plan=TINY)
+    assert ("gen", "quiet_val", 3) not in asked
+    with_pool = run_training(tmp_path / "b", seed=3, source="gen", workers=1, progress=False, plan=quiet)
+    assert asked.count(("gen", "quiet_val", 3)) == 1
+    a = torch.load(tmp_path / "a" / "slip_gru.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "b" / "slip_gru.pt", weights_only=True)["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a), "the pool must not enter the training"
+    assert with_pool["provenance"]["trials"]["val_quiet"] == 3 and "val_quiet" not in without["provenance"]["trials"]
+    minutes = [[g["no_slip_trials_minutes"] or 0.0 for g in r["decision_grid"]] for r in (without, with_pool)]
+    assert min(minutes[1]) > max(minutes[0]), "the tuning counted the pool's no-slip time"
