@@ -65,8 +65,15 @@ def against_targets(row: dict) -> dict[str, bool | None]:
     return out
 
 
+#: Numeric factors with at most this many distinct values are grouped per value (counts
+#: such as knocks 0-3: tertiles of a factor that is 0 in most trials put every trial in one
+#: group, and the report said nothing about knocks).
+MAX_VALUE_GROUPS = 5
+
+
 def _groups(values: list) -> list[tuple[str, list[int]]]:
-    """(label, trial indices) per category, or per tertile of numeric values."""
+    """(label, trial indices) per category, per value of a numeric factor with few values,
+    else per tertile of the numeric values."""
     idx = [k for k, v in enumerate(values) if v is not None]
     if not idx:
         return []
@@ -74,7 +81,7 @@ def _groups(values: list) -> list[tuple[str, list[int]]]:
         labels = sorted({str(values[k]) for k in idx})
         return [(lab, [k for k in idx if str(values[k]) == lab]) for lab in labels]
     x = np.array([float(values[k]) for k in idx])
-    if np.unique(x).size <= 3:
+    if np.unique(x).size <= MAX_VALUE_GROUPS:
         return [(f"{u:g}", [k for k in idx if float(values[k]) == u]) for u in np.unique(x)]
     edges = np.quantile(x, [0.0, 1 / 3, 2 / 3, 1.0])
     out = []

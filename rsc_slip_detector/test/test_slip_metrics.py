@@ -209,3 +209,20 @@ def test_the_false_alarm_rate_of_no_slip_trials_carries_its_minutes_and_an_exact
     none = aggregate([slipping], "x")
     assert none["no_slip_trials"] == 0 and none["false_alarms_per_min_no_slip_trials"] is None
     assert none["false_alarms_per_min_no_slip_trials_upper95"] is None
+
+
+def test_per_factor_groups_a_count_factor_per_value_and_every_trial_once():
+    """Knocks (0-3, mostly 0) were one tertile group "0..3" of every trial: the report could
+    not tell trials with knocks from those without."""
+    from rsc_slip_detector.factors import _groups
+
+    knocks = [0] * 70 + [1] * 20 + [2] * 7 + [3] * 3
+    groups = dict(_groups(knocks))
+    assert sorted(groups) == ["0", "1", "2", "3"]
+    assert [len(groups[k]) for k in ("0", "1", "2", "3")] == [70, 20, 7, 3]
+    rng = np.random.default_rng(0)
+    grip = list(rng.uniform(2.0, 12.0, 90))
+    tertiles = _groups(grip)
+    assert len(tertiles) == 3 and all(25 <= len(m) <= 35 for _, m in tertiles)
+    assert sorted(k for _, m in tertiles for k in m) == list(range(90)), "every trial in exactly one group"
+    assert [lab for lab, _ in _groups(["quad_box", "tri", None, "tri"])] == ["quad_box", "tri"]
