@@ -32,20 +32,17 @@ def summary(scores: Sequence[TrialScore], name: str = "") -> dict:
     those minutes and the rate's exact 95 % upper bound beside it;
     ``stuck_trials`` the trials whose flag was stuck on from the scoring start.
     """
-    scores = list(scores)
     rep = aggregate(scores, name)
-    quiet = [s for s in scores if s.events == 0]
-    quiet_min = sum(s.duration for s in quiet) / 60.0
     return {
-        "trials": len(scores),
-        "no_slip_trials": len(quiet),
+        "trials": rep["trials"],
+        "no_slip_trials": rep["no_slip_trials"],
         "events": rep["events"],
         "recall": rep["recall"],
         "onset_median_ms": rep["onset_delay_ms"]["median"],
         "onset_p95_ms": rep["onset_delay_ms"]["p95"],
         "false_alarms": rep["false_alarms"],
-        "false_alarms_per_min_no_slip": (sum(s.false_alarms for s in quiet) / quiet_min) if quiet_min > 0 else None,
-        "no_slip_minutes": quiet_min,  # the time behind the rate, and its 95 % upper bound
+        "false_alarms_per_min_no_slip": rep["false_alarms_per_min_no_slip_trials"],
+        "no_slip_minutes": rep["no_slip_trials_minutes"],  # the time behind the rate, and its 95 % upper bound
         "false_alarms_per_min_no_slip_upper95": rep["false_alarms_per_min_no_slip_trials_upper95"],
         "false_alarms_per_min_all": rep["false_alarms_per_min_all"],
         "flag_on_no_slip_fraction": rep.get("flag_on_no_slip_fraction"),
