@@ -69,7 +69,7 @@ def tune_detector(argv: list[str]) -> int:
     from rsc_experiments.training_run import DEFAULT_PLAN, PLANS, build_sets, quiet_spec, validation_specs
     from rsc_slip_detector.evaluation import make_detector
     from rsc_slip_detector.gru import ModelError, save_model
-    from rsc_slip_detector.train import score_sets, sequence_probabilities, setting_summary, tune_decision
+    from rsc_slip_detector.train import sequence_probabilities, tune_decision
 
     ap = argparse.ArgumentParser(prog="rsc tune-detector", description=tune_detector.__doc__)
     ap.add_argument("--model", help="GRU model file to retune (default: the shipped one)")
@@ -109,7 +109,7 @@ def tune_detector(argv: list[str]) -> int:
             for fs in build_sets(*spec, fcfg, args.workers, True, Path(args.cache) if args.cache else None)]
     p = [sequence_probabilities(det.net, fs).max(axis=1) for fs in sets]
     decision, grid = tune_decision(p, sets, "gru", warmup_frames=det.decision_config.warmup_frames)
-    chosen = setting_summary({"decision": asdict(decision), "report": score_sets(p, sets, decision, "gru")})
+    chosen = next(g for g in grid if g["decision"] == asdict(decision))  # its row, scored by the tuning
     minutes = chosen["no_slip_trials_minutes"] or 0.0
     if minutes < MIN_QUIET_MINUTES:
         print(f"rsc tune-detector: warning: {minutes:.1f} min of no-slip validation trials; a false-alarm budget "
