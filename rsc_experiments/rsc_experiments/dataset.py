@@ -31,9 +31,11 @@ HELD_OUT_SPLITS: tuple[str, ...] = tuple(s for s in SPLIT_OFFSET if s not in ("t
 #: from a seed range of their own: ``name -> (generator split, seed offset)``. The mixed
 #: splits hold ~30 % such draws of ~2 s each, about a minute of no-slip time per 100
 #: trials; a false-alarm budget of 1 a minute cannot be tuned or scored on that (one alarm
-#: more or less moves the figure by ~0.7 a minute). ``quiet_val`` is for tuning,
-#: ``quiet_test`` is held out (``rsc eval detector --split quiet_test``).
-QUIET_SPLITS: dict[str, tuple[str, int]] = {"quiet_val": ("val", 1_500_000), "quiet_test": ("test", 2_500_000)}
+#: more or less moves the figure by ~0.7 a minute). ``quiet_train`` is for training (the
+#: plans' ``n_train_quiet``), ``quiet_val`` for tuning, ``quiet_test`` is held out
+#: (``rsc eval detector --split quiet_test``).
+QUIET_SPLITS: dict[str, tuple[str, int]] = {"quiet_train": ("train", 500_000), "quiet_val": ("val", 1_500_000),
+                                            "quiet_test": ("test", 2_500_000)}
 #: Where the seed search of a no-slip pool gives up: ~30 % of the draws qualify.
 _QUIET_SEARCH = 20
 

@@ -56,6 +56,10 @@ class RunPlan:
     # decision only (not to the training's validation loss): the false-alarm budget is tuned
     # on minutes of no-slip time instead of about one.
     n_val_quiet: int = 0
+    # No-slip draws of the training pool ("quiet_train") added to the training split: more
+    # of the manipulation without slip that a lab meets (light grips, loads near capacity,
+    # grip jumps), about 2 s each, where the mixed split holds ~5 min of it in 500 trials.
+    n_train_quiet: int = 0
 
 #: Seed offset of the validation trials of the "family" split (its training trials start at 0).
 FAMILY_VAL_SEED = 100_000
@@ -110,6 +114,9 @@ PLANS = {
     # false-alarm budget measured (``rsc tune-detector`` does the same to a trained model).
     "hand-norm-floor-all-quiet": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
                                          n_val_quiet=300),
+    # ... trained on 300 no-slip draws more too (~10 min; the mixed training trials hold ~5).
+    "hand-norm-floor-all-noslip": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
+                                          n_val_quiet=300, n_train_quiet=300),
 }
 
 #: The plan of a run without --plan or --quick: the shipped default model's recipe
@@ -266,9 +273,10 @@ def run_training(
     torch.set_num_threads(1)
     plan_name = plan_name or ("quick" if quick else DEFAULT_PLAN)
     plan = plan or PLANS[plan_name]
-    if plan.n_val_quiet and source != "gen":
-        raise ValueError(f"plan {plan_name!r} tunes on the generator's no-slip pool (n_val_quiet "
-                         f"{plan.n_val_quiet}): it needs source 'gen', got {source!r}")
+    if (plan.n_val_quiet or plan.n_train_quiet) and source != "gen":
+        raise ValueError(f"plan {plan_name!r} uses the generator's no-slip pools (n_train_quiet "
+                         f"{plan.n_train_quiet}, n_val_quiet {plan.n_val_quiet}): it needs source 'gen', "
+                         f"got {source!r}")
     fcfg = feature_config or FeatureConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -283,6 +291,8 @@ def run_training(
         train_sets += build_sets("sim", "train", plan.n_train_shipped, seed, fcfg, workers, progress, cache)
         if family_trained:
             train_sets += build_sets("gen", "family", plan.n_train_family, seed, fcfg, workers, progress, cache)
+        if plan.n_train_quiet:
+            train_sets += build_sets("gen", "quiet_train", plan.n_train_quiet, seed, fcfg, workers, progress, cache)
     val_specs = validation_specs(plan, source, seed)
     val_sets = [fs for spec in val_specs for fs in build_sets(*spec, fcfg, workers, progress, cache)]
     quiet_sets = build_sets(*quiet_spec(plan, seed), fcfg, workers, progress, cache) if plan.n_val_quiet else []
@@ -311,7 +321,7 @@ def run_training(
         "source": source,
         "seed": seed,
         "plan": plan_name,
-        "trials": {"train": len(train_sets), "val": len(val_sets), **({"val_quiet": len(quiet_sets)} if quiet_sets else {}),
+        "trials": {"train": len(train_sets), **({"train_quiet": plan.n_train_quiet} if plan.n_train_quiet else {}), "val": len(val_sets), **({"val_quiet": len(quiet_sets)} if quiet_sets else {}),
                    **{k: len(v) for k, v in eval_sets.items()}},
         "held_out_families_trained": family_trained,
         "train_config": asdict(tcfg),

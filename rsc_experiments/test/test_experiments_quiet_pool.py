@@ -193,3 +193,48 @@ def test_a_plan_with_a_no_slip_pool_tunes_on_it_but_trains_as_without(tmp_path, 
     assert with_pool["provenance"]["trials"]["val_quiet"] == 3 and "val_quiet" not in without["provenance"]["trials"]
     minutes = [[g["no_slip_trials_minutes"] or 0.0 for g in r["decision_grid"]] for r in (without, with_pool)]
     assert min(minutes[1]) > max(minutes[0]), "the tuning counted the pool's no-slip time"
+
+
+def test_a_plan_with_a_no_slip_training_pool_trains_on_it(tmp_path, monkeypatch):
+    """``n_train_quiet``: the training pool ("quiet_train") is added to the training split,
+    so the weights differ from those of the same plan without it and the provenance counts
+    it; a source without the generator is refused, naming the pool. The whole-hand model: the
+    per-pad one trains on touching pads only, which synthetic no-slip trials have none of."""
+    from dataclasses import replace
+
+    real = tr.build_sets
+    asked = []
+
+    def fake(source, split, count, seed, config, workers, progress, cache=None):
+        asked.append((source, split, count))
+        if split == "quiet_train":
+            pool = [fs for fs in real("synthetic", "train", 8 * count, seed + 11, config, 1, False)
+                    if not fs.labels.any()]
+            assert len(pool) >= count
+            return pool[:count]
+        return real("synthetic", split, count, seed, config, 1, False)
+
+    hand = replace(TINY, train=replace(TINY.train, per_pad=False))
+    pooled = replace(hand, n_train_quiet=3)
+    with pytest.raises(ValueError, match=r"n_train_quiet 3.*needs source 'gen'"):
+        run_training(tmp_path / "x", seed=3, source="synthetic", workers=1, progress=False, plan=pooled)
+    monkeypatch.setattr(tr, "build_sets", fake)
+    without = run_training(tmp_path / "a", seed=3, source="gen", workers=1, progress=False, plan=hand)
+    assert ("gen", "quiet_train", 3) not in asked
+    with_pool = run_training(tmp_path / "b", seed=3, source="gen", workers=1, progress=False, plan=pooled)
+    assert asked.count(("gen", "quiet_train", 3)) == 1
+    a = torch.load(tmp_path / "a" / "slip_gru.pt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "b" / "slip_gru.pt", weights_only=True)["state_dict"]
+    assert not all(torch.equal(a[k], b[k]) for k in a), "the pool must enter the training"
+    assert with_pool["provenance"]["trials"]["train"] == without["provenance"]["trials"]["train"] + 3
+    assert with_pool["provenance"]["trials"]["train_quiet"] == 3 and "train_quiet" not in without["provenance"]["trials"]
+
+
+def test_the_no_slip_plan_trains_on_one_pool_and_tunes_on_another():
+    plan = PLANS["hand-norm-floor-all-noslip"]
+    base = PLANS["hand-norm-floor-all"]
+    assert plan.n_train_quiet and plan.n_val_quiet and plan.train == base.train
+    train = {s.seed for s in specs("gen", "quiet_train", 50, 0)}
+    val = {s.seed for s in specs("gen", "quiet_val", 50, 0)}
+    test = {s.seed for s in specs("gen", "quiet_test", 50, 0)}
+    assert not (train & val) and not (train & test) and not (val & test)
