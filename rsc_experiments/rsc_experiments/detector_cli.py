@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import sys
 import time
@@ -69,7 +70,7 @@ def tune_detector(argv: list[str]) -> int:
     from rsc_experiments.training_run import DEFAULT_PLAN, PLANS, build_sets, quiet_spec, validation_specs
     from rsc_slip_detector.evaluation import make_detector
     from rsc_slip_detector.gru import ModelError, save_model
-    from rsc_slip_detector.train import sequence_probabilities, tune_decision
+    from rsc_slip_detector.train import FALSE_ALARM_BUDGET_PER_MIN, sequence_probabilities, tune_decision
 
     ap = argparse.ArgumentParser(prog="rsc tune-detector", description=tune_detector.__doc__)
     ap.add_argument("--model", help="GRU model file to retune (default: the shipped one)")
@@ -78,6 +79,10 @@ def tune_detector(argv: list[str]) -> int:
                     help=f"whose validation trials to tune on (default {DEFAULT_PLAN}, the shipped default's recipe)")
     ap.add_argument("--quiet-trials", type=int, default=300,
                     help="no-slip draws (~2 s each, split quiet_val) added to the tuning (default 300, ~10 min)")
+    ap.add_argument("--budget", type=float, default=FALSE_ALARM_BUDGET_PER_MIN,
+                    help="false alarms per minute of no-slip trials the decision may give on the tuning trials "
+                         f"(default {FALSE_ALARM_BUDGET_PER_MIN:g}, the issue's target; a lab that prefers earlier "
+                         "detection to fewer brief squeezes gives more)")
     ap.add_argument("--seed", type=int, default=0, help="base seed of the trials (the training run's --seed)")
     ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
                     help="validation trials: the generator's (default, as the shipped default was trained), the "
@@ -88,6 +93,9 @@ def tune_detector(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     if args.quiet_trials < 0:
         return report("rsc tune-detector", ValueError(f"--quiet-trials must be >= 0, got {args.quiet_trials}"))
+    if not (math.isfinite(args.budget) and args.budget > 0.0):
+        return report("rsc tune-detector", ValueError(f"--budget must be a finite number of false alarms per "
+                                                      f"minute > 0, got {args.budget}"))
     if args.quiet_trials and args.source != "gen":
         return report("rsc tune-detector", ValueError(
             f"--quiet-trials {args.quiet_trials} needs --source gen (the no-slip pool is drawn by the generator); "
@@ -108,7 +116,8 @@ def tune_detector(argv: list[str]) -> int:
     sets = [fs for spec in specs_
             for fs in build_sets(*spec, fcfg, args.workers, True, Path(args.cache) if args.cache else None)]
     p = [sequence_probabilities(det.net, fs).max(axis=1) for fs in sets]
-    decision, grid = tune_decision(p, sets, "gru", warmup_frames=det.decision_config.warmup_frames)
+    decision, grid = tune_decision(p, sets, "gru", warmup_frames=det.decision_config.warmup_frames,
+                                   budget=args.budget)
     chosen = next(g for g in grid if g["decision"] == asdict(decision))  # its row, scored by the tuning
     minutes = chosen["no_slip_trials_minutes"] or 0.0
     if minutes < MIN_QUIET_MINUTES:
@@ -117,6 +126,7 @@ def tune_detector(argv: list[str]) -> int:
     meta = det.metadata
     note = {"from": src.name, "from_sha256": hashlib.sha256(src.read_bytes()).hexdigest(),
             "from_decision": asdict(det.decision_config), "plan": args.plan, "seed": args.seed, "source": args.source,
+            "budget_per_min": args.budget,
             "trials": {f"{source}:{split}": n for source, split, n, _ in specs_},
             "no_slip_minutes": minutes, "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     try:

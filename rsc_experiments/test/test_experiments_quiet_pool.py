@@ -46,6 +46,14 @@ def test_a_quiet_pool_needs_the_generator():
         specs("gen", "nope", 3, 0)
 
 
+@pytest.mark.parametrize("budget", ["0", "-2", "nan", "inf"])
+def test_tune_detector_refuses_a_budget_that_is_not_a_positive_rate(tmp_path, capsys, budget):
+    out = tmp_path / "x.pt"
+    rc = detector_cli.tune_detector(["--out", str(out), "--budget", budget, "--quiet-trials", "0"])
+    assert rc != 0 and not out.exists()
+    assert f"--budget must be a finite number of false alarms per minute > 0, got {float(budget)}" in capsys.readouterr().err
+
+
 def _tiny_model(tmp_path):
     run_training(tmp_path / "m", seed=3, source="synthetic", workers=1, progress=False, plan=TINY)
     return tmp_path / "m" / "slip_gru.pt"
@@ -68,6 +76,8 @@ def test_tune_detector_writes_the_same_weights_with_the_decision_tuned_on_the_va
             "synthetic",
             "--quiet-trials",
             "0",
+            "--budget",
+            "4",
             "--workers",
             "1",
             "--json",
@@ -87,10 +97,12 @@ def test_tune_detector_writes_the_same_weights_with_the_decision_tuned_on_the_va
         sets,
         "gru",
         warmup_frames=det.decision_config.warmup_frames,
+        budget=4.0,
     )
     retuned = GruSlipDetector.load(out)
     assert retuned.decision_config == expect
     note = retuned.metadata["training"]["retuned"]
+    assert note["budget_per_min"] == 4.0
     assert note["from"] == model.name and len(note["from_sha256"]) == 64
     assert note["trials"] == {"synthetic:val": PLANS["quick"].n_val}
     assert retuned.metadata["training"]["source"] == "synthetic", "the training provenance is kept"

@@ -402,12 +402,16 @@ def no_slip_false_alarms_per_min(report: dict) -> float:
     return (v if v is not None else report["false_alarms_per_min"]) or 0.0
 
 
-def pick_setting(grid: Sequence[dict]) -> dict:
+#: The tuning rule's false-alarm budget: false alarms per minute of no-slip trials (issue 12's target).
+FALSE_ALARM_BUDGET_PER_MIN = 1.0
+
+
+def pick_setting(grid: Sequence[dict], budget: float = FALSE_ALARM_BUDGET_PER_MIN) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
     False alarms per minute are those of the trials without any slip event (else of the
-    no-slip manipulation scenario, else of all trials); "quiet" means at most 1 per minute
-    and the flag on for at most 0.5 % of the time without slip.
+    no-slip manipulation scenario, else of all trials); "quiet" means at most ``budget`` per
+    minute (default 1) and the flag on for at most 0.5 % of the time without slip.
 
     1. recall >= 99 % and quiet: smallest onset p95 + |offset median|;
     2. else, among quiet settings: best recall, then that cost;
@@ -423,8 +427,11 @@ def pick_setting(grid: Sequence[dict]) -> dict:
     def rec(g: dict) -> float:
         return g["report"]["recall"] or 0.0
 
+    if not budget > 0.0:
+        raise ValueError(f"the false-alarm budget must be > 0 per minute, got {budget!r}")
+
     def quiet(g: dict) -> bool:
-        return fa(g) <= 1.0 and on_time(g) <= 0.005
+        return fa(g) <= budget and on_time(g) <= 0.005
 
     ok = [g for g in grid if rec(g) >= 0.99 and quiet(g)]
     if ok:
@@ -442,18 +449,15 @@ def decision_grid(warmup_frames: int = 3) -> list[DecisionConfig]:
 
 
 def tune_decision(
-    p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], name: str, warmup_frames: int = 3
+    p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], name: str, warmup_frames: int = 3,
+    budget: float = FALSE_ALARM_BUDGET_PER_MIN,
 ) -> tuple[DecisionConfig, list[dict]]:
-    """Choose the hysteresis on validation trials.
-
-    Among the settings with recall >= 99 % and at most 1 false alarm per minute (all
-    trials), the one with the smallest onset p95 + offset median; else the one with the
-    best recall, then the fewest false alarms.
-    """
+    """Choose the hysteresis on validation trials by :func:`pick_setting` (at most ``budget``
+    false alarms per minute of no-slip trials); return it and the scored grid."""
     grid = []
     for dec in decision_grid(warmup_frames):
         rep = score_sets(p_grasp, sets, dec, name)
         grid.append({"decision": asdict(dec), "report": rep})
 
-    best = pick_setting(grid)
+    best = pick_setting(grid, budget)
     return DecisionConfig(**best["decision"]), [setting_summary(g) for g in grid]

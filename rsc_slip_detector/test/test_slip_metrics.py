@@ -156,6 +156,27 @@ def test_tuning_never_picks_a_setting_whose_flag_stays_on_without_slip():
     assert pick_setting([_setting(1.0, 3.0, 0.2, name="a"), _setting(1.0, 3.0, 0.05, name="b")])["params"]["name"] == "b"
 
 
+def test_the_tuning_rule_keeps_to_the_false_alarm_budget_it_is_given():
+    """``budget``: the most false alarms a minute of no-slip trials a setting may give; the
+    flag-on limit stays. A budget of 5 takes the better recall at 3 a minute, the default (1)
+    does not; a setting over budget is never taken while one within it exists."""
+    from rsc_slip_detector.train import FALSE_ALARM_BUDGET_PER_MIN, pick_setting
+
+    strict = _setting(0.60, 0.8, 0.001, name="strict")
+    loose = _setting(0.85, 3.0, 0.002, name="loose")
+    stuck = _setting(0.99, 2.0, 0.30, name="stuck")
+    over = _setting(0.95, 6.0, 0.003, name="over")
+    grid = [strict, loose, stuck, over]
+    assert FALSE_ALARM_BUDGET_PER_MIN == 1.0
+    assert pick_setting(grid)["params"]["name"] == "strict"
+    assert pick_setting(grid, budget=5.0)["params"]["name"] == "loose"
+    assert pick_setting(grid, budget=10.0)["params"]["name"] == "over"
+    assert pick_setting(grid, budget=0.5)["params"]["name"] == "strict", "nothing within: fewest false alarms"
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="budget must be > 0"):
+            pick_setting(grid, budget=bad)
+
+
 def test_event_travel_is_kept_per_event_and_binned():
     from rsc_slip_detector.factors import per_event_travel
 
