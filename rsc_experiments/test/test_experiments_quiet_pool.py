@@ -172,6 +172,32 @@ def test_tune_detector_refuses_what_it_cannot_do_naming_it(tmp_path, capsys):
 
 
 
+def _answer_with_synthetic_sets(monkeypatch, pool: str, pool_from: str, shift: int = 0) -> list:
+    """Answer every set a training run asks for with synthetic trials, the no-slip pool
+    ``pool`` with synthetic no-slip trials of split ``pool_from`` (seeds shifted by
+    ``shift``), so that nothing is simulated; return the list of what was asked."""
+    real = tr.build_sets
+    asked: list = []
+
+    def fake(source, split, count, seed, config, workers, progress, cache=None):
+        asked.append((source, split, count))
+        if split == pool:
+            sets = [fs for fs in real("synthetic", pool_from, 8 * count, seed + shift, config, 1, False)
+                    if not fs.labels.any()]
+            assert len(sets) >= count
+            return sets[:count]
+        return real("synthetic", split, count, seed, config, 1, False)
+
+    monkeypatch.setattr(tr, "build_sets", fake)
+    return asked
+
+
+def _same_weights(run_a, run_b) -> bool:
+    a = torch.load(run_a / "slip_gru.pt", weights_only=True)["state_dict"]
+    b = torch.load(run_b / "slip_gru.pt", weights_only=True)["state_dict"]
+    return all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_a_plan_with_a_no_slip_pool_tunes_on_it_but_trains_as_without(tmp_path, monkeypatch):
     """``n_val_quiet``: the pool enters the decision's tuning only, so the weights are those
     of the same plan without it (the training's validation loss does not see it), and the
@@ -180,28 +206,15 @@ def test_a_plan_with_a_no_slip_pool_tunes_on_it_but_trains_as_without(tmp_path, 
     nothing is simulated."""
     from dataclasses import replace
 
-    real = tr.build_sets
-    asked = []
-
-    def fake(source, split, count, seed, config, workers, progress, cache=None):
-        asked.append((source, split, count))
-        if split == "quiet_val":
-            pool = [fs for fs in real("synthetic", "test", 8 * count, seed, config, 1, False) if not fs.labels.any()]
-            assert len(pool) >= count
-            return pool[:count]
-        return real("synthetic", split, count, seed, config, 1, False)
-
     quiet = replace(TINY, n_val_quiet=3)
     with pytest.raises(ValueError, match="needs source 'gen'"):
         run_training(tmp_path / "x", seed=3, source="synthetic", workers=1, progress=False, plan=quiet)
-    monkeypatch.setattr(tr, "build_sets", fake)
+    asked = _answer_with_synthetic_sets(monkeypatch, "quiet_val", "test")
     without = run_training(tmp_path / "a", seed=3, source="gen", workers=1, progress=False, plan=TINY)
     assert ("gen", "quiet_val", 3) not in asked
     with_pool = run_training(tmp_path / "b", seed=3, source="gen", workers=1, progress=False, plan=quiet)
     assert asked.count(("gen", "quiet_val", 3)) == 1
-    a = torch.load(tmp_path / "a" / "slip_gru.pt", weights_only=True)["state_dict"]
-    b = torch.load(tmp_path / "b" / "slip_gru.pt", weights_only=True)["state_dict"]
-    assert all(torch.equal(a[k], b[k]) for k in a), "the pool must not enter the training"
+    assert _same_weights(tmp_path / "a", tmp_path / "b"), "the pool must not enter the training"
     assert with_pool["provenance"]["trials"]["val_quiet"] == 3 and "val_quiet" not in without["provenance"]["trials"]
     minutes = [[g["no_slip_trials_minutes"] or 0.0 for g in r["decision_grid"]] for r in (without, with_pool)]
     assert min(minutes[1]) > max(minutes[0]), "the tuning counted the pool's no-slip time"
@@ -214,30 +227,16 @@ def test_a_plan_with_a_no_slip_training_pool_trains_on_it(tmp_path, monkeypatch)
     per-pad one trains on touching pads only, which synthetic no-slip trials have none of."""
     from dataclasses import replace
 
-    real = tr.build_sets
-    asked = []
-
-    def fake(source, split, count, seed, config, workers, progress, cache=None):
-        asked.append((source, split, count))
-        if split == "quiet_train":
-            pool = [fs for fs in real("synthetic", "train", 8 * count, seed + 11, config, 1, False)
-                    if not fs.labels.any()]
-            assert len(pool) >= count
-            return pool[:count]
-        return real("synthetic", split, count, seed, config, 1, False)
-
     hand = replace(TINY, train=replace(TINY.train, per_pad=False))
     pooled = replace(hand, n_train_quiet=3)
     with pytest.raises(ValueError, match=r"n_train_quiet 3.*needs source 'gen'"):
         run_training(tmp_path / "x", seed=3, source="synthetic", workers=1, progress=False, plan=pooled)
-    monkeypatch.setattr(tr, "build_sets", fake)
+    asked = _answer_with_synthetic_sets(monkeypatch, "quiet_train", "train", shift=11)
     without = run_training(tmp_path / "a", seed=3, source="gen", workers=1, progress=False, plan=hand)
     assert ("gen", "quiet_train", 3) not in asked
     with_pool = run_training(tmp_path / "b", seed=3, source="gen", workers=1, progress=False, plan=pooled)
     assert asked.count(("gen", "quiet_train", 3)) == 1
-    a = torch.load(tmp_path / "a" / "slip_gru.pt", weights_only=True)["state_dict"]
-    b = torch.load(tmp_path / "b" / "slip_gru.pt", weights_only=True)["state_dict"]
-    assert not all(torch.equal(a[k], b[k]) for k in a), "the pool must enter the training"
+    assert not _same_weights(tmp_path / "a", tmp_path / "b"), "the pool must enter the training"
     assert with_pool["provenance"]["trials"]["train"] == without["provenance"]["trials"]["train"] + 3
     assert with_pool["provenance"]["trials"]["train_quiet"] == 3 and "train_quiet" not in without["provenance"]["trials"]
 
