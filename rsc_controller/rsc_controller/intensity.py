@@ -7,6 +7,12 @@ alpha [N] is the magnitude of the internal-force increment Delta f0 = alpha f0*
   [N/s], d [s] the slip duration (longer slips are answered faster);
 - after slip stops, alpha is held for ``hold_time`` [s], then decays linearly at
   ``decay_rate`` [N/s] down to 0;
+- a slip that starts again while alpha decays (a re-slip: the reinforcement, once
+  released, was not enough for the load still there) sets a *floor* ``reslip_margin`` [N]
+  above the alpha it started at: the decay stops at the floor, which itself decays at
+  ``floor_decay_rate`` [N/s] (after the hold), so a grip that is no longer needed is still
+  released, slowly. Without it a sustained load makes a limit cycle: hold, decay, re-slip,
+  squeeze, every ~0.25 s (measured in the closed loop, rsc_controller/README.md);
 - a stale input (watchdog: the slip state or the grasp model stopped coming) is the
   safe state of a broken graph: no growth, alpha is *held* for ``stale_hold`` [s] (the
   object stays gripped while a node restarts), then decays linearly at
@@ -85,6 +91,11 @@ class IntensityParams:
         low=0.0, high=60.0)
     stale_decay_rate: float = setting(5.0, "Linear decay of alpha after the stale hold", unit="N/s",
                                       low=0.0, high=10000.0)
+    reslip_margin: float = setting(
+        2.0, "A slip that starts while alpha decays sets a floor this far above the alpha it started at; the "
+        "decay stops at the floor (0: no floor, alpha decays to 0)", unit="N", low=0.0, high=1000.0)
+    floor_decay_rate: float = setting(1.0, "Linear decay of the re-slip floor after the hold", unit="N/s",
+                                      low=0.0, high=10000.0)
 
     def validate(self) -> None:
         """Raise ValueError naming the first field out of its type or range."""
@@ -98,6 +109,10 @@ class IntensityRegulator:
         self.params = params or IntensityParams()
         self.params.validate()
         self.alpha = 0.0
+        #: [N] the decay stops here (set by a re-slip, see the module docstring).
+        self.floor = 0.0
+        #: Slips that started while alpha decayed (each raised the floor).
+        self.reslips = 0
         self._t: float | None = None
         self._last_slip_t: float | None = None
         self._was_slipping = False
@@ -105,6 +120,7 @@ class IntensityRegulator:
 
     def reset(self) -> None:
         self.alpha = 0.0
+        self.floor = 0.0
         self._t = None
         self._last_slip_t = None
         self._was_slipping = False
@@ -154,6 +170,7 @@ class IntensityRegulator:
             held_until = self._stale_since + p.stale_hold
             if t > held_until:
                 a -= p.stale_decay_rate * min(dt, t - held_until)
+            self.floor = min(self.floor, max(a, 0.0))  # a broken graph's release is not stopped by it
             self._was_slipping = False
         else:
             if self._stale_since is not None:
@@ -168,10 +185,17 @@ class IntensityRegulator:
                 if slip:
                     self._last_slip_t = t
             elif slip:
+                decaying = self._last_slip_t is not None and t - self._last_slip_t > p.hold_time
+                if not self._was_slipping and decaying and a > 0.0 and p.reslip_margin > 0.0:
+                    # A re-slip: what was released was needed.
+                    self.floor = max(self.floor, min(a + p.reslip_margin, p.alpha_limit))
+                    self.reslips += 1
                 a += p.rate * conf * (1.0 + p.duration_gain * dur) * dt
                 self._last_slip_t = t
             elif self._last_slip_t is None or t - self._last_slip_t > p.hold_time:
-                a -= p.decay_rate * dt
+                self.floor = max(self.floor - p.floor_decay_rate * dt, 0.0)
+                # The decay stops at the floor; it never lifts alpha up to it.
+                a = max(a - p.decay_rate * dt, min(a, self.floor))
         self._was_slipping = slip
         cap = min(p.alpha_limit, alpha_max if alpha_max >= 0.0 else 0.0)
         # The stored level does not grow past the cap (no wind-up), but a cap that drops

@@ -220,7 +220,8 @@ class InternalForceControllerNode(Node):
             age = self._now() - (self.cycle.slip_time if self.cycle.slip_time is not None else -math.inf)
             found.append((ERROR if age > 1.0 else WARN, f"watchdog: {self.cycle.stale_reason}"))
         out = self.ctrl.regulator
-        return found, {"mode": self.ctrl.mode, "alpha [N]": f"{out.alpha:.3f}", "watchdog": str(self.cycle.stale),
+        return found, {"mode": self.ctrl.mode, "alpha [N]": f"{out.alpha:.3f}",
+                       "alpha floor [N]": f"{out.floor:.3f}", "re-slips": out.reslips, "watchdog": str(self.cycle.stale),
                        "watchdog trips": self.counts["watchdog_trips"], "late models": self.counts["late_models"],
                        "commands": self.counts["commands"]}
 

@@ -118,6 +118,62 @@ def test_intensity_stale_holds_then_decays_slowly_and_resumes() -> None:
     assert run(reg, 3.0, 10.0, 0.005, True, stale=True) == 0.0
 
 
+def test_a_reslip_while_alpha_decays_sets_a_floor_that_stops_the_decay() -> None:
+    """The limit cycle of a sustained load (hold, decay, re-slip, squeeze): a slip that starts
+    while alpha decays sets a floor reslip_margin above the alpha it started at; the decay
+    stops there, and the floor itself decays at floor_decay_rate, so the grip is released
+    slowly, not held for ever."""
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.1, decay_rate=50.0, alpha_limit=1e3,
+                                             reslip_margin=2.0, floor_decay_rate=1.0))
+    reg.step(0.0, False, 1.0, 0.0, math.inf)
+    assert run(reg, 0.0, 0.1, 0.001, True) == pytest.approx(10.0)
+    assert run(reg, 0.1, 0.25, 0.001, False) == pytest.approx(10.0 - 50.0 * 0.05, abs=0.06)  # held, then decays
+    assert reg.floor == 0.0 and reg.reslips == 0
+    at_reslip = reg.alpha
+    a = run(reg, 0.25, 0.26, 0.001, True)  # the re-slip: +1 N
+    assert reg.reslips == 1 and reg.floor == pytest.approx(at_reslip + 2.0)
+    assert a == pytest.approx(at_reslip + 1.0)
+    # Below the floor: the hold, then no decay (the floor is not a target: alpha is not lifted).
+    assert run(reg, 0.26, 1.0, 0.001, False) == pytest.approx(a)
+    floor_then = reg.floor
+    # The floor decays at 1 N/s after the hold; once below alpha, alpha follows it down.
+    assert floor_then == pytest.approx(at_reslip + 2.0 - 1.0 * (1.0 - 0.36), abs=2e-3)
+    t_meet = 1.0 + (floor_then - a) / 1.0
+    assert run(reg, 1.0, t_meet + 1.0, 0.001, False) == pytest.approx(a - 1.0, abs=2e-3)
+    assert run(reg, t_meet + 1.0, t_meet + 20.0, 0.001, False) == 0.0 and reg.floor == 0.0
+
+
+def test_no_floor_without_a_reslip_or_with_margin_zero() -> None:
+    # A slip during the hold (alpha not yet decaying) is not a re-slip: alpha grows, no floor.
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.2, decay_rate=50.0, alpha_limit=1e3))
+    reg.step(0.0, False, 1.0, 0.0, math.inf)
+    run(reg, 0.0, 0.1, 0.001, True)
+    run(reg, 0.1, 0.2, 0.001, False)
+    run(reg, 0.2, 0.21, 0.001, True)
+    assert reg.floor == 0.0 and reg.reslips == 0
+    assert run(reg, 0.21, 2.0, 0.001, False) == 0.0
+    # reslip_margin 0: the former regulation, a re-slip decays to 0 again.
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.1, decay_rate=50.0, alpha_limit=1e3,
+                                             reslip_margin=0.0))
+    reg.step(0.0, False, 1.0, 0.0, math.inf)
+    run(reg, 0.0, 0.1, 0.001, True)
+    run(reg, 0.1, 0.25, 0.001, False)
+    run(reg, 0.25, 0.26, 0.001, True)
+    assert reg.floor == 0.0 and run(reg, 0.26, 2.0, 0.001, False) == 0.0
+
+
+def test_the_floor_never_holds_a_broken_graph_nor_passes_the_limit() -> None:
+    reg = IntensityRegulator(IntensityParams(rate=100.0, hold_time=0.1, decay_rate=50.0, alpha_limit=9.0,
+                                             reslip_margin=5.0, stale_hold=0.1, stale_decay_rate=10.0))
+    reg.step(0.0, False, 1.0, 0.0, math.inf)
+    run(reg, 0.0, 0.1, 0.001, True)
+    run(reg, 0.1, 0.25, 0.001, False)
+    run(reg, 0.25, 0.26, 0.001, True)
+    assert reg.reslips == 1 and reg.floor == 9.0  # min(alpha + 5, alpha_limit)
+    # Stale inputs: the stale decay releases alpha, and the floor follows it down.
+    assert run(reg, 0.26, 2.0, 0.001, False, stale=True) == 0.0 and reg.floor == 0.0
+
+
 def test_single_step_option() -> None:
     reg = IntensityRegulator(IntensityParams(single_step=True, step_size=8.0, alpha_limit=100.0, decay_rate=50.0))
     reg.step(0.0, False, 1.0, 0.0, math.inf)

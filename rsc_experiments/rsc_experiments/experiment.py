@@ -264,7 +264,7 @@ def timing_summary(results: list[TrialResult]) -> dict[str, Any]:
 KEYS = ("travel_mm", "time_to_arrest_ms", "reaction_latency_ms", "displacement_during_reaction_mm",
         "reaction_to_stop_ms", "induced_rotation_deg", "induced_off_axis_mm", "induced_net_force_N", "peak_normal_force_N",
         "onset_delay_ms", "offset_delay_ms", "false_alarms", "nominal_grip_N", "over_squeeze",
-        "peak_pad_normal_force_N")
+        "peak_pad_normal_force_N", "reslip_events", "travel_after_arrest_mm")
 
 
 def summarize_config(results: list[TrialResult]) -> dict[str, Any]:

@@ -16,6 +16,9 @@
   or no controller recorded), else the scenario's target (sum of
   ``grasp.fingers[].target_force``); ``over_squeeze`` = peak / nominal;
   ``peak_pad_normal_force_N`` = the largest single-pad normal force of the whole trial.
+- re-slips: ``reslip_events`` = the scored slip events after the first (the object slips
+  again once held: a regulation that releases a grip still needed makes them);
+  ``travel_after_arrest_mm`` = the displacement from the arrest to the end of the trial.
 - ``alpha_at_limit_without_slip``: some controller cycle has alpha >= 99 % of the
   controller's ``alpha_limit`` while no scored truth slip is running: outside every
   event's [onset - 50 ms, offset + 50 ms + ``alpha_hold`` + ``ALPHA_SETTLE``] (the
@@ -253,6 +256,7 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | str | None]:
     out["onset_delay_ms"] = score.onset_delays[0] * 1e3 if score.onset_delays else nan
     out["offset_delay_ms"] = score.offset_delays[0] * 1e3 if score.offset_delays else nan
     out["false_alarms"] = float(score.false_alarms)
+    out["reslip_events"] = float(max(score.events - 1, 0))
     # What a flag stuck on hides from the counts (rsc_slip_detector.metrics).
     out["flag_on_no_slip_fraction"] = (score.flag_on_no_slip_fraction
                                        if score.flag_on_no_slip_fraction is not None else nan)
@@ -260,7 +264,7 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | str | None]:
     reaction_keys = ("reaction_latency_ms", "displacement_during_reaction_mm", "reaction_to_stop_ms",
                      "induced_off_axis_mm", "induced_rotation_deg", "induced_net_force_N")
     if onset is None:
-        for k in ("time_to_arrest_ms", "travel_mm", *reaction_keys):
+        for k in ("time_to_arrest_ms", "travel_mm", "travel_after_arrest_mm", *reaction_keys):
             out[k] = nan
         out["arrested"] = True
     else:
@@ -271,6 +275,8 @@ def trial_metrics(tr: TrialTrace) -> dict[str, float | bool | str | None]:
         i0 = int(np.searchsorted(tr.t, onset))
         i1 = min(int(np.searchsorted(tr.t, arrest)), last) if arrest is not None else last
         out["travel_mm"] = float(tr.displacement[i1] - tr.displacement[i0]) * 1e3
+        out["travel_after_arrest_mm"] = (float(tr.displacement[last] - tr.displacement[i1]) * 1e3
+                                         if arrest is not None else nan)
         if tr.react_applied_t is not None:
             j0 = min(int(np.searchsorted(tr.t, tr.react_applied_t)), last)
             out["reaction_latency_ms"] = (tr.react_applied_t - onset) * 1e3

@@ -98,6 +98,8 @@ ROWS = (
     ("arrested", "arrested", 0),
     ("failure (not_stopped / alpha_at_limit_without_slip / over_squeeze)", "failure_reason", 0),
     ("time to arrest [ms]", "time_to_arrest_ms", 0),
+    ("slip events after the first (re-slips once held)", "reslip_events", 0),
+    ("travel after the arrest, to the trial's end [mm]", "travel_after_arrest_mm", 3),
     ("slip onset -> reacting command applied [ms]", "reaction_latency_ms", 1),
     ("displacement during reaction [mm]", "displacement_during_reaction_mm", 2),
     ("induced off-axis motion [mm]", "induced_off_axis_mm", 3),

@@ -36,6 +36,25 @@ def test_delays_travel_and_arrest():
     assert m["false_alarms"] == 0
 
 
+def test_reslips_after_the_arrest_are_counted_with_their_travel():
+    tr = _trace()
+    assert trial_metrics(tr)["reslip_events"] == 0
+    assert trial_metrics(tr)["travel_after_arrest_mm"] == pytest.approx(0.0, abs=1e-9)
+    # Held from 0.8 s, then the object slips again twice, 10 ms at 5 mm/s each (0.05 mm).
+    v = tr.axial_speed.copy()
+    for a in (1.0, 1.25):
+        v[(tr.t >= a) & (tr.t < a + 0.01)] = 0.005
+    tr.axial_speed, tr.slipping, tr.displacement = v, v > 1e-3, np.cumsum(v) * 0.001
+    m = trial_metrics(tr)
+    assert m["reslip_events"] == 2
+    assert m["travel_mm"] == pytest.approx(6.0, abs=0.05)  # the first event's travel, unchanged
+    assert m["travel_after_arrest_mm"] == pytest.approx(0.1, abs=0.011)
+    # No slip at all: nothing to count, no travel defined.
+    quiet = _trace(speed=0.0, det=(5.0, 5.0))
+    m = trial_metrics(quiet)
+    assert m["reslip_events"] == 0 and math.isnan(m["travel_after_arrest_mm"])
+
+
 def test_induced_net_force_is_measured_from_the_reaction_on():
     tr = _trace()
     f = np.zeros((tr.t.size, 3))
