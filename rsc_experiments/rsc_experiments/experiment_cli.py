@@ -99,8 +99,14 @@ def experiment(argv: list[str]) -> int:
     ap.add_argument("--model", type=Path, default=None,
                     help="controlled_trials and the graph loop: the slip detector's GRU model file (default: the shipped one), e.g. "
                          "rsc_slip_detector/models/slip_gru_general.pt")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="the graph loop (online scenarios, generated): a node parameter for every trial, e.g. "
+                         "internal_force_controller.reslip_margin=0 (repeatable)")
     a = ap.parse_args(argv)
-    graph_overrides = [f"slip_detector.model_path={a.model.resolve()}"] if a.model else None
+    if a.set and (a.name in ("controlled_trials", "faults") or a.loop == "oracle"):
+        ap.error("--set applies to the graph loop: an online scenario or generated (not controlled_trials, faults "
+                 "or --loop oracle)")
+    graph_overrides = [*([f"slip_detector.model_path={a.model.resolve()}"] if a.model else []), *a.set] or None
     if not a.real_time_factor > 0:
         ap.error("--real-time-factor must be > 0")
     if a.time != "lockstep" and a.loop != "graph":

@@ -37,6 +37,30 @@ def test_experiment_reports_a_refused_configuration_in_one_line(monkeypatch, cap
         experiment_cli.experiment(["tri_asym_10N", "--trials", "1"])
 
 
+def test_experiment_set_reaches_the_graph_and_is_refused_where_there_is_none(monkeypatch, capsys):
+    """``--set NODE.PARAM=VALUE`` goes to every trial's graph (after ``--model``); a malformed one
+    or one given to a run without the graph is refused in one line, before any trial."""
+    from rsc_experiments import experiment_cli
+
+    seen = {}
+
+    def online(name, configs, seeds, work_dir, **kw):
+        seen["overrides"] = kw["overrides"]
+        return {"experiment": name}, {}
+
+    monkeypatch.setattr(experiment_cli, "run_online", online)
+    monkeypatch.setattr(experiment_cli, "_write_json", lambda *_a: None)
+    assert experiment_cli.experiment(["tri_asym_10N", "--trials", "1", "--model", "m.pt",
+                                      "--set", "internal_force_controller.reslip_margin=0"]) == 0
+    assert seen["overrides"][0].startswith("slip_detector.model_path=") and seen["overrides"][0].endswith("m.pt")
+    assert seen["overrides"][1:] == ["internal_force_controller.reslip_margin=0"]
+    assert experiment_cli.experiment(["tri_asym_10N", "--trials", "1"]) == 0 and seen["overrides"] is None
+    for args in (["controlled_trials"], ["tri_asym_10N", "--loop", "oracle"]):
+        with pytest.raises(SystemExit) as e:
+            experiment_cli.experiment([*args, "--set", "internal_force_controller.hold_time=1"])
+        assert e.value.code == 2 and "--set applies to the graph loop" in capsys.readouterr().err
+
+
 def test_controlled_trials_run_the_model_they_are_given(tmp_path):
     """``--model`` reaches the controlled trials' detector: a missing file is refused before
     any trial runs, and the figures name the model that made them."""
