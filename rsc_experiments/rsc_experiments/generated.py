@@ -24,7 +24,8 @@ from rsc_experiments.experiment import TrialResult, run_trial_graph, summarize_c
 
 #: The metrics reported per trial (besides the draw's factors).
 TRIAL_KEYS = ("travel_mm", "arrested", "failure_reason", "over_squeeze", "nominal_grip_N", "peak_normal_force_N",
-              "alpha_at_limit_without_slip", "false_alarms", "onset_delay_ms", "reaction_latency_ms")
+              "alpha_at_limit_without_slip", "false_alarms", "onset_delay_ms", "reaction_latency_ms", "reslip_events",
+              "travel_after_arrest_mm")
 
 
 def scenario_file(split: str, seed: int, folder: Path) -> tuple[Path, Any]:
