@@ -179,20 +179,21 @@ class IntensityRegulator:
                 self._stale_since = None
                 if a > 0.0:
                     self._last_slip_t = t
+            # Past the hold of the last slip: alpha decays (a > 0 implies a last slip).
+            past_hold = self._last_slip_t is None or t - self._last_slip_t > p.hold_time
             if p.single_step:
                 if slip and not self._was_slipping:
                     a += p.step_size
                 if slip:
                     self._last_slip_t = t
             elif slip:
-                decaying = self._last_slip_t is not None and t - self._last_slip_t > p.hold_time
-                if not self._was_slipping and decaying and a > 0.0 and p.reslip_margin > 0.0:
+                if not self._was_slipping and past_hold and a > 0.0 and p.reslip_margin > 0.0:
                     # A re-slip: what was released was needed.
                     self.floor = max(self.floor, min(a + p.reslip_margin, p.alpha_limit))
                     self.reslips += 1
                 a += p.rate * conf * (1.0 + p.duration_gain * dur) * dt
                 self._last_slip_t = t
-            elif self._last_slip_t is None or t - self._last_slip_t > p.hold_time:
+            elif past_hold:
                 self.floor = max(self.floor - p.floor_decay_rate * dt, 0.0)
                 # The decay stops at the floor; it never lifts alpha up to it.
                 a = max(a - p.decay_rate * dt, min(a, self.floor))
