@@ -31,7 +31,8 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 from rsc_experiments.dataset import generate, specs
 from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import BaselineSlipDetector, save_baseline
-from rsc_slip_detector.evaluation import detection_timeline, evaluate, tune_baseline
+from rsc_slip_detector.detector import DecisionConfig
+from rsc_slip_detector.evaluation import at_decision, detection_timeline, evaluate, tune_baseline
 from rsc_slip_detector.gru import GruSlipDetector, save_model
 from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
 from rsc_slip_detector.trials import FrameSet, frame_dataset
@@ -60,6 +61,13 @@ class RunPlan:
     # of the manipulation without slip that a lab meets (light grips, loads near capacity,
     # grip jumps), about 2 s each, where the mixed split holds ~5 min of it in 500 trials.
     n_train_quiet: int = 0
+    # Held-out no-slip draws ("quiet_test", never trained or tuned on) evaluated beside the
+    # test sets: the false-alarm rate on minutes of no-slip manipulation, not on ~1.5.
+    n_test_quiet: int = 0
+    # The shipped decision (hysteresis), fixed by the plan as a product choice; None ships
+    # the tuning rule's (``tune_decision``: at most 1 false alarm a minute of validation
+    # no-slip time). The rule's setting and its held-out figures are reported either way.
+    decision: DecisionConfig | None = None
 
 #: Seed offset of the validation trials of the "family" split (its training trials start at 0).
 FAMILY_VAL_SEED = 100_000
@@ -114,14 +122,21 @@ PLANS = {
     # false-alarm budget measured (``rsc tune-detector`` does the same to a trained model).
     "hand-norm-floor-all-quiet": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
                                          n_val_quiet=300),
-    # ... trained on 300 no-slip draws more too (~10 min; the mixed training trials hold ~5).
+    # The shipped default (version 6): trained on 300 no-slip draws more too (~10 min; the
+    # mixed training trials hold ~5), its held-out false alarms measured on 300 more, and
+    # the decision fixed at the former default's 0.6 / 0.5, 2 frames on, 1 off. A product choice, not the tuning rule's: the
+    # rule (1 false alarm a minute of validation no-slip time) chooses 0.9 / 0.6, which
+    # costs 10-26 points of held-out recall (detector README); 0.6 / 0.5 keeps the false
+    # alarms of the former default (~6 a minute of held-out no-slip draws) at higher recall.
     "hand-norm-floor-all-noslip": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
-                                          n_val_quiet=300, n_train_quiet=300),
+                                          n_val_quiet=300, n_train_quiet=300, n_test_quiet=300,
+                                          decision=DecisionConfig(on_threshold=0.6, off_threshold=0.5, min_on_frames=2,
+                                                                  min_off_frames=1, warmup_frames=3)),
 }
 
 #: The plan of a run without --plan or --quick: the shipped default model's recipe
 #: (``models/slip_gru.pt``), so that a full run into ``models/`` reproduces it.
-DEFAULT_PLAN = "hand-norm-floor-all"
+DEFAULT_PLAN = "hand-norm-floor-all-noslip"
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
 CACHE_VERSION = "pad-load-1"
@@ -212,7 +227,6 @@ def tuned_baseline(config: FeatureConfig, val_sets: list[FrameSet], val_keys: li
     trials (``val_keys``: their :func:`set_key` s), feature configuration and baseline code
     were tuned before (~6 min of a training run that no model change affects)."""
     from rsc_slip_detector.baseline import BaselineParams
-    from rsc_slip_detector.detector import DecisionConfig
 
     path = None
     if cache is not None:
@@ -273,10 +287,10 @@ def run_training(
     torch.set_num_threads(1)
     plan_name = plan_name or ("quick" if quick else DEFAULT_PLAN)
     plan = plan or PLANS[plan_name]
-    if (plan.n_val_quiet or plan.n_train_quiet) and source != "gen":
-        raise ValueError(f"plan {plan_name!r} uses the generator's no-slip pools (n_train_quiet "
-                         f"{plan.n_train_quiet}, n_val_quiet {plan.n_val_quiet}): it needs source 'gen', "
-                         f"got {source!r}")
+    pools = {k: getattr(plan, k) for k in ("n_train_quiet", "n_val_quiet", "n_test_quiet")}
+    if any(pools.values()) and source != "gen":
+        raise ValueError(f"plan {plan_name!r} uses the generator's no-slip pools "
+                         f"({', '.join(f'{k} {v}' for k, v in pools.items())}): it needs source 'gen', got {source!r}")
     fcfg = feature_config or FeatureConfig()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -301,6 +315,9 @@ def run_training(
         eval_sets["ood"] = build_sets(source, "ood", plan.n_ood, seed, fcfg, workers, progress, cache)
     if source == "gen" and plan.n_shipped:
         eval_sets["shipped"] = build_sets("sim", "test", plan.n_shipped, seed, fcfg, workers, progress, cache)
+    if source == "gen" and plan.n_test_quiet:
+        eval_sets["quiet_test"] = build_sets("gen", "quiet_test", plan.n_test_quiet, seed, fcfg, workers, progress,
+                                             cache)
     test_sets = eval_sets["test"]
     timings["data_s"] = time.perf_counter() - t
 
@@ -312,7 +329,8 @@ def run_training(
     t = time.perf_counter()
     tune_sets = val_sets + quiet_sets
     p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in tune_sets]
-    decision, grid = tune_decision(p_val, tune_sets, "gru")
+    tuned, grid = tune_decision(p_val, tune_sets, "gru")
+    decision = plan.decision if plan.decision is not None else tuned
     b_params, b_decision, b_grid = tuned_baseline(fcfg, val_sets, [set_key(*spec, fcfg) for spec in val_specs],
                                                   progress, cache)
     timings["tune_s"] = time.perf_counter() - t
@@ -341,6 +359,7 @@ def run_training(
     evaluations: dict[str, dict] = {}
     for name, sets in eval_sets.items():
         g_rep, g_dec = evaluate(gru, sets, progress=progress, with_operating_points=True)
+        g_rep["at_tuned_decision"] = at_decision(g_dec, sets, gru.name, tuned)
         b_rep, b_dec = evaluate(base, sets, progress=progress)
         evaluations[name] = {"gru": g_rep, "baseline": b_rep}
         if name == "test":
@@ -359,7 +378,8 @@ def run_training(
         "evaluations": evaluations,
         "training_distribution": never_shown,
         "model": {"path": str(model_path), "sha256": sha, "bytes": model_path.stat().st_size,
-                  "decision": asdict(decision), "feature_config": fcfg.to_dict()},
+                  "decision": asdict(decision), "decision_source": "plan" if plan.decision is not None else "tuned",
+                  "tuned_decision": asdict(tuned), "feature_config": fcfg.to_dict()},
         "baseline_params": {"params": b_params.to_dict(), "decision": asdict(b_decision)},
         "history": history,
         "provenance": provenance,

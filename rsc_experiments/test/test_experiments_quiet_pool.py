@@ -249,3 +249,42 @@ def test_the_no_slip_plan_trains_on_one_pool_and_tunes_on_another():
     val = {s.seed for s in specs("gen", "quiet_val", 50, 0)}
     test = {s.seed for s in specs("gen", "quiet_test", 50, 0)}
     assert not (train & val) and not (train & test) and not (val & test)
+
+
+def test_a_plan_that_fixes_the_decision_ships_it_and_reports_the_tuning_rules_beside(tmp_path, monkeypatch):
+    """``decision``: the shipped model carries the plan's hysteresis, not the tuning rule's;
+    the report names the source, keeps the rule's setting and scores it on every held-out
+    set (``n_test_quiet`` adds the held-out no-slip pool to them). Without a fixed decision
+    the model ships the rule's, with the same weights."""
+    from dataclasses import replace
+
+    from rsc_slip_detector.detector import DecisionConfig
+
+    fixed = DecisionConfig(on_threshold=0.55, off_threshold=0.35, min_on_frames=4, min_off_frames=3, warmup_frames=3)
+    with pytest.raises(ValueError, match=r"n_test_quiet 3\): it needs source 'gen'"):
+        run_training(tmp_path / "x", seed=3, source="synthetic", workers=1, progress=False,
+                     plan=replace(TINY, n_test_quiet=3))
+    asked = _answer_with_synthetic_sets(monkeypatch, "quiet_test", "test", shift=5)
+    tuned = run_training(tmp_path / "a", seed=3, source="gen", workers=1, progress=False, plan=TINY)
+    planned = run_training(tmp_path / "b", seed=3, source="gen", workers=1, progress=False,
+                           plan=replace(TINY, decision=fixed, n_test_quiet=3))
+    assert asked.count(("gen", "quiet_test", 3)) == 1
+    assert _same_weights(tmp_path / "a", tmp_path / "b")
+    rule = DecisionConfig(**tuned["model"]["tuned_decision"])
+    assert rule != fixed, "the test needs a fixed decision the rule does not choose"
+    assert GruSlipDetector.load(tmp_path / "a" / "slip_gru.pt").decision_config == rule
+    assert tuned["model"]["decision_source"] == "tuned" and tuned["model"]["decision"] == tuned["model"]["tuned_decision"]
+    assert GruSlipDetector.load(tmp_path / "b" / "slip_gru.pt").decision_config == fixed
+    assert planned["model"]["decision_source"] == "plan" and DecisionConfig(**planned["model"]["decision"]) == fixed
+    assert DecisionConfig(**planned["model"]["tuned_decision"]) == rule
+    assert set(planned["evaluations"]) == set(tuned["evaluations"]) | {"quiet_test"}
+    quiet = planned["evaluations"]["quiet_test"]["gru"]
+    assert quiet["no_slip_trials_minutes"] > 0 and quiet["events"] == 0
+    for name, ev in planned["evaluations"].items():
+        at_rule = ev["gru"]["at_tuned_decision"]
+        assert DecisionConfig(**at_rule["decision"]) == rule, name
+        # The rule's setting scored on the fixed model equals the tuned model's own figures.
+        own = tuned["evaluations"].get(name, {}).get("gru")
+        if own is not None:
+            assert at_rule["recall"] == own["recall"], name
+            assert at_rule["false_alarms_per_min_no_slip"] == own["at_tuned_decision"]["false_alarms_per_min_no_slip"]

@@ -100,7 +100,7 @@ def operating_points(decisions: Sequence[Sequence[SlipDecision]], sets: Sequence
     model's own tuned threshold does not; it is not a tuning), with its onset delays and
     flag-on time without slip. The decisions' grasp probability (max over the gated pads) is
     re-decided, so the node's own settings do not enter."""
-    p = [np.array([d.probability.max() for d in dd], float) for dd in decisions]
+    p = _grasp_probabilities(decisions)
     rows = []
     for dec in decision_grid(warmup_frames):
         rep = score_sets(p, sets, dec, name)
@@ -111,13 +111,29 @@ def operating_points(decisions: Sequence[Sequence[SlipDecision]], sets: Sequence
         if not ok:
             out[f"{cap:g}"] = None
             continue
-        fa, rep, dec = max(ok, key=lambda r: (round(r[1]["recall"] or 0.0, 4), -(r[1]["onset_delay_ms"]["p95"] or 1e9)))
-        out[f"{cap:g}"] = {"recall": rep["recall"], "onset_median_ms": rep["onset_delay_ms"]["median"],
-                           "onset_p95_ms": rep["onset_delay_ms"]["p95"], "false_alarms_per_min_no_slip": fa,
-                           "no_slip_minutes": rep["no_slip_trials_minutes"],
-                           "false_alarms_per_min_no_slip_upper95": rep["false_alarms_per_min_no_slip_trials_upper95"],
-                           "flag_on_no_slip_fraction": rep["flag_on_no_slip_fraction"], "decision": asdict(dec)}
+        _fa, rep, dec = max(ok, key=lambda r: (round(r[1]["recall"] or 0.0, 4), -(r[1]["onset_delay_ms"]["p95"] or 1e9)))
+        out[f"{cap:g}"] = _point(rep, dec)
     return out
+
+
+def _grasp_probabilities(decisions: Sequence[Sequence[SlipDecision]]) -> list[np.ndarray]:
+    return [np.array([d.probability.max() for d in dd], float) for dd in decisions]
+
+
+def _point(rep: dict, dec: DecisionConfig) -> dict:
+    return {"recall": rep["recall"], "onset_median_ms": rep["onset_delay_ms"]["median"],
+            "onset_p95_ms": rep["onset_delay_ms"]["p95"], "false_alarms_per_min_no_slip": no_slip_false_alarms_per_min(rep),
+            "no_slip_minutes": rep["no_slip_trials_minutes"],
+            "false_alarms_per_min_no_slip_upper95": rep["false_alarms_per_min_no_slip_trials_upper95"],
+            "flag_on_no_slip_fraction": rep["flag_on_no_slip_fraction"], "decision": asdict(dec)}
+
+
+def at_decision(decisions: Sequence[Sequence[SlipDecision]], sets: Sequence[FrameSet], name: str,
+                decision: DecisionConfig) -> dict:
+    """The figures of :func:`operating_points` at one given hysteresis ``decision`` (the
+    decisions' grasp probabilities re-decided): what another setting of the same model gives
+    on these trials, e.g. the tuning rule's when the shipped decision is fixed by the plan."""
+    return _point(score_sets(_grasp_probabilities(decisions), sets, decision, name), decision)
 
 
 def baseline_probabilities(feature_config: FeatureConfig, params: BaselineParams, sets: Sequence[FrameSet]) -> list:
