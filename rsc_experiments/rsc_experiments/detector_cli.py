@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import os
 import sys
 import time
@@ -70,7 +69,7 @@ def tune_detector(argv: list[str]) -> int:
     from rsc_experiments.training_run import DEFAULT_PLAN, PLANS, build_sets, quiet_spec, validation_specs
     from rsc_slip_detector.evaluation import make_detector
     from rsc_slip_detector.gru import ModelError, save_model
-    from rsc_slip_detector.train import FALSE_ALARM_BUDGET_PER_MIN, sequence_probabilities, tune_decision
+    from rsc_slip_detector.train import FALSE_ALARM_BUDGET_PER_MIN, check_budget, sequence_probabilities, tune_decision
 
     ap = argparse.ArgumentParser(prog="rsc tune-detector", description=tune_detector.__doc__)
     ap.add_argument("--model", help="GRU model file to retune (default: the shipped one)")
@@ -93,9 +92,10 @@ def tune_detector(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     if args.quiet_trials < 0:
         return report("rsc tune-detector", ValueError(f"--quiet-trials must be >= 0, got {args.quiet_trials}"))
-    if not (math.isfinite(args.budget) and args.budget > 0.0):
-        return report("rsc tune-detector", ValueError(f"--budget must be a finite number of false alarms per "
-                                                      f"minute > 0, got {args.budget}"))
+    try:
+        check_budget(args.budget, "--budget")
+    except ValueError as exc:
+        return report("rsc tune-detector", exc)
     if args.quiet_trials and args.source != "gen":
         return report("rsc tune-detector", ValueError(
             f"--quiet-trials {args.quiet_trials} needs --source gen (the no-slip pool is drawn by the generator); "

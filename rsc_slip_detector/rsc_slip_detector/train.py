@@ -406,6 +406,13 @@ def no_slip_false_alarms_per_min(report: dict) -> float:
 FALSE_ALARM_BUDGET_PER_MIN = 1.0
 
 
+def check_budget(budget: float, name: str = "the false-alarm budget") -> None:
+    """Refuse a false-alarm budget that is not a finite rate > 0 per minute (NaN, inf, <= 0),
+    naming it as ``name``."""
+    if not (math.isfinite(budget) and budget > 0.0):
+        raise ValueError(f"{name} must be a finite number of false alarms per minute > 0, got {budget}")
+
+
 def pick_setting(grid: Sequence[dict], budget: float = FALSE_ALARM_BUDGET_PER_MIN) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
@@ -427,8 +434,7 @@ def pick_setting(grid: Sequence[dict], budget: float = FALSE_ALARM_BUDGET_PER_MI
     def rec(g: dict) -> float:
         return g["report"]["recall"] or 0.0
 
-    if not budget > 0.0:
-        raise ValueError(f"the false-alarm budget must be > 0 per minute, got {budget!r}")
+    check_budget(budget)
 
     def quiet(g: dict) -> bool:
         return fa(g) <= budget and on_time(g) <= 0.005

@@ -172,8 +172,8 @@ def test_the_tuning_rule_keeps_to_the_false_alarm_budget_it_is_given():
     assert pick_setting(grid, budget=5.0)["params"]["name"] == "loose"
     assert pick_setting(grid, budget=10.0)["params"]["name"] == "over"
     assert pick_setting(grid, budget=0.5)["params"]["name"] == "strict", "nothing within: fewest false alarms"
-    for bad in (0.0, -1.0, float("nan")):
-        with pytest.raises(ValueError, match="budget must be > 0"):
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match=r"false-alarm budget must be a finite number of false alarms per minute > 0"):
             pick_setting(grid, budget=bad)
 
 
