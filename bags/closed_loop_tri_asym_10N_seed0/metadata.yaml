@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 14999549178
+    nanoseconds: 12635254308
   starting_time:
-    nanoseconds_since_epoch: 1798110921002754431
-  message_count: 15703
+    nanoseconds_since_epoch: 1798169811624782287
+  message_count: 15799
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -204,7 +204,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_e80c2ffaed1d5d1b35926d6c7ac401939bbcbbbced84d23ba9e3201aa02cf41c
-    message_count: 2024
+    message_count: 2130
   - topic_metadata:
       name: /hand/torque_command
       type: rsc_msgs/msg/TorqueCommand
@@ -314,7 +314,7 @@ rosbag2_bagfile_information:
           nsec: 0
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 79
+    message_count: 69
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -322,10 +322,10 @@ rosbag2_bagfile_information:
   files:
   - path: closed_loop_tri_asym_10N_seed0_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798110921002754431
+      nanoseconds_since_epoch: 1798169811624782287
     duration:
-      nanoseconds: 14999549178
-    message_count: 15703
+      nanoseconds: 12635254308
+    message_count: 15799
   custom_data:
     writer: rsc_bag
   ros_distro: jazzy

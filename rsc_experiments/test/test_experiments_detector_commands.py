@@ -100,16 +100,21 @@ def test_bench_command_prints_per_hop_statistics(tmp_path):
 
 def test_the_default_plan_is_the_shipped_default_models_recipe():
     """A full ``train-detector`` run without --plan reproduces the default model's recipe:
-    the plan, trial counts and training settings its provenance records."""
+    the plan, trial counts and training settings its provenance records, and the decision
+    the plan fixes."""
     from dataclasses import asdict
 
     from rsc_experiments.training_run import DEFAULT_PLAN, PLANS
 
     from rsc_slip_detector.gru import GruSlipDetector, default_model_path
 
-    meta = GruSlipDetector.load(default_model_path()).metadata["training"]
+    det = GruSlipDetector.load(default_model_path())
+    meta = det.metadata["training"]
     plan = PLANS[DEFAULT_PLAN]
     assert meta["plan"] == DEFAULT_PLAN
     assert meta["train_config"] == asdict(plan.train)
-    assert meta["trials"]["train"] == plan.n_train + plan.n_train_shipped + plan.n_train_family
+    assert meta["trials"]["train"] == plan.n_train + plan.n_train_shipped + plan.n_train_family + plan.n_train_quiet
     assert meta["trials"]["val"] == plan.n_val + plan.n_val_shipped + plan.n_val_family
+    assert meta["trials"].get("val_quiet", 0) == plan.n_val_quiet
+    assert meta["trials"].get("quiet_test", 0) == plan.n_test_quiet
+    assert plan.decision is not None and det.decision_config == plan.decision

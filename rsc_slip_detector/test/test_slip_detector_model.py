@@ -49,14 +49,14 @@ def test_former_default_model_still_loads_without_pad_loads():
 
 
 @pytest.mark.parametrize("name", ["slip_gru.pt", "slip_gru_general.pt", "slip_gru_per_pad.pt", "slip_gru_load_norm.pt",
-                                  "slip_gru_floor.pt", "slip_gru_noslip.pt"])
+                                  "slip_gru_floor.pt", "slip_gru_all_pads.pt"])
 def test_shipped_pad_load_models_read_pad_loads_and_are_gated(tmp_path, name):
     """slip_gru_general.pt (format v2: pad loads, whole hand), slip_gru_per_pad.pt (v3: one
-    GRU per pad), slip_gru_load_norm.pt (v4: v2 + load-normalized energies) and
-    slip_gru_floor.pt (v5: v4 + the energies over their noise floor) and the default
-    slip_gru.pt (v5, trained on every pad of the hand; slip_gru_noslip.pt: the same recipe on
-    300 no-slip draws more, its decision tuned on 300 others): without a PzR frame they say so, with
-    one they gate the pads that touch nothing."""
+    GRU per pad), slip_gru_load_norm.pt (v4: v2 + load-normalized energies),
+    slip_gru_floor.pt (v5: v4 + the energies over their noise floor), slip_gru_all_pads.pt
+    (v5 trained on every pad of the hand, the default until 25 Dec) and the default
+    slip_gru.pt (the same recipe on 300 no-slip draws more): without a PzR frame they say
+    so, with one they gate the pads that touch nothing."""
     import numpy as np
 
     from rsc_sensing.pad_load import PadLoad
@@ -67,14 +67,14 @@ def test_shipped_pad_load_models_read_pad_loads_and_are_gated(tmp_path, name):
     det = GruSlipDetector.load(path, expect_config=FeatureConfig(), expect_channels=PAD_NAMES, expect_joints=JOINT_NAMES)
     assert det.uses_load and det.metadata["pad_load"]["features"] == ["log_force", "rate", "recent_contact"]
     assert (det.per_pad is not None) == (name == "slip_gru_per_pad.pt")
-    v5 = ("slip_gru_floor.pt", "slip_gru.pt", "slip_gru_noslip.pt")
+    v5 = ("slip_gru_floor.pt", "slip_gru.pt", "slip_gru_all_pads.pt")
     assert (det.net.load_norm_floor is not None) == (name in ("slip_gru_load_norm.pt", *v5))
     assert (det.net.noise_floor_rise is not None) == (name in v5)
-    # The default and the no-slip model, trained on every pad, say so in their provenance;
-    # the others were not.
-    all_pads = name in ("slip_gru.pt", "slip_gru_noslip.pt")
+    # The default and the former default, trained on every pad, say so in their provenance;
+    # the others were not. Only the default was trained on the no-slip pool.
+    all_pads = name in ("slip_gru.pt", "slip_gru_all_pads.pt")
     assert det.metadata["training"].get("held_out_families_trained", False) == all_pads
-    assert (det.metadata["training"]["trials"].get("train_quiet", 0) > 0) == (name == "slip_gru_noslip.pt")
+    assert (det.metadata["training"]["trials"].get("train_quiet", 0) > 0) == (name == "slip_gru.pt")
     assert {"trials", "train_config", "git_commit"} <= set(det.metadata["training"])
     rng = np.random.default_rng(0)
     touching = np.zeros(12, bool)

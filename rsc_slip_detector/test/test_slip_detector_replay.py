@@ -34,12 +34,13 @@ def test_sample_bags_exist_with_slip_and_no_slip_cases():
 #: bag, as the README states them. The offline cores are deterministic: any change of the
 #: model, the features or the bags shows here (and the README must follow).
 EXPECTED = {
-    "sym2_intermediate_20N_seed1": (1, 1, 0, 10.7),
     # Flagged before the truth onset: incipient slip, within the 50 ms guard of the scoring.
-    "distal2_2to6N_seed1": (1, 1, 0, -45.9),
+    "sym2_intermediate_20N_seed1": (1, 1, 0, -6.9),
+    "distal2_2to6N_seed1": (1, 1, 0, -13.9),
     "tri_asym_10N_seed1": (1, 1, 0, 7.7),
     "manipulation_no_slip_seed1": (0, 0, 0, None),
-    "closed_loop_tri_asym_10N_seed0": (5, 3, 1, 5.5),
+    # The slip and one re-slip after the arrest (the controller's re-slip floor holds the rest).
+    "closed_loop_tri_asym_10N_seed0": (2, 2, 0, 0.2),
 }
 
 
