@@ -124,10 +124,11 @@ PLANS = {
                                          n_val_quiet=300),
     # The shipped default (version 6): trained on 300 no-slip draws more too (~10 min; the
     # mixed training trials hold ~5), its held-out false alarms measured on 300 more, and
-    # the decision fixed at the former default's 0.6 / 0.5, 2 frames on, 1 off. A product choice, not the tuning rule's: the
-    # rule (1 false alarm a minute of validation no-slip time) chooses 0.9 / 0.6, which
-    # costs 10-26 points of held-out recall (detector README); 0.6 / 0.5 keeps the false
-    # alarms of the former default (~6 a minute of held-out no-slip draws) at higher recall.
+    # the decision fixed at the former default's 0.6 / 0.5, 2 frames on, 1 off. A product
+    # choice, not the tuning rule's: the rule (1 false alarm a minute of validation no-slip
+    # time) chooses 0.9 / 0.6, which costs 22-28 points of held-out recall (detector
+    # README); 0.6 / 0.5 keeps the false alarms of the former default (~6 a minute of
+    # held-out no-slip draws) at higher recall.
     "hand-norm-floor-all-noslip": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
                                           n_val_quiet=300, n_train_quiet=300, n_test_quiet=300,
                                           decision=DecisionConfig(on_threshold=0.6, off_threshold=0.5, min_on_frames=2,
@@ -330,7 +331,8 @@ def run_training(
     tune_sets = val_sets + quiet_sets
     p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in tune_sets]
     tuned, grid = tune_decision(p_val, tune_sets, "gru")
-    decision = plan.decision if plan.decision is not None else tuned
+    decision_source = "tuned" if plan.decision is None else "plan"
+    decision = tuned if plan.decision is None else plan.decision
     b_params, b_decision, b_grid = tuned_baseline(fcfg, val_sets, [set_key(*spec, fcfg) for spec in val_specs],
                                                   progress, cache)
     timings["tune_s"] = time.perf_counter() - t
@@ -378,7 +380,7 @@ def run_training(
         "evaluations": evaluations,
         "training_distribution": never_shown,
         "model": {"path": str(model_path), "sha256": sha, "bytes": model_path.stat().st_size,
-                  "decision": asdict(decision), "decision_source": "plan" if plan.decision is not None else "tuned",
+                  "decision": asdict(decision), "decision_source": decision_source,
                   "tuned_decision": asdict(tuned), "feature_config": fcfg.to_dict()},
         "baseline_params": {"params": b_params.to_dict(), "decision": asdict(b_decision)},
         "history": history,
