@@ -25,6 +25,7 @@ setup(
         "rsc.commands": [
             "train-detector = rsc_experiments.detector_cli:train_detector",
             "tune-detector = rsc_experiments.detector_cli:tune_detector",
+            "ensemble-detector = rsc_experiments.detector_cli:ensemble_detector",
             "eval.detector = rsc_experiments.detector_cli:eval_detector",
             "eval.tradeoff = rsc_experiments.detector_cli:eval_tradeoff",
             "eval.contacts = rsc_experiments.contact_eval:main",

@@ -1,5 +1,5 @@
-"""``./rsc`` commands that train, tune and evaluate the slip detector on simulated trials:
-train-detector, tune-detector, eval detector, eval tradeoff."""
+"""``./rsc`` commands that train, combine, tune and evaluate the slip detector on simulated trials:
+train-detector, ensemble-detector, tune-detector, eval detector, eval tradeoff."""
 
 from __future__ import annotations
 
@@ -59,6 +59,65 @@ def train_detector(argv: list[str]) -> int:
     return 0
 
 
+#: The metadata that describes a model's inputs: ensemble members must agree on all of it.
+_INPUT_METADATA = ("feature_config", "channel_names", "joint_names", "architecture", "pad_load", "load_norm",
+                   "noise_floor")
+
+
+@exits_on_config_error("rsc ensemble-detector")
+def ensemble_detector(argv: list[str]) -> int:
+    """Combine GRU models of one recipe, trained on the same trials with other training seeds, into one model
+    file (version 6: a pad's probability is the mean of the members'); retune its decision with tune-detector."""
+    from rsc_slip_detector.gru import GruSlipDetector, ModelError, SlipGRUEnsemble, save_model
+
+    ap = argparse.ArgumentParser(prog="rsc ensemble-detector", description=ensemble_detector.__doc__)
+    ap.add_argument("models", nargs="+", help="the members' model files (version 5, whole hand; 2 or more)")
+    ap.add_argument("--out", required=True, help="model file to write (decision: the first member's)")
+    args = ap.parse_args(argv)
+    name = "rsc ensemble-detector"
+    paths = [Path(m) for m in args.models]
+    out = Path(args.out)
+    if len(paths) < 2:
+        return report(name, ValueError(f"an ensemble needs 2 or more models, got {len(paths)}"))
+    if any(out.resolve() == p.resolve() for p in paths if p.exists()):
+        return report(name, ValueError(f"--out {out} is one of the members; write a new file"))
+    try:
+        dets = [GruSlipDetector.load(p) for p in paths]
+    except ModelError as exc:
+        return report(name, exc)
+    shas = [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths]
+    first = dets[0].metadata
+    for k in range(1, len(paths)):
+        p, d = paths[k], dets[k]
+        if shas[k] in shas[:k]:
+            return report(name, ValueError(f"{p} is the same file as an earlier member: the same weights twice"))
+        for key in _INPUT_METADATA:
+            if d.metadata.get(key) != first.get(key):
+                return report(name, ValueError(f"{p}: its {key} {d.metadata.get(key)!r} differs from "
+                                               f"{paths[0]}'s {first.get(key)!r}"))
+    try:
+        net = SlipGRUEnsemble([d.net for d in dets])
+    except ModelError as exc:
+        return report(name, ValueError(f"{exc} (members in the order given: {', '.join(map(str, paths))})"))
+    members = []
+    for p, d, sha in zip(paths, dets, shas, strict=True):
+        t = d.metadata.get("training", {})
+        members.append({"file": str(p), "sha256": sha, "decision": asdict(d.decision_config),
+                        "train_seed": (t.get("train_config") or {}).get("seed"),
+                        **{k: t[k] for k in ("plan", "seed", "best_val_loss", "git_commit", "created_utc") if k in t}})
+    training = {**first.get("training", {}), "member_training": members,
+                "ensemble_created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    decision = dets[0].decision_config
+    try:
+        sha = save_model(out, net, dets[0].feature_config, first["channel_names"], first["joint_names"], decision,
+                         training, pad_load=True)
+    except ModelError as exc:
+        return report(name, exc)
+    print(json.dumps({"model": str(out), "sha256": sha, "bytes": out.stat().st_size, "members": members,
+                      "decision": asdict(decision)}, indent=2))
+    return 0
+
+
 #: Below this much no-slip time a tuned false-alarm budget of 1 a minute means little.
 MIN_QUIET_MINUTES = 5.0
 
@@ -69,7 +128,15 @@ def tune_detector(argv: list[str]) -> int:
     from rsc_experiments.training_run import DEFAULT_PLAN, PLANS, build_sets, quiet_spec, validation_specs
     from rsc_slip_detector.evaluation import make_detector
     from rsc_slip_detector.gru import ModelError, save_model
-    from rsc_slip_detector.train import FALSE_ALARM_BUDGET_PER_MIN, check_budget, sequence_probabilities, tune_decision
+    from rsc_slip_detector.train import (
+        FALSE_ALARM_BUDGET_PER_MIN,
+        check_budget,
+        no_slip_false_alarms_per_min,
+        score_sets,
+        sequence_probabilities,
+        setting_summary,
+        tune_decision,
+    )
 
     ap = argparse.ArgumentParser(prog="rsc tune-detector", description=tune_detector.__doc__)
     ap.add_argument("--model", help="GRU model file to retune (default: the shipped one)")
@@ -78,10 +145,14 @@ def tune_detector(argv: list[str]) -> int:
                     help=f"whose validation trials to tune on (default {DEFAULT_PLAN}, the shipped default's recipe)")
     ap.add_argument("--quiet-trials", type=int, default=300,
                     help="no-slip draws (~2 s each, split quiet_val) added to the tuning (default 300, ~10 min)")
-    ap.add_argument("--budget", type=float, default=FALSE_ALARM_BUDGET_PER_MIN,
-                    help="false alarms per minute of no-slip trials the decision may give on the tuning trials "
-                         f"(default {FALSE_ALARM_BUDGET_PER_MIN:g}, the issue's target; a lab that prefers earlier "
-                         "detection to fewer brief squeezes gives more)")
+    budget = ap.add_mutually_exclusive_group()
+    budget.add_argument("--budget", type=float, default=None,
+                        help="false alarms per minute of no-slip trials the decision may give on the tuning trials "
+                             f"(default {FALSE_ALARM_BUDGET_PER_MIN:g}, the issue's target; a lab that prefers earlier "
+                             "detection to fewer brief squeezes gives more)")
+    budget.add_argument("--match", metavar="MODEL",
+                        help="the budget is the false alarms per minute this other model gives at its own decision "
+                             "on the same tuning trials: compare two models at one measured false-alarm rate")
     ap.add_argument("--seed", type=int, default=0, help="base seed of the trials (the training run's --seed)")
     ap.add_argument("--source", choices=("gen", "sim", "synthetic"), default="gen",
                     help="validation trials: the generator's (default, as the shipped default was trained), the "
@@ -92,18 +163,26 @@ def tune_detector(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     if args.quiet_trials < 0:
         return report("rsc tune-detector", ValueError(f"--quiet-trials must be >= 0, got {args.quiet_trials}"))
-    try:
-        check_budget(args.budget, "--budget")
-    except ValueError as exc:
-        return report("rsc tune-detector", exc)
+    if args.budget is None and args.match is None:
+        args.budget = FALSE_ALARM_BUDGET_PER_MIN
+    if args.budget is not None:
+        try:
+            check_budget(args.budget, "--budget")
+        except ValueError as exc:
+            return report("rsc tune-detector", exc)
     if args.quiet_trials and args.source != "gen":
         return report("rsc tune-detector", ValueError(
             f"--quiet-trials {args.quiet_trials} needs --source gen (the no-slip pool is drawn by the generator); "
             "give --quiet-trials 0"))
     try:
         det = make_detector("gru", args.model, None)
+        ref = make_detector("gru", args.match, None) if args.match else None
     except ValueError as exc:  # a missing or malformed model file (ModelError)
         return report("rsc tune-detector", exc)
+    if ref is not None and ref.feature_config != det.feature_config:
+        return report("rsc tune-detector", ValueError(
+            f"--match {args.match} reads other features ({ref.feature_config.to_dict()}) than --model "
+            f"({det.feature_config.to_dict()})"))
     out = Path(args.out)
     src = Path(det.path)
     if out.resolve() == src.resolve():
@@ -115,6 +194,18 @@ def tune_detector(argv: list[str]) -> int:
         specs_.append(quiet_spec(plan, args.seed, args.quiet_trials))
     sets = [fs for spec in specs_
             for fs in build_sets(*spec, fcfg, args.workers, True, Path(args.cache) if args.cache else None)]
+    matched = None
+    if ref is not None:
+        p_ref = [sequence_probabilities(ref.net, fs).max(axis=1) for fs in sets]
+        ref_rep = score_sets(p_ref, sets, ref.decision_config, "gru")
+        args.budget = no_slip_false_alarms_per_min(ref_rep)
+        matched = {"model": Path(ref.path).name, "sha256": hashlib.sha256(Path(ref.path).read_bytes()).hexdigest(),
+                   "decision": asdict(ref.decision_config), "validation": setting_summary(
+                       {"decision": asdict(ref.decision_config), "report": ref_rep})}
+        try:
+            check_budget(args.budget, f"the false alarms a minute of --match {args.match}")
+        except ValueError as exc:
+            return report("rsc tune-detector", ValueError(f"{exc}: it gives none on these trials; give --budget"))
     p = [sequence_probabilities(det.net, fs).max(axis=1) for fs in sets]
     decision, grid = tune_decision(p, sets, "gru", warmup_frames=det.decision_config.warmup_frames,
                                    budget=args.budget)
@@ -126,12 +217,15 @@ def tune_detector(argv: list[str]) -> int:
     meta = det.metadata
     note = {"from": src.name, "from_sha256": hashlib.sha256(src.read_bytes()).hexdigest(),
             "from_decision": asdict(det.decision_config), "plan": args.plan, "seed": args.seed, "source": args.source,
-            "budget_per_min": args.budget,
+            "budget_per_min": args.budget, **({"budget_matched_to": matched} if matched else {}),
             "trials": {f"{source}:{split}": n for source, split, n, _ in specs_},
             "no_slip_minutes": minutes, "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    training = {**meta.get("training", {}), "retuned": note}
+    if "ensemble" in meta and "member_training" in meta["ensemble"]:
+        training["member_training"] = meta["ensemble"]["member_training"]
     try:
-        sha = save_model(out, det.net, fcfg, meta["channel_names"], meta["joint_names"], decision,
-                         {**meta.get("training", {}), "retuned": note}, pad_load=det.uses_load)
+        sha = save_model(out, det.net, fcfg, meta["channel_names"], meta["joint_names"], decision, training,
+                         pad_load=det.uses_load)
     except ModelError as exc:
         return report("rsc tune-detector", exc)
     result = {"model": str(out), "sha256": sha, "decision": asdict(decision), "validation": chosen,

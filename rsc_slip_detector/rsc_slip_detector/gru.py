@@ -36,6 +36,13 @@ a per-pad GRU has no notion of which pad it runs on, only of what the pad senses
 joint carries which pad, and which joints form its finger, are stored in the model
 (``per_pad.own_joint``, ``per_pad.finger_joints``).
 
+**Ensemble** (version 6): N version 5 networks of the same recipe, trained on the same
+trials with other training seeds (so with the same input normalization), each stepped with
+its own hidden state on the same inputs; a pad's probability is the mean of the members'.
+One run's weights are one draw of the training's luck (docs/measurements-history.md: the
+same recipe and trials give 4.4 to 5.9 false alarms a minute held out by seed alone); the
+mean of a few draws has less of it. Each member costs one more GRU step (~20 us) per frame.
+
 All inputs are normalized with the training mean and standard deviation. The hidden
 state is kept between steps; one frame is processed at a time, causally.
 
@@ -48,8 +55,9 @@ Model file (``torch.save`` of a plain dict, loaded with ``weights_only=True``)::
                   "load_norm": {"floor_n": ...} (version 4, and 5 with the normalized energies),
                   "noise_floor": {"rise_per_frame": ..., "rise_per_s": ...} (version 5),
                   "architecture": {"input_size", "hidden_size", "num_layers", "output_size"},
+                  "ensemble": {"members": N, "combine": ..., "member_training": [...]} (version 6),
                   "decision": {...}, "training": {...}},
-     "state_dict": {...}}
+     "state_dict": {...}}                 (version 6: "state_dicts": [{...}, ...], one per member)
 """
 
 from __future__ import annotations
@@ -76,15 +84,21 @@ FORMAT = "rsc-slip-gru"
 VERSION = 5
 #: Versions this code loads: 1 (PzE + efforts), 2 (+ pad loads), 3 (per pad, shared weights),
 #: 4 (whole hand, version 2's inputs + the band energies normalized by each pad's load),
-#: 5 (whole hand, version 2's or 4's inputs + the band energies over their causal noise floor).
-VERSIONS = (1, 2, 3, 4, 5)
+#: 5 (whole hand, version 2's or 4's inputs + the band energies over their causal noise floor),
+#: 6 (an ensemble of version 5 networks: the mean of their probabilities).
+VERSIONS = (1, 2, 3, 4, 5, 6)
+#: Version 6: how the members' outputs are combined (stored in the file, checked on load).
+ENSEMBLE_COMBINE = "mean of the members' per-pad probabilities"
+#: Version 6: the most members a file may hold (each is one more GRU step per frame).
+MAX_MEMBERS = 8
 #: [N] version 4: a pad's log band energies less 2 log10(max(force, floor) / 1 N); a pad
 #: below the floor (touching lightly, or not at all), or a frame without a PzR pairing, reads
 #: its energies unchanged.
 LOAD_NORM_FLOOR_N = 1.0
 #: [log10 units / s] version 5: how fast a band's noise floor may rise (:func:`noise_floor_excess`).
 NOISE_FLOOR_RISE_PER_S = 1.0
-MAX_MODEL_BYTES = 1_000_000
+#: One network is ~0.3 MB; an ensemble holds up to :data:`MAX_MEMBERS` of them.
+MAX_MODEL_BYTES = 4_000_000
 #: The inputs of a per-pad model (version 3), for B bands: what one pad sees.
 PER_PAD_FEATURES = ("log_energy[B]", "log_energy_minus_median_pad[B]", "median_pad_log_energy[B]",
                     *LOAD_FEATURES, "pzr_paired", "own_joint_effort", "own_joint_effort_change",
@@ -327,6 +341,82 @@ class SlipGRUNet(nn.Module):
         y, h = self.gru(z, h)
         return self.head(y), h
 
+    def probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """Per-pad probabilities (batch, time, C) of whole sequences from a zero state."""
+        return torch.sigmoid(self(x)[0])
+
+
+def _architecture(net: SlipGRUNet) -> dict[str, int]:
+    return {"input_size": net.gru.input_size, "hidden_size": net.gru.hidden_size,
+            "num_layers": net.gru.num_layers, "output_size": net.head.out_features}
+
+
+class SlipGRUEnsemble(nn.Module):
+    """Version 6: whole-hand networks of one recipe, trained on the same trials with other
+    training seeds; a pad's probability is the mean of the members' (:data:`ENSEMBLE_COMBINE`).
+
+    It answers the attributes of a :class:`SlipGRUNet` that describe the inputs (``gru``,
+    ``head``, ``in_mean``, ``in_std``, ``load_norm_floor``, ``noise_floor_rise``) with its
+    first member's: the members must agree on all of them, the normalization included
+    (ModelError naming the member that differs). It is assembled, not trained.
+    """
+
+    def __init__(self, members: Sequence[SlipGRUNet]) -> None:
+        super().__init__()
+        members = list(members)
+        if not 2 <= len(members) <= MAX_MEMBERS:
+            raise ModelError(f"an ensemble needs 2 to {MAX_MEMBERS} networks, got {len(members)}")
+        first = members[0]
+        for k, m in enumerate(members):
+            if m.per_pad or m.noise_floor_rise is None:
+                raise ModelError(f"ensemble member {k}: only whole-hand version 5 networks (over the noise floor) "
+                                 "can be combined")
+            if k == 0:
+                continue
+            for what, a, b in (("architecture", _architecture(m), _architecture(first)),
+                               ("load_norm floor", m.load_norm_floor, first.load_norm_floor),
+                               ("noise_floor rise", m.noise_floor_rise, first.noise_floor_rise)):
+                if a != b:
+                    raise ModelError(f"ensemble member {k}: {what} {a} differs from member 0's {b}")
+            if not (torch.equal(m.in_mean, first.in_mean) and torch.equal(m.in_std, first.in_std)):
+                raise ModelError(f"ensemble member {k}: its input normalization differs from member 0's "
+                                 "(members must be trained on the same trials)")
+        self.members = nn.ModuleList(members)
+
+    per_pad = False
+
+    @property
+    def first(self) -> SlipGRUNet:
+        return self.members[0]
+
+    @property
+    def gru(self) -> nn.GRU:
+        return self.first.gru
+
+    @property
+    def head(self) -> nn.Linear:
+        return self.first.head
+
+    @property
+    def in_mean(self) -> torch.Tensor:
+        return self.first.in_mean
+
+    @property
+    def in_std(self) -> torch.Tensor:
+        return self.first.in_std
+
+    @property
+    def load_norm_floor(self) -> float | None:
+        return self.first.load_norm_floor
+
+    @property
+    def noise_floor_rise(self) -> float | None:
+        return self.first.noise_floor_rise
+
+    def probabilities(self, x: torch.Tensor) -> torch.Tensor:
+        """The mean of the members' per-pad probabilities (batch, time, C)."""
+        return torch.stack([m.probabilities(x) for m in self.members]).mean(dim=0)
+
 
 def assemble_inputs(
     log_energy: np.ndarray,
@@ -467,7 +557,7 @@ class GruSlipDetector(StreamingDetector):
         self.net = net.eval()
         self.metadata = metadata
         self.uses_load = metadata.get("pad_load") is not None
-        self._step = NumpyGRUStep(net)
+        self._step = NumpyEnsembleStep(net) if isinstance(net, SlipGRUEnsemble) else NumpyGRUStep(net)
         self._h: list[np.ndarray] | None = None
         pp = metadata.get("per_pad")
         self.per_pad = PerPadLayout(self.joint_names, pp["own_joint"], pp["finger_joints"]) if pp else None
@@ -534,10 +624,12 @@ class GruSlipDetector(StreamingDetector):
         if (blob.get("version") == 3) != bool((blob.get("metadata") or {}).get("per_pad")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its per_pad metadata disagree")
         md = blob.get("metadata") or {}
-        if (blob.get("version") == 5) != bool(md.get("noise_floor")):
+        if (blob.get("version") in (5, 6)) != bool(md.get("noise_floor")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its noise_floor metadata disagree")
-        if blob.get("version") != 5 and (blob.get("version") == 4) != bool(md.get("load_norm")):
+        if blob.get("version") not in (5, 6) and (blob.get("version") == 4) != bool(md.get("load_norm")):
             raise ModelError(f"model file {path}: version {blob.get('version')} and its load_norm metadata disagree")
+        if (blob.get("version") == 6) != bool(md.get("ensemble")):
+            raise ModelError(f"model file {path}: version {blob.get('version')} and its ensemble metadata disagree")
         meta = blob.get("metadata")
         fcfg, arch, _dec = _check_metadata(meta, path)
         if expect_config is not None and expect_config != fcfg:
@@ -548,15 +640,10 @@ class GruSlipDetector(StreamingDetector):
             raise ModelError(f"model file {path}: channels {meta['channel_names']} differ from {list(expect_channels)}")
         if expect_joints is not None and list(expect_joints) != list(meta["joint_names"]):
             raise ModelError(f"model file {path}: joints {meta['joint_names']} differ from {list(expect_joints)}")
-        net = SlipGRUNet(arch["input_size"], arch["hidden_size"], arch["num_layers"], arch["output_size"],
-                         load_norm_floor(meta), noise_floor_rise(meta))
-        try:
-            net.load_state_dict(blob["state_dict"], strict=True)
-        except (KeyError, RuntimeError, TypeError) as exc:
-            raise ModelError(f"model file {path}: weights do not fit the architecture {arch} ({exc})") from exc
-        for name, t in net.state_dict().items():
-            if not torch.isfinite(t).all():
-                raise ModelError(f"model file {path}: non-finite values in {name}")
+        if blob.get("version") == 6:
+            net = _load_ensemble(path, blob, meta, arch)
+        else:
+            net = _load_net(path, blob.get("state_dict"), meta, arch)
         det = cls(net, meta, decision)
         det.path = path
         return det
@@ -641,6 +728,34 @@ class GruSlipDetector(StreamingDetector):
         return p
 
 
+def _load_net(path: Path, state: Any, meta: dict, arch: dict, what: str = "") -> SlipGRUNet:
+    net = SlipGRUNet(arch["input_size"], arch["hidden_size"], arch["num_layers"], arch["output_size"],
+                     load_norm_floor(meta), noise_floor_rise(meta))
+    try:
+        net.load_state_dict(state, strict=True)
+    except (KeyError, RuntimeError, TypeError, AttributeError) as exc:
+        raise ModelError(f"model file {path}: {what}weights do not fit the architecture {arch} ({exc})") from exc
+    for name, t in net.state_dict().items():
+        if not torch.isfinite(t).all():
+            raise ModelError(f"model file {path}: {what}non-finite values in {name}")
+    return net
+
+
+def _load_ensemble(path: Path, blob: dict, meta: dict, arch: dict) -> SlipGRUEnsemble:
+    ens, states = meta.get("ensemble"), blob.get("state_dicts")
+    if not isinstance(ens, dict) or ens.get("combine") != ENSEMBLE_COMBINE:
+        raise ModelError(f"model file {path}: ensemble combine {ens.get('combine') if isinstance(ens, dict) else ens!r} "
+                         f"is not {ENSEMBLE_COMBINE!r}")
+    if not isinstance(states, list) or ens.get("members") != len(states):
+        raise ModelError(f"model file {path}: the ensemble metadata says {ens.get('members')!r} members, the file "
+                         f"holds {len(states) if isinstance(states, list) else 'no list of'} weights")
+    members = [_load_net(path, st, meta, arch, f"ensemble member {k}: ") for k, st in enumerate(states)]
+    try:
+        return SlipGRUEnsemble(members)
+    except ModelError as exc:
+        raise ModelError(f"model file {path}: {exc}") from exc
+
+
 class NumpyGRUStep:
     """One step of a :class:`SlipGRUNet` in numpy (float32): normalization, GRU layers, head, sigmoid.
 
@@ -692,9 +807,51 @@ class NumpyGRUStep:
         return expit(logits).reshape(-1), out
 
 
+class NumpyEnsembleStep:
+    """One step of a :class:`SlipGRUEnsemble` in numpy: the members' :class:`NumpyGRUStep`
+    recurrences stacked, so that each layer is one batched product for all members (the cost
+    of ~1.5 single steps for 2-3 members, not N); each member keeps its own hidden state and
+    a pad's probability is the mean of the members'. Equal to stepping each member alone to
+    float rounding (tested)."""
+
+    def __init__(self, net: SlipGRUEnsemble) -> None:
+        steps = [NumpyGRUStep(m) for m in net.members]
+        self.hidden, self.n = steps[0].hidden, len(steps)
+        self.in_mean, self.in_std = steps[0].in_mean, steps[0].in_std
+        # Per layer: (N, F_k, 3H), (N, 3H), (N, H, 3H), (N, 3H).
+        self.layers = [tuple(np.stack([s.layers[k][i] for s in steps]) for i in range(4))
+                       for k in range(len(steps[0].layers))]
+        self.head_w = np.stack([s.head_w for s in steps])  # (N, H, C)
+        self.head_b = np.stack([s.head_b for s in steps])  # (N, C)
+
+    def initial_state(self, batch: int | None = None) -> list[np.ndarray]:
+        """Zero state: (N, H) per layer, a row per member (whole hand only: ``batch`` must be None)."""
+        if batch is not None:
+            raise ValueError("an ensemble is whole-hand: it has no per-pad batch")
+        return [np.zeros((self.n, self.hidden), np.float32) for _ in self.layers]
+
+    def __call__(self, x: np.ndarray, h: list[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Mean probabilities (C,) and the new state for input ``x`` (input_size,) and state ``h``."""
+        inp = (x - self.in_mean) / self.in_std
+        if not np.isfinite(inp).all():
+            raise ValueError("GRU input is not finite after normalization; step refused, hidden state kept")
+        H = self.hidden
+        out = []
+        for k, ((w_ih, b_ih, w_hh, b_hh), h_k) in enumerate(zip(self.layers, h, strict=True)):
+            # Layer 0: the members share the input (F,) -> (N, 3H); then each its own (N, H).
+            gi = (inp @ w_ih if k == 0 else np.matmul(inp[:, None, :], w_ih)[:, 0]) + b_ih
+            gh = np.matmul(h_k[:, None, :], w_hh)[:, 0] + b_hh
+            rz = expit(gi[:, : 2 * H] + gh[:, : 2 * H])
+            n = np.tanh(gi[:, 2 * H :] + rz[:, :H] * gh[:, 2 * H :])
+            inp = n + rz[:, H:] * (h_k - n)
+            out.append(inp)
+        logits = np.matmul(inp[:, None, :], self.head_w)[:, 0] + self.head_b
+        return expit(logits).mean(axis=0, dtype=np.float32), out
+
+
 def save_model(
     path: str | Path,
-    net: SlipGRUNet,
+    net: SlipGRUNet | SlipGRUEnsemble,
     feature_config: FeatureConfig,
     channel_names: Sequence[str],
     joint_names: Sequence[str],
@@ -702,15 +859,14 @@ def save_model(
     training: dict,
     pad_load: bool = True,
 ) -> str:
-    """Write a model file (version 3 for a per-pad network, 4 for load-normalized energies, else 2
-    with ``pad_load``, else 1);
-    return the sha256 of its bytes."""
-    arch = {
-        "input_size": net.gru.input_size,
-        "hidden_size": net.gru.hidden_size,
-        "num_layers": net.gru.num_layers,
-        "output_size": net.head.out_features,
-    }
+    """Write a model file (version 6 for an ensemble, 3 for a per-pad network, 5 for the energies
+    over their noise floor, 4 for load-normalized energies, else 2 with ``pad_load``, else 1);
+    return the sha256 of its bytes. An ensemble's ``training`` may carry ``member_training``
+    (one dict per member), stored in its ``ensemble`` metadata."""
+    arch = _architecture(net)
+    ensemble = isinstance(net, SlipGRUEnsemble)
+    training = dict(training)
+    member_training = training.pop("member_training", None)
     meta = {
         "feature_config": feature_config.to_dict(),
         "channel_names": list(channel_names),
@@ -742,12 +898,21 @@ def save_model(
                                "rise_per_s": float(net.noise_floor_rise) / feature_config.hop_s,
                                "features": "log_energy - min over frames s <= t since the (re)start of "
                                            "(log_energy_s + rise_per_frame (t - s))"}
+    if ensemble:
+        meta["ensemble"] = {"members": len(net.members), "combine": ENSEMBLE_COMBINE,
+                            **({"member_training": member_training} if member_training is not None else {})}
+    elif member_training is not None:
+        raise ModelError("member_training is for an ensemble")
     _check_metadata(meta, Path(path))
     buf = io.BytesIO()
-    state = {k: v.detach().clone().contiguous() for k, v in net.state_dict().items()}
-    version = (3 if net.per_pad else 5 if net.noise_floor_rise is not None else 4 if net.load_norm_floor is not None
-               else 2 if pad_load else 1)
-    torch.save({"format": FORMAT, "version": version, "metadata": meta, "state_dict": state}, buf)
+
+    def state(m: nn.Module) -> dict:
+        return {k: v.detach().clone().contiguous() for k, v in m.state_dict().items()}
+
+    version = (6 if ensemble else 3 if net.per_pad else 5 if net.noise_floor_rise is not None
+               else 4 if net.load_norm_floor is not None else 2 if pad_load else 1)
+    weights = {"state_dicts": [state(m) for m in net.members]} if ensemble else {"state_dict": state(net)}
+    torch.save({"format": FORMAT, "version": version, "metadata": meta, **weights}, buf)
     data = buf.getvalue()
     try:  # the file must load the way GruSlipDetector.load reads it (plain types only)
         torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)

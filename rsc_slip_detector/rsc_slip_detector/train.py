@@ -349,8 +349,7 @@ def sequence_probabilities(net: SlipGRUNet, fs: FrameSet) -> np.ndarray:
     when every channel is valid (contact gating included); used to tune thresholds fast.
     """
     x, _ = _xy(fs, _layout(net), net.load_norm_floor, net.noise_floor_rise)
-    logits, _ = net(torch.from_numpy(x)[None])
-    return gate(torch.sigmoid(logits[0]).numpy(), fs)
+    return gate(net.probabilities(torch.from_numpy(x)[None])[0].numpy(), fs)
 
 
 def decide(p_grasp: np.ndarray, stamp: np.ndarray, dec: DecisionConfig) -> np.ndarray:
