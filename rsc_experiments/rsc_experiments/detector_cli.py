@@ -131,10 +131,8 @@ def tune_detector(argv: list[str]) -> int:
     from rsc_slip_detector.train import (
         FALSE_ALARM_BUDGET_PER_MIN,
         check_budget,
-        no_slip_false_alarms_per_min,
-        score_sets,
+        matched_budget,
         sequence_probabilities,
-        setting_summary,
         tune_decision,
     )
 
@@ -196,16 +194,13 @@ def tune_detector(argv: list[str]) -> int:
             for fs in build_sets(*spec, fcfg, args.workers, True, Path(args.cache) if args.cache else None)]
     matched = None
     if ref is not None:
-        p_ref = [sequence_probabilities(ref.net, fs).max(axis=1) for fs in sets]
-        ref_rep = score_sets(p_ref, sets, ref.decision_config, "gru")
-        args.budget = no_slip_false_alarms_per_min(ref_rep)
-        matched = {"model": Path(ref.path).name, "sha256": hashlib.sha256(Path(ref.path).read_bytes()).hexdigest(),
-                   "decision": asdict(ref.decision_config), "validation": setting_summary(
-                       {"decision": asdict(ref.decision_config), "report": ref_rep})}
         try:
-            check_budget(args.budget, f"the false alarms a minute of --match {args.match}")
+            args.budget, ref_scores = matched_budget([sequence_probabilities(ref.net, fs).max(axis=1) for fs in sets],
+                                                     sets, ref.decision_config, f"--match {args.match}")
         except ValueError as exc:
-            return report("rsc tune-detector", ValueError(f"{exc}: it gives none on these trials; give --budget"))
+            return report("rsc tune-detector", ValueError(f"{exc}; give --budget"))
+        matched = {"model": Path(ref.path).name, "sha256": hashlib.sha256(Path(ref.path).read_bytes()).hexdigest(),
+                   "decision": asdict(ref.decision_config), "validation": ref_scores}
     p = [sequence_probabilities(det.net, fs).max(axis=1) for fs in sets]
     decision, grid = tune_decision(p, sets, "gru", warmup_frames=det.decision_config.warmup_frames,
                                    budget=args.budget)

@@ -33,8 +33,8 @@ from rsc_sensing.pze_features import FeatureConfig
 from rsc_slip_detector.baseline import BaselineSlipDetector, save_baseline
 from rsc_slip_detector.detector import DecisionConfig
 from rsc_slip_detector.evaluation import at_decision, detection_timeline, evaluate, tune_baseline
-from rsc_slip_detector.gru import GruSlipDetector, save_model
-from rsc_slip_detector.train import TrainConfig, sequence_probabilities, train_gru, tune_decision
+from rsc_slip_detector.gru import MAX_MEMBERS, GruSlipDetector, SlipGRUEnsemble, save_model
+from rsc_slip_detector.train import TrainConfig, matched_budget, sequence_probabilities, train_gru, tune_decision
 from rsc_slip_detector.trials import FrameSet, frame_dataset
 
 
@@ -68,6 +68,23 @@ class RunPlan:
     # the tuning rule's (``tune_decision``: at most 1 false alarm a minute of validation
     # no-slip time). The rule's setting and its held-out figures are reported either way.
     decision: DecisionConfig | None = None
+    # Networks trained on the same trials with training seeds train_seed .. train_seed +
+    # members - 1 and shipped as one ensemble (model version 6: the mean of their
+    # probabilities). With more than one, the shipped decision is the tuning rule's at the
+    # false alarms a minute that member 0 gives at ``decision`` on the same tuning trials
+    # (so ``decision`` is required): the ensemble is compared with one network at one
+    # measured rate. Training takes ``members`` times as long.
+    members: int = 1
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.members <= MAX_MEMBERS:
+            raise ValueError(f"members must be 1 to {MAX_MEMBERS}, got {self.members}")
+        if self.members > 1 and self.decision is None:
+            raise ValueError("a plan of several members needs its decision: member 0's false alarms at it are "
+                             "the ensemble's tuning budget")
+        if self.members > 1 and (self.train.per_pad or not self.train.noise_floor):
+            raise ValueError("only whole-hand networks over the noise floor (per_pad=False, noise_floor=True) "
+                             "form an ensemble")
 
 #: Seed offset of the validation trials of the "family" split (its training trials start at 0).
 FAMILY_VAL_SEED = 100_000
@@ -90,6 +107,10 @@ _HAND = TrainConfig(epochs=20, hidden_size=64, num_layers=2, batch_size=16, per_
 # (~85 of the 500), plus 14 for validation.
 _ALL_PADS = replace(_FULL, n_train_family=85, n_val_family=14)
 
+_NOSLIP = replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
+                  n_val_quiet=300, n_train_quiet=300, n_test_quiet=300,
+                  decision=DecisionConfig(on_threshold=0.6, off_threshold=0.5, min_on_frames=2, min_off_frames=1,
+                                          warmup_frames=3))
 PLANS = {
     "quick": _QUICK,
     "full": _FULL,
@@ -129,10 +150,10 @@ PLANS = {
     # time) chooses 0.9 / 0.6, which costs 22-28 points of held-out recall (detector
     # README); 0.6 / 0.5 keeps the false alarms of the former default (~6 a minute of
     # held-out no-slip draws) at higher recall.
-    "hand-norm-floor-all-noslip": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
-                                          n_val_quiet=300, n_train_quiet=300, n_test_quiet=300,
-                                          decision=DecisionConfig(on_threshold=0.6, off_threshold=0.5, min_on_frames=2,
-                                                                  min_off_frames=1, warmup_frames=3)),
+    "hand-norm-floor-all-noslip": _NOSLIP,
+    # Three networks of that recipe (training seeds 0, 1, 2) as one ensemble, its decision
+    # tuned at the false alarms a minute the first gives at 0.6 / 0.5 on the tuning trials.
+    "hand-norm-floor-all-noslip-x3": replace(_NOSLIP, members=3),
 }
 
 #: The plan of a run without --plan or --quick: the shipped default model's recipe
@@ -323,16 +344,34 @@ def run_training(
     timings["data_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    tcfg = TrainConfig(**{**asdict(plan.train), "seed": seed if train_seed is None else train_seed})
-    net, history = train_gru(train_sets, val_sets, fcfg, len(JOINT_NAMES), tcfg, progress=progress)
+    first_seed = seed if train_seed is None else train_seed
+    nets, histories = [], []
+    for k in range(plan.members):  # the same trials, other training seeds
+        tcfg = TrainConfig(**{**asdict(plan.train), "seed": first_seed + k})
+        net_k, history_k = train_gru(train_sets, val_sets, fcfg, len(JOINT_NAMES), tcfg, progress=progress)
+        nets.append(net_k)
+        histories.append(history_k)
+    tcfg = TrainConfig(**{**asdict(plan.train), "seed": first_seed})  # member 0's, in the provenance
+    net = nets[0] if plan.members == 1 else SlipGRUEnsemble(nets)
+    history = histories[0]  # member 0's curves (the report's plot); the others' best losses below
     timings["train_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
     tune_sets = val_sets + quiet_sets
     p_val = [sequence_probabilities(net, fs).max(axis=1) for fs in tune_sets]
     tuned, grid = tune_decision(p_val, tune_sets, "gru")
-    decision_source = "tuned" if plan.decision is None else "plan"
-    decision = tuned if plan.decision is None else plan.decision
+    matched = None
+    if plan.members > 1:
+        budget, member0 = matched_budget([sequence_probabilities(nets[0], fs).max(axis=1) for fs in tune_sets],
+                                         tune_sets, plan.decision, "member 0 at the plan's decision")
+        decision, grid = tune_decision(p_val, tune_sets, "gru", warmup_frames=plan.decision.warmup_frames,
+                                       budget=budget)
+        decision_source = "matched"
+        matched = {"budget_per_min": budget, "member": 0, "member_decision": asdict(plan.decision),
+                   "member_validation": member0}
+    else:
+        decision_source = "tuned" if plan.decision is None else "plan"
+        decision = tuned if plan.decision is None else plan.decision
     b_params, b_decision, b_grid = tuned_baseline(fcfg, val_sets, [set_key(*spec, fcfg) for spec in val_specs],
                                                   progress, cache)
     timings["tune_s"] = time.perf_counter() - t
@@ -351,8 +390,12 @@ def run_training(
         "torch": str(torch.__version__),
         "python": platform.python_version(),
     }
+    if plan.members > 1:
+        provenance["members"] = plan.members
     model_path = out / "slip_gru.pt"
-    sha = save_model(model_path, net, fcfg, PAD_NAMES, JOINT_NAMES, decision, provenance)
+    members = [{"train_seed": first_seed + k, "best_val_loss": h["best_val_loss"]} for k, h in enumerate(histories)]
+    sha = save_model(model_path, net, fcfg, PAD_NAMES, JOINT_NAMES, decision,
+                     {**provenance, "member_training": members} if plan.members > 1 else provenance)
     save_baseline(out / "baseline.json", b_params, b_decision, {**provenance, "tuned_on": "val"})
 
     t = time.perf_counter()
@@ -381,7 +424,8 @@ def run_training(
         "training_distribution": never_shown,
         "model": {"path": str(model_path), "sha256": sha, "bytes": model_path.stat().st_size,
                   "decision": asdict(decision), "decision_source": decision_source,
-                  "tuned_decision": asdict(tuned), "feature_config": fcfg.to_dict()},
+                  "tuned_decision": asdict(tuned), "feature_config": fcfg.to_dict(),
+                  **({"members": members, "matched": matched} if matched else {})},
         "baseline_params": {"params": b_params.to_dict(), "decision": asdict(b_decision)},
         "history": history,
         "provenance": provenance,

@@ -5,17 +5,19 @@ model gives on the same trials)."""
 from __future__ import annotations
 
 import hashlib
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
 import torch
-from rsc_experiments.training_run import PLANS, RunPlan, build_sets, run_training
+from rsc_experiments.training_run import PLANS, RunPlan, build_sets, run_training, validation_specs
 
 from rsc_experiments import detector_cli
 from rsc_slip_detector.detector import DecisionConfig
 from rsc_slip_detector.gru import GruSlipDetector, default_model_path, save_model
 from rsc_slip_detector.train import (
     TrainConfig,
+    matched_budget,
     no_slip_false_alarms_per_min,
     score_sets,
     sequence_probabilities,
@@ -109,3 +111,44 @@ def test_tune_detector_matches_the_false_alarm_rate_of_another_model(members, tm
         detector_cli.tune_detector(["--model", str(ens), "--out", str(out), "--match", str(ref), "--budget", "2",
                                     *common])
     assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_a_plan_of_several_members_trains_them_as_separate_runs_would_and_ships_their_ensemble(members, tmp_path):
+    """members=2: the networks of training seeds 3 and 4 (bit for bit those of two runs with
+    --train-seed 3 and 4 on the same trials), in one version 6 file whose decision is the
+    tuning rule's at the false alarms member 0 gives at the plan's decision."""
+    low = DecisionConfig(0.1, 0.05, 1, 1, 3)  # member 0 errs at it on these trials: a usable budget
+    plan = replace(TINY_V5, members=2, decision=low)
+    rep = run_training(tmp_path / "ens", seed=3, source="synthetic", workers=1, progress=False, plan=plan,
+                       train_seed=3)
+    path = tmp_path / "ens" / "slip_gru.pt"
+    blob = torch.load(path, weights_only=True)
+    assert blob["version"] == 6
+    for got, alone in zip(blob["state_dicts"], members, strict=True):
+        want = torch.load(alone, weights_only=True)["state_dict"]
+        assert got.keys() == want.keys() and all(torch.equal(got[k], want[k]) for k in want)
+    ens = GruSlipDetector.load(path)
+    assert [m["train_seed"] for m in ens.metadata["ensemble"]["member_training"]] == [3, 4]
+    assert ens.metadata["training"]["members"] == 2 and ens.metadata["training"]["train_config"]["seed"] == 3
+    sets = [fs for spec in validation_specs(plan, "synthetic", 3) for fs in build_sets(*spec, ens.feature_config, 1,
+                                                                                        False)]
+    first = GruSlipDetector.load(members[0])
+    budget, _ = matched_budget([sequence_probabilities(first.net, fs).max(axis=1) for fs in sets], sets, low)
+    expect, _ = tune_decision([sequence_probabilities(ens.net, fs).max(axis=1) for fs in sets], sets, "gru",
+                              warmup_frames=3, budget=budget)
+    assert ens.decision_config == expect
+    m = rep["model"]
+    assert m["decision_source"] == "matched" and m["decision"] == asdict(expect)
+    assert m["matched"]["budget_per_min"] == pytest.approx(budget) and m["matched"]["member_decision"] == asdict(low)
+    assert [x["train_seed"] for x in m["members"]] == [3, 4]
+    assert rep["evaluations"]["test"]["gru"]["summary"]["trials"] == TINY_V5.n_test
+
+
+def test_a_plan_of_several_members_needs_a_decision_and_networks_that_combine():
+    with pytest.raises(ValueError, match="needs its decision"):
+        replace(TINY_V5, members=2)
+    with pytest.raises(ValueError, match="members must be 1 to 8, got 9"):
+        replace(TINY_V5, members=9, decision=DecisionConfig())
+    with pytest.raises(ValueError, match="only whole-hand networks over the noise floor"):
+        replace(TINY_V5, members=2, decision=DecisionConfig(), train=replace(TINY_V5.train, noise_floor=False))
+    assert PLANS["hand-norm-floor-all-noslip-x3"].members == 3

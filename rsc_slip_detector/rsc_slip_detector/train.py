@@ -412,6 +412,21 @@ def check_budget(budget: float, name: str = "the false-alarm budget") -> None:
         raise ValueError(f"{name} must be a finite number of false alarms per minute > 0, got {budget}")
 
 
+def matched_budget(p_grasp: Sequence[np.ndarray], sets: Sequence[FrameSet], dec: DecisionConfig,
+                   name: str = "the reference model") -> tuple[float, dict]:
+    """The false alarms per minute of no-slip trials that grasp probabilities ``p_grasp`` give at
+    ``dec`` on ``sets`` (a budget for :func:`tune_decision`, so that another model is tuned at
+    this one's measured rate), with that setting's scores. ValueError naming ``name`` if it is
+    not a usable budget (no false alarm at all on these trials)."""
+    rep = score_sets(p_grasp, sets, dec, "gru")
+    budget = no_slip_false_alarms_per_min(rep)
+    try:
+        check_budget(budget, f"the false alarms a minute of {name}")
+    except ValueError as exc:
+        raise ValueError(f"{exc}: it gives none on these trials") from exc
+    return budget, setting_summary({"decision": asdict(dec), "report": rep})
+
+
 def pick_setting(grid: Sequence[dict], budget: float = FALSE_ALARM_BUDGET_PER_MIN) -> dict:
     """The tuning rule shared by the GRU and the baseline (on validation trials).
 
