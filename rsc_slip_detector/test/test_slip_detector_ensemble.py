@@ -132,13 +132,16 @@ def test_members_that_cannot_be_combined_are_refused_naming_why():
 
 
 def test_an_ensemble_file_is_checked_like_the_others(tmp_path):
-    from test_slip_detector_model import _rewritten
-
     path = tmp_path / "ens.pt"
     saved(path, SlipGRUEnsemble([member(1), member(2)]))
 
     def rewrite(edit):
-        return _rewritten(path, tmp_path / "edited.pt", edit)
+        """A copy of the file with ``edit(blob)`` applied to its loaded dict."""
+        blob = torch.load(path, weights_only=True)
+        edit(blob)
+        out = tmp_path / "edited.pt"
+        torch.save(blob, out)
+        return out
 
     with pytest.raises(ModelError, match="ensemble metadata disagree"):
         GruSlipDetector.load(rewrite(lambda b: b.__setitem__("version", 5)))
