@@ -143,7 +143,7 @@ PLANS = {
     # false-alarm budget measured (``rsc tune-detector`` does the same to a trained model).
     "hand-norm-floor-all-quiet": replace(_ALL_PADS, train=replace(_HAND, load_norm=True, noise_floor=True),
                                          n_val_quiet=300),
-    # The shipped default (version 6): trained on 300 no-slip draws more too (~10 min; the
+    # The shipped default (a version 5 model): trained on 300 no-slip draws more too (~10 min; the
     # mixed training trials hold ~5), its held-out false alarms measured on 300 more, and
     # the decision fixed at the former default's 0.6 / 0.5, 2 frames on, 1 off. A product
     # choice, not the tuning rule's: the rule (1 false alarm a minute of validation no-slip
