@@ -29,6 +29,7 @@ setup(
             "eval.detector = rsc_experiments.detector_cli:eval_detector",
             "eval.tradeoff = rsc_experiments.detector_cli:eval_tradeoff",
             "eval.contacts = rsc_experiments.contact_eval:main",
+            "eval.stress = rsc_experiments.stress:main",
             "experiment = rsc_experiments.experiment_cli:experiment",
             "demo = rsc_experiments.experiment_cli:demo",
         ],

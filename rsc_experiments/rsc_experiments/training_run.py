@@ -161,7 +161,7 @@ PLANS = {
 DEFAULT_PLAN = "hand-norm-floor-all-noslip"
 
 #: Bump when the trials or their frame sets change in a way the cache key does not see.
-CACHE_VERSION = "pad-load-1"
+CACHE_VERSION = "pad-load-2-tare"  # pad loads of tared PzR frames (rsc_sensing.pzr_tare)
 
 
 def _git_commit() -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from rsc_common.config import setting, validate
+from rsc_sensing.pzr_tare import TareConfig
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,13 @@ class ContactEstimatorConfig:
         A blob that reaches a border row / column counts as cut by it along that axis when
         the border sample of its marginal pressure profile is at least this fraction of the
         profile's maximum (below, the lost tail and the centroid's bias are small).
+    tare_max_kpa : float
+        [kPa] Largest per-taxel zero offset learned from the frames and taken off each taxel
+        before anything else (:mod:`rsc_sensing.pzr_tare`; 0: no tare).
+    tare_rise_rate : float
+        [kPa/s] How fast a taxel's learned offset may rise (it falls at once).
+    tare_smoothing : float
+        [s] Time constant of the smoothed reading the offset follows.
     """
 
     on_threshold_kpa: float = setting(6.0, "Taxel pressure that makes a contact", unit="kPa", low=0.0, high=1000.0)
@@ -48,9 +56,19 @@ class ContactEstimatorConfig:
                                 unit="1", low=0.0, high=1.0)
     response_time: float = setting(0.0, "Taxel first-order response time to compensate (0: off)", unit="s",
                                    low=0.0, high=1.0)
+    tare_max_kpa: float = setting(6.0, "Largest per-taxel zero offset learned and taken off (0: no tare)", unit="kPa",
+                                  low=0.0, high=1000.0)
+    tare_rise_rate: float = setting(0.5, "Fastest rise of a taxel's learned zero offset", unit="kPa/s",
+                                    low=0.0, high=1000.0)
+    tare_smoothing: float = setting(0.05, "Time constant of the reading the zero offset follows", unit="s",
+                                    low=0.0, high=10.0)
 
     def __post_init__(self) -> None:
         validate(self)  # types and ranges, the contact_estimator node's parameter bounds
         on, off = self.on_threshold_kpa, self.off_threshold_kpa
         if not 0.0 < off <= on:
             raise ValueError(f"need 0 < off_threshold_kpa <= on_threshold_kpa, got off={off!r} on={on!r} kPa")
+
+    def tare(self) -> TareConfig:
+        """The taxel tare these settings describe."""
+        return TareConfig(self.tare_max_kpa, self.tare_rise_rate, self.tare_smoothing)

@@ -2,6 +2,9 @@
 
 Per pad and per frame:
 
+00. **Taxel offsets.** Each taxel's zero offset, learned from the frames so far, is taken
+   off (:mod:`rsc_sensing.pzr_tare`, ``tare_max_kpa``; 0 turns it off): an offset above
+   the contact threshold would otherwise be a contact on a pad that touches nothing.
 0. **Taxel response (optional).** With ``response_time`` > 0 the frame is deconvolved
    with the pad's previous frame (exact inverse of a first-order sensor), so breaking
    contacts are not held by the decaying reading.
@@ -53,6 +56,7 @@ import numpy as np
 from rsc_description.hand import PAD_NAMES, HandSpec, default_hand
 from rsc_sensing.contact_config import ContactEstimatorConfig
 from rsc_sensing.pad_blobs import NO_GEOMETRY, PadBlobFinder, PadContact
+from rsc_sensing.pzr_tare import TaxelTare
 
 #: Frame of every position and normal the estimator returns (the URDF root).
 PALM_FRAME = "palm"
@@ -141,6 +145,8 @@ class ContactEstimator:
             self.kin.pad_frame(pad)  # ValueError now for a URDF without a pad's frames
         self.pad_names: tuple[str, ...] = PAD_NAMES
         self._state: dict[str, _PadState] = {p: _PadState() for p in self.pad_names}
+        self._pad_index = {p: i for i, p in enumerate(self.pad_names)}
+        self._tare = TaxelTare(len(self.pad_names), self.finder.n, self.config.tare())
         self._last_t: float | None = None
         #: Pads left out of the last :meth:`update` result, with the reason.
         self.dropped: dict[str, str] = {}
@@ -151,18 +157,29 @@ class ContactEstimator:
         """Change thresholds at run time (keeps the hysteresis state)."""
         self.config = config
         self.finder.config = config
+        self._tare.config = config.tare()
 
     def reset(self) -> None:
-        """Forget every pad's hysteresis state."""
+        """Forget every pad's hysteresis state and learned taxel offsets."""
         for st in self._state.values():
             st.held = 0
             st.prev = None
+        self._tare.reset()
         self._last_t = None
 
     def _forget(self, name: str) -> None:
         st = self._state[name]
         st.held = 0
         st.prev = None
+
+    def _taken_off(self, P: np.ndarray, names: list[str], t: float) -> np.ndarray:
+        """The pads' frames with their learned taxel offsets taken off (rsc_sensing.pzr_tare)."""
+        idx = [self._pad_index[nm] for nm in names]
+        full = np.zeros(self._tare.shape)
+        full[idx] = P
+        known = np.zeros(len(self.pad_names), bool)
+        known[idx] = True
+        return self._tare.update(t, full, known)[idx]
 
     def _compensate(self, P: np.ndarray, names: list[str], dt: float | None) -> np.ndarray:
         """Undo the first-order taxel response (see ``ContactEstimatorConfig.response_time``)."""
@@ -282,6 +299,8 @@ class ContactEstimator:
                     self._forget(names[i])
                 names = [nm for nm, ok in zip(names, finite.tolist(), strict=True) if ok]
                 P = P[finite]
+            if names and self._tare.config.enabled:
+                P = self._taken_off(P, names, t)
             if names and self.config.response_time > 0.0:
                 P = self._compensate(P, names, dt)
             if names:

@@ -13,6 +13,8 @@ The slip detector fuses this with the PzE vibration features (issue 12, "hybrid 
   pads): ``sum(p) * pitch^2`` [N]. The PzE slip signature scales with it.
 - **Rate.** [N/s] the force change since the previous frame over the stamp difference;
   0 for the first frame and after a gap longer than ``max_gap``.
+- **Taxel offsets** are learned and taken off first (:mod:`rsc_sensing.pzr_tare`, the
+  contact estimator's tare settings), so a drifted taxel is neither a contact nor load.
 
 One :class:`PadLoadTracker` per PzR stream; :func:`track` runs one over a whole recording
 (training and offline replay use it, the node feeds frames one at a time: the same values).
@@ -28,9 +30,12 @@ from typing import Any
 import numpy as np
 
 from rsc_sensing.contact_config import ContactEstimatorConfig
+from rsc_sensing.pzr_tare import TareConfig, TaxelTare
 
 #: The per-pad features the detector model reads, in this order (see :meth:`PadLoad.features`).
 LOAD_FEATURES = ("log_force", "rate", "recent_contact")
+#: The contact estimator's default taxel tare (one definition for the graph).
+_TARE = ContactEstimatorConfig().tare()
 
 
 @dataclass(frozen=True)
@@ -43,6 +48,8 @@ class PadLoadConfig:
     hold: float = 0.03  # [s] a pad stays "recent" this long after its contact ends
     max_gap: float = 0.05  # [s] frames further apart than this give rate 0
     rate_scale: float = 10.0  # [N/s] the model reads asinh(rate / rate_scale)
+    # The contact estimator's tare too (rsc_sensing.pzr_tare).
+    tare: TareConfig = _TARE
 
     def __post_init__(self) -> None:
         if not (0.0 < self.off_kpa <= self.on_kpa):
@@ -109,6 +116,7 @@ class PadLoadTracker:
         self._force = np.zeros(self.num_pads, np.float32)
         self._contact = np.zeros(self.num_pads, bool)
         self._released = np.full(self.num_pads, -np.inf)
+        self._tare: TaxelTare | None = None  # made at the first frame (its taxel count)
 
     def update(
         self, stamp: float, pressures: np.ndarray, pitch: float | Sequence[float], known: np.ndarray | None = None
@@ -132,6 +140,10 @@ class PadLoadTracker:
         if not np.isfinite(p).all():
             raise ValueError("pressures are not finite")
         cfg = self.config
+        if cfg.tare.enabled:
+            if self._tare is None or self._tare.shape != p.shape:
+                self._tare = TaxelTare(p.shape[0], p.shape[1], cfg.tare)
+            p = self._tare.update(stamp, p, ok)
         force = np.where(ok, pad_force(p, pitch, cfg.off_kpa), self._force).astype(np.float32)
         peak = p.max(axis=1) if p.shape[1] else np.zeros(self.num_pads)
         contact = np.where(ok, np.where(self._contact, peak >= cfg.off_kpa, peak >= cfg.on_kpa), self._contact)

@@ -19,6 +19,9 @@ from rsc_sensing.contact_synthetic import SyntheticContact, render_pad
 from rsc_sensing.pad_blobs import PadBlobFinder
 
 HAND = default_hand()
+#: For synthetic frames loaded from the first one: the tare would take that load for the
+#: zero (the tare is tested in test_sensing_pzr_tare.py).
+NO_TARE = ContactEstimatorConfig(tare_max_kpa=0.0)
 PAD = HAND.pad
 CFG = ContactEstimatorConfig()
 
@@ -187,7 +190,7 @@ def test_log_parabola_recovers_gaussian_peak_beyond_last_sample():
 
 
 def test_hysteresis_makes_on_the_frame_above_on_and_breaks_on_the_frame_below_off():
-    est = ContactEstimator()
+    est = ContactEstimator(config=NO_TARE)  # loaded from the first frame
     q = q_mid()
     # Peak pressure of a centred 1.5 mm Gaussian is proportional to the force.
     k = render_pad(PAD, [SyntheticContact(0.0, 0.0, 1.0, 0.0015)]).max()
@@ -221,7 +224,7 @@ def test_held_contact_that_moves_stays_held_and_new_weak_blob_does_not_make():
 
 
 def test_a_time_gap_forgets_the_hysteresis_state():
-    est = ContactEstimator(config=ContactEstimatorConfig(reset_after=0.2))
+    est = ContactEstimator(config=ContactEstimatorConfig(reset_after=0.2, tare_max_kpa=0.0))
     q = q_mid()
     base = render_pad(PAD, [SyntheticContact(0.0, 0.0, 1.0, 0.0015)])
     frame = {n: np.zeros((8, 8)) for n in PAD_NAMES}
@@ -288,7 +291,7 @@ def test_bad_pads_are_dropped_with_reasons_and_the_rest_still_estimated():
     [(None, "stale joint state: test"), (np.zeros(13), "bad joint positions"), (np.full(14, np.nan), "non-finite")],
 )
 def test_unusable_joint_positions_drop_every_pad_but_detection_state_advances(q, reason):
-    est = ContactEstimator()
+    est = ContactEstimator(config=NO_TARE)  # loaded from the first frame
     frame = good_frame()
     assert est.update(frame, q, 0.0, q_problem="stale joint state: test") == []
     assert set(est.dropped) == set(PAD_NAMES)
@@ -369,7 +372,7 @@ def test_response_time_compensation_sees_the_break_in_the_first_frame():
     q = q_mid()
 
     def detections(response_time: float) -> list[bool]:
-        est = ContactEstimator(config=ContactEstimatorConfig(response_time=response_time))
+        est = ContactEstimator(config=ContactEstimatorConfig(response_time=response_time, tare_max_kpa=0.0))
         seen = []
         for i, r in enumerate(readings):
             frame = {n: np.zeros((8, 8)) for n in PAD_NAMES}
@@ -382,7 +385,7 @@ def test_response_time_compensation_sees_the_break_in_the_first_frame():
     plain = detections(0.0)
     assert plain[5] and not plain[7]  # the decaying reading still looks like a contact
     # Compensated location equals the ideal frame's (the inverse is exact).
-    est = ContactEstimator(config=ContactEstimatorConfig(response_time=tau))
+    est = ContactEstimator(config=ContactEstimatorConfig(response_time=tau, tare_max_kpa=0.0))
     frames = [{n: np.zeros((8, 8)) for n in PAD_NAMES} for _ in range(3)]
     for f, r in zip(frames, readings[:3], strict=True):
         f["f4_intermediate"] = r

@@ -53,7 +53,9 @@ def joints(t: float, q: np.ndarray = Q, names: tuple[str, ...] = JOINT_NAMES) ->
 
 def test_node_publishes_expected_contact_set_and_reports_bad_inputs(tmp_path):
     log_path = tmp_path / "contact_estimator.log"
-    proc = start_node("rsc_sensing", "contact_estimator", ["-p", "max_joint_state_age:=0.05"], log_path=log_path)
+    # The frames are loaded from the first one, which the taxel tare would take for the zero.
+    proc = start_node("rsc_sensing", "contact_estimator", ["-p", "max_joint_state_age:=0.05", "-p", "tare_max_kpa:=0.0"],
+                      log_path=log_path)
     ctx = Context()
     rclpy.init(context=ctx)
     node = Node("contact_estimator_test", context=ctx)

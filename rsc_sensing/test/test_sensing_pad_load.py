@@ -8,8 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rsc_sensing.pad_load import PadLoadConfig, PadLoadTracker, pad_force, read_pads, track
+from rsc_sensing.pzr_tare import TareConfig
 
 PITCH = 0.002
+#: For frames loaded from the first one: the tare would take that load for the zero
+#: (tested in test_sensing_pzr_tare.py and below).
+NO_TARE = TareConfig(max_offset_kpa=0.0)
 N = 64
 
 
@@ -30,7 +34,7 @@ def test_force_integrates_only_the_taxels_above_the_off_threshold():
 
 
 def test_contact_has_hysteresis_and_recent_holds_after_release():
-    cfg = PadLoadConfig(on_kpa=6.0, off_kpa=3.0, hold=0.03)
+    cfg = PadLoadConfig(on_kpa=6.0, off_kpa=3.0, hold=0.03, tare=NO_TARE)  # loaded from the first frame
     tr = PadLoadTracker(3, cfg)
     assert not tr.update(0.00, frame({0: 5.0}), PITCH).contact[0]  # below on: not yet
     assert tr.update(0.01, frame({0: 7.0}), PITCH).contact[0]  # makes
@@ -44,7 +48,7 @@ def test_contact_has_hysteresis_and_recent_holds_after_release():
 
 
 def test_rate_is_the_force_change_over_the_stamp_step_and_zero_after_a_gap():
-    tr = PadLoadTracker(3)
+    tr = PadLoadTracker(3, PadLoadConfig(tare=NO_TARE))
     tr.update(0.00, frame({0: 10.0}), PITCH)
     ld = tr.update(0.01, frame({0: 20.0}), PITCH)
     assert ld.rate[0] == pytest.approx(10.0 * 1e3 * PITCH**2 / 0.01, rel=1e-5)
@@ -52,7 +56,7 @@ def test_rate_is_the_force_change_over_the_stamp_step_and_zero_after_a_gap():
 
 
 def test_a_pad_not_read_keeps_its_load_and_is_never_gated_out():
-    tr = PadLoadTracker(3)
+    tr = PadLoadTracker(3, PadLoadConfig(tare=NO_TARE))  # loaded from the first frame
     tr.update(0.00, frame({0: 10.0}), PITCH)
     p = frame({})
     p[0] = np.nan  # a broken reading on pad 0

@@ -1,0 +1,46 @@
+"""``rsc eval stress``: conditions set on top of held-out draws, scored per condition."""
+
+import json
+
+import numpy as np
+import pytest
+from rsc_experiments.stress import CONDITIONS, main, overrides, run_battery, stress_trial
+
+from rsc_slip_detector.evaluation import make_detector
+
+
+def test_a_condition_sets_or_multiplies_on_top_of_the_draw():
+    base = {"pze.amp_noise": 0.002, "pzr.noise": 0.4, "object.friction": 0.5}
+    out = overrides(base, "amp_noise_x10")
+    assert out["pze.amp_noise"] == pytest.approx(0.02) and out["pzr.noise"] == 0.4 and out["object.friction"] == 0.5
+    assert overrides(base, "pzr_offset_x10")["pzr.offset_spread"] == 3.0
+    assert overrides({}, "hum_x20")["pze.hum_amplitude"] == pytest.approx(20 * 4e-4)  # the simulator's default
+    assert overrides(base, "base") == base and base == {"pze.amp_noise": 0.002, "pzr.noise": 0.4, "object.friction": 0.5}
+
+
+def test_the_same_draw_under_a_condition_differs_only_by_it():
+    """Draw 0 of the test split as drawn and with 3 kPa PzR offsets: the same PzE, truth and
+    efforts, and PzR frames that differ (so the condition reached the simulator)."""
+    det = make_detector("gru", None, None)
+    a = stress_trial((2_000_000, "test", "base", det.feature_config))
+    b = stress_trial((2_000_000, "test", "pzr_offset_x10", det.feature_config))
+    assert b.trial.info["condition"] == "pzr_offset_x10"
+    np.testing.assert_array_equal(a.trial.truth_slip, b.trial.truth_slip)
+    np.testing.assert_array_equal(a.log_energy, b.log_energy)
+    assert np.abs(a.trial.pzr - b.trial.pzr).max() > 1.0
+
+
+def test_the_battery_reports_every_condition_and_refuses_unknown_ones(tmp_path, capsys):
+    det = make_detector("gru", None, None)
+    with pytest.raises(ValueError, match="unknown condition"):
+        run_battery(det, 1, conditions=["base", "nope"])
+    with pytest.raises(ValueError, match="--split"):
+        run_battery(det, 1, split="train")
+    out = tmp_path / "stress.json"
+    assert main(["--draws", "1", "--conditions", "base,pzr_lag_x6", "--workers", "1", "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert list(rep["conditions"]) == ["base", "pzr_lag_x6"] and rep["clock"] == "sensor time"
+    for row in rep["conditions"].values():
+        assert row["trials"] == 1 and row["stuck_trials"] == 0
+    assert rep["conditions"]["pzr_lag_x6"]["overrides"] == CONDITIONS["pzr_lag_x6"]
+    assert main(["--draws", "0"]) != 0 and "--draws" in capsys.readouterr().err
