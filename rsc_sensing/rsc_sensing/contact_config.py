@@ -56,7 +56,7 @@ class ContactEstimatorConfig:
                                 unit="1", low=0.0, high=1.0)
     response_time: float = setting(0.0, "Taxel first-order response time to compensate (0: off)", unit="s",
                                    low=0.0, high=1.0)
-    tare_max_kpa: float = setting(6.0, "Largest per-taxel zero offset learned and taken off (0: no tare)", unit="kPa",
+    tare_max_kpa: float = setting(7.0, "Largest per-taxel zero offset learned (0: no tare)", unit="kPa",
                                   low=0.0, high=1000.0)
     tare_rise_rate: float = setting(0.5, "Fastest rise of a taxel's learned zero offset", unit="kPa/s",
                                     low=0.0, high=1000.0)
@@ -71,4 +71,4 @@ class ContactEstimatorConfig:
 
     def tare(self) -> TareConfig:
         """The taxel tare these settings describe."""
-        return TareConfig(self.tare_max_kpa, self.tare_rise_rate, self.tare_smoothing)
+        return TareConfig(self.tare_max_kpa, self.tare_rise_rate, self.tare_smoothing, loaded_kpa=self.off_threshold_kpa)
