@@ -11,6 +11,9 @@ signature of the closed loop). Labels come from the simulator's per-pad true sli
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
+
 import numpy as np
 
 from rsc_slip_detector.metrics import SCORE_START
@@ -75,12 +78,15 @@ def sim_trial(scenario: str, seed: int, duration: float | None = None, randomize
     return trial_from_record(rec, overrides)
 
 
-def generated_trial(split: str, seed: int) -> Trial:
+def generated_trial(split: str, seed: int, change: Callable[[dict], dict] | None = None) -> Trial:
     """A whole trial drawn by :func:`rsc_experiments.generator.draw` for ``split``, simulated
-    (upstream torques only) and labelled; its drawn factors are in ``info["factors"]``."""
+    (upstream torques only) and labelled; its drawn factors are in ``info["factors"]``.
+    ``change`` maps the draw's scenario overrides to those simulated (``rsc eval stress``)."""
     from rsc_experiments.generator import draw, run
 
     d = draw(seed, split)
+    if change is not None:
+        d = dataclasses.replace(d, overrides=change(d.overrides))
     rec = run(d)
     trial = trial_from_record(rec, d.overrides)
     trial.scenario = f"gen:{d.family}"  # not a shipped scenario's name: its truth is its own

@@ -71,16 +71,11 @@ def overrides(draw_overrides: dict[str, Any], condition: str) -> dict[str, Any]:
 
 def stress_trial(job: tuple[int, str, str, Any]) -> Any:
     """The frame set of draw ``seed`` of ``split`` under ``condition`` (one worker's job)."""
-    from rsc_experiments.generator import draw, run
-    from rsc_experiments.sim_trials import trial_from_record
+    from rsc_experiments.sim_trials import generated_trial
     from rsc_slip_detector.trials import frame_dataset
 
     seed, split, condition, feature_config = job
-    d = draw(seed, split)
-    d = dataclasses.replace(d, overrides=overrides(d.overrides, condition))
-    trial = trial_from_record(run(d), d.overrides)
-    trial.scenario = f"gen:{d.family}"
-    trial.info["factors"] = dict(d.factors)
+    trial = generated_trial(split, seed, lambda drawn: overrides(drawn, condition))
     trial.info["condition"] = condition
     return frame_dataset(trial, feature_config)
 
