@@ -126,7 +126,11 @@ TRAIN_RANGES: dict[str, tuple[float, float]] = {
     "texture_wavelength_mm": (0.1, 0.8),  # [mm] per-pad texture wavelength range
     "resonance_hz": (500.0, 2500.0),  # [Hz] per-pad first mode range
     "pze_gain": (0.5, 2.0),  # [x default] texture, stick-slip, incipient, impact gains (log-uniform)
-    "nuisance_gain": (0.5, 2.0),  # [x default] motion noise, actuation noise, bench PWM, PzR noise
+    "nuisance_gain": (0.5, 2.0),  # [x default] motion noise, actuation noise, bench PWM
+    "pzr_noise": (0.5, 3.0),  # [x default 0.3 kPa] PzR read noise (log-uniform)
+    "pzr_offset_kpa": (0.3, 2.0),  # [kPa] rms per-taxel PzR offset (log-uniform; calibrated pads: 0.3)
+    "pzr_gain_spread": (0.03, 0.15),  # [1] rms per-taxel PzR gain mismatch (log-uniform)
+    "pzr_lag_ms": (3.0, 15.0),  # [ms] PzR response time constant (log-uniform)
     "amp_noise": (0.5, 4.0),  # [x default 1.5 mV] amplifier noise (log-uniform)
     "hum_amplitude": (0.5, 5.0),  # [x default 0.4 mV] mains hum (log-uniform), 50 or 60 Hz
     "grip": (0.4, 1.5),  # [x family target forces]
@@ -161,7 +165,8 @@ FACTORS: tuple[str, ...] = (
     "friction", "pad_friction_min", "pad_friction_max",
     "texture_wavelength_lo_mm", "texture_wavelength_hi_mm", "resonance_lo_hz", "resonance_hi_hz",
     "texture_gain", "stickslip_gain", "incipient_gain", "impact_gain",
-    "motion_noise_gain", "actuation_noise", "bench_pwm_gain", "pzr_noise",
+    "motion_noise_gain", "actuation_noise", "bench_pwm_gain", "pzr_noise", "pzr_offset_kpa", "pzr_gain_spread",
+    "pzr_lag_ms",
     "amp_noise", "hum_amplitude", "hum_freq",
     "grip", "grip_per_pad_n", "capacity_n",
     "load", "load_rise_s", "load_peak_ratio", "preload_ratio", "slip_time_s", "expect_slip",
@@ -369,7 +374,7 @@ def draw(seed: int, split: str) -> Draw:
         x = _r(rng.loguniform(*TRAIN_RANGES["pze_gain" if name in _PZE_GAINS else "nuisance_gain"]), 3)
         ov[f"pze.{name}"] = _r(getattr(pze, name) * x, 9)
         f[name] = x
-    x = _r(rng.loguniform(*TRAIN_RANGES["nuisance_gain"]), 3)
+    x = _r(rng.loguniform(*TRAIN_RANGES["pzr_noise"]), 3)
     ov["pzr.noise"] = _r(base["pzr_noise"] * x, 5)
     f["pzr_noise"] = x
     if held == "amp_noise":
@@ -528,6 +533,11 @@ def draw(seed: int, split: str) -> Draw:
              reflex_false_rate=float(ov["grasp.reflex"]["false_rate"]) if reflex else 0.0,
              reflex_limit=float(ov["grasp.reflex"]["limit"]) if reflex else 0.0,
              duration=duration, held_out=held)
+    # -- PzR conditions beyond the read noise (drawn last: the factors above keep their values)
+    offset, gain, lag = (_r(rng.loguniform(*TRAIN_RANGES[k]), 4) for k in ("pzr_offset_kpa", "pzr_gain_spread",
+                                                                          "pzr_lag_ms"))
+    ov.update({"pzr.offset_spread": offset, "pzr.gain_spread": gain, "pzr.lag": _r(lag * 1e-3, 6)})
+    f.update(pzr_offset_kpa=offset, pzr_gain_spread=gain, pzr_lag_ms=lag)
     ov["duration"] = duration
     return Draw(fam.name, fam.path, ov, {k: f[k] for k in FACTORS}, duration, sim_seed, split, seed)
 
@@ -598,7 +608,11 @@ def describe(held_out_families_trained: bool = False) -> list[str]:
         f"- texture wavelength {t['texture_wavelength_mm'][0]}-{t['texture_wavelength_mm'][1]} mm, pad resonances "
         f"{t['resonance_hz'][0]:g}-{t['resonance_hz'][1]:g} Hz",
         f"- PzE texture, stick-slip, incipient-slip and impact gains x{t['pze_gain'][0]}-{t['pze_gain'][1]}; motion, "
-        f"actuation, bench PWM and PzR noise x{t['nuisance_gain'][0]}-{t['nuisance_gain'][1]}",
+        f"actuation and bench PWM noise x{t['nuisance_gain'][0]}-{t['nuisance_gain'][1]}",
+        f"- PzR read noise x{t['pzr_noise'][0]}-{t['pzr_noise'][1]} (of 0.3 kPa), per-taxel offsets "
+        f"{t['pzr_offset_kpa'][0]}-{t['pzr_offset_kpa'][1]} kPa rms (tared by the pad loads), gain mismatch "
+        f"{100 * t['pzr_gain_spread'][0]:g}-{100 * t['pzr_gain_spread'][1]:g} % rms, response "
+        f"{t['pzr_lag_ms'][0]:g}-{t['pzr_lag_ms'][1]:g} ms",
         f"- amplifier noise x{t['amp_noise'][0]}-{t['amp_noise'][1]} (below x4), mains hum "
         f"x{t['hum_amplitude'][0]}-{t['hum_amplitude'][1]} (below x5) at 50 or 60 Hz",
         f"- grip x{t['grip'][0]}-{t['grip'][1]} of the family's target forces (down to ~1.6-4 N per pad)",

@@ -75,6 +75,9 @@ class RunPlan:
     # (so ``decision`` is required): the ensemble is compared with one network at one
     # measured rate. Training takes ``members`` times as long.
     members: int = 1
+    # The PzE front end's mains notches (FeatureConfig.mains_notch): features without mains
+    # hum at 50 and 60 Hz. A model trained with them needs its pze_stream to run them too.
+    mains_notch: bool = False
 
     def __post_init__(self) -> None:
         if not 1 <= self.members <= MAX_MEMBERS:
@@ -154,6 +157,8 @@ PLANS = {
     # Three networks of that recipe (training seeds 0, 1, 2) as one ensemble, its decision
     # tuned at the false alarms a minute the first gives at 0.6 / 0.5 on the tuning trials.
     "hand-norm-floor-all-noslip-x3": replace(_NOSLIP, members=3),
+    # The default's recipe on features with the mains hum notched out (FeatureConfig.mains_notch).
+    "hand-norm-floor-all-noslip-notch": replace(_NOSLIP, mains_notch=True),
 }
 
 #: The plan of a run without --plan or --quick: the shipped default model's recipe
@@ -313,7 +318,7 @@ def run_training(
     if any(pools.values()) and source != "gen":
         raise ValueError(f"plan {plan_name!r} uses the generator's no-slip pools "
                          f"({', '.join(f'{k} {v}' for k, v in pools.items())}): it needs source 'gen', got {source!r}")
-    fcfg = feature_config or FeatureConfig()
+    fcfg = feature_config or FeatureConfig(mains_notch=plan.mains_notch)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}

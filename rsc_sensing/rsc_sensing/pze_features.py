@@ -58,6 +58,21 @@ from scipy import signal
 
 from rsc_common.config import setting, validate
 
+#: [Hz] the mains frequencies :attr:`FeatureConfig.mains_notch` removes, and the notches' Q
+#: (-3 dB width f / Q: 10 Hz at 50 Hz, 12 Hz at 60 Hz; they ring out in ~Q / (pi f) = 30 ms).
+MAINS_HZ = (50.0, 60.0)
+MAINS_NOTCH_Q = 5.0
+
+
+def mains_notch_sos(sample_rate: float) -> list[np.ndarray]:
+    """Second-order sections (each shape (1, 6)) of the notches at :data:`MAINS_HZ`."""
+    out = []
+    for f in MAINS_HZ:
+        b, a = signal.iirnotch(f, MAINS_NOTCH_Q, fs=sample_rate)
+        out.append(np.concatenate([b, a])[None, :])
+    return out
+
+
 try:  # scipy's C core of sosfilt, without the ~50 us of argument handling per call
     from scipy.signal._sosfilt import _sosfilt as _sosfilt_core
 except ImportError:  # pragma: no cover - another scipy layout: the public function
@@ -150,6 +165,9 @@ class FeatureConfig:
     filter_high_hz: float = setting(2500.0, "Upper edge of the causal band-pass", unit="Hz", low=1.0, high=5000.0)
     filter_order: int = setting(2, "Butterworth order per edge of the band-pass", unit="1", low=1, high=8,
                                 read_only=True)
+    mains_notch: bool = setting(
+        False, "Notch filters at the mains frequencies (50 and 60 Hz, Q 5) after the band-pass: hum removed, "
+        "whichever grid the lab is on. A model trained with them needs them on", unit="bool")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "band_edges_hz", tuple(self.band_edges_hz))
@@ -215,6 +233,7 @@ class FeatureConfig:
             "filter_low_hz": self.filter_low_hz,
             "filter_high_hz": self.filter_high_hz,
             "filter_order": self.filter_order,
+            "mains_notch": self.mains_notch,
         }
 
     @classmethod
@@ -228,6 +247,7 @@ class FeatureConfig:
             filter_low_hz=float(d["filter_low_hz"]),
             filter_high_hz=float(d["filter_high_hz"]),
             filter_order=int(d["filter_order"]),
+            mains_notch=bool(d.get("mains_notch", False)),  # models trained before the notch existed: off
         )
 
 
@@ -323,6 +343,8 @@ class PzeFeatureExtractor:
         self._sos = signal.butter(
             c.filter_order, [c.filter_low_hz, c.filter_high_hz], btype="bandpass", fs=c.sample_rate, output="sos"
         )
+        if c.mains_notch:
+            self._sos = np.vstack([self._sos, *mains_notch_sos(c.sample_rate)])
         self._sos_zi = signal.sosfilt_zi(self._sos)  # (sections, 2), unit-step steady state
         self._win = np.hanning(c.window_samples + 2)[1:-1]  # strictly positive Hann taps
         self._taps = np.arange(c.window_samples)  # offsets of a window's samples from its first

@@ -46,7 +46,7 @@ RESTART_AFTER_DOC = (
 )
 
 #: Parameters whose change rebuilds the extractor (a new layout: the stream restarts).
-FEATURE_PARAMS = ("window_samples", "hop_samples", "band_edges_hz", "filter_low_hz", "filter_high_hz")
+FEATURE_PARAMS = ("window_samples", "hop_samples", "band_edges_hz", "filter_low_hz", "filter_high_hz", "mains_notch")
 
 
 def bridge_samples_from(values: dict[str, Any]) -> int:

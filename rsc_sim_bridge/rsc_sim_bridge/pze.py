@@ -34,6 +34,17 @@ from rsc_description.hand import JOINT_NAMES, PAD_NAMES
 N_PADS = len(PAD_NAMES)
 
 
+def _hum_table(fs: float, freq: float, n: int) -> tuple[int, int]:
+    """(steps, periods): the fewest whole hum periods that span a whole number of ``n``-sample
+    steps, within 1 s; else one period rounded to whole steps."""
+    per_step = freq * n / fs  # hum periods per step
+    for steps in range(1, max(1, round(fs / n)) + 1):
+        periods = round(per_step * steps)
+        if periods >= 1 and abs(per_step * steps - periods) < 1e-9 * steps:
+            return steps, periods
+    return max(1, round(fs / freq / n)), 1
+
+
 @dataclass
 class PzeParams:
     """Parameters of the PzE model (units in brackets)."""
@@ -187,9 +198,11 @@ class PzeSynth:
         self._lam[3 * N_PADS :] = params.tick_rate * dt
         self._click_amp = np.full(N_PADS, params.gear_click_gain)
         self._tick_amp = np.full(N_PADS, params.tick_gain)
-        # Mains hum, tabulated over whole steps (period rounded to a whole number of steps).
-        steps = max(1, round(self.fs / params.hum_freq / self.n))
-        ph = self.hum_phase + (2 * np.pi / (steps * self.n)) * np.arange(steps * self.n)[:, None]
+        # Mains hum, tabulated over the fewest whole periods that fill whole steps (60 Hz at
+        # 10 kHz in 10-sample steps: 3 periods, 50 steps), so its frequency is the one asked for;
+        # a frequency with no such period count within 1 s is rounded to fill whole steps.
+        steps, periods = _hum_table(self.fs, params.hum_freq, self.n)
+        ph = self.hum_phase + (2 * np.pi * periods / (steps * self.n)) * np.arange(steps * self.n)[:, None]
         self._hum = (params.hum_amplitude * np.sin(ph)).reshape(steps, self.n, N_PADS)
         self._hum_i = 0
         self._g_block = np.zeros((0, 3 * N_PADS + 1))
