@@ -10,13 +10,16 @@ streaming detector) and reports it beside ``base``, the same draws as drawn.
 
 The conditions, and why a lab meets each:
 
-- ``pzr_offset_x10``: 3 kPa rms per-taxel PzR offsets (the pads are calibrated to 0.3):
-  temperature, creep of the elastomer, a pad recalibrated long ago.
-- ``pzr_noise_x5``: 1.5 kPa rms PzR read noise (0.3): a longer cable, a noisy supply.
-- ``pzr_gain_x6``: 30 % rms per-taxel PzR gain mismatch (5 %).
-- ``pzr_lag_x6``: a 30 ms PzR response (5 ms): a softer skin.
-- ``amp_noise_x10``: ten times the drawn PzE amplifier noise.
-- ``hum_x20``: twenty times the drawn mains hum, at 60 Hz.
+- ``pzr_offset_x10``: 3 kPa rms per-taxel PzR offsets (the pads are calibrated to 0.3, the
+  training draws 0.3-2): temperature, creep of the elastomer, a pad recalibrated long ago.
+- ``pzr_noise_x5``: 1.5 kPa rms PzR read noise (0.3; the training draws up to 0.9): a longer
+  cable, a noisy supply.
+- ``pzr_gain_x6``: 30 % rms per-taxel PzR gain mismatch (5 %; the training draws 3-15 %).
+- ``pzr_lag_x6``: a 30 ms PzR response (5 ms; the training draws 3-15): a softer skin.
+- ``amp_noise_x10``: ten times the drawn PzE amplifier noise (at least x5 of the default,
+  beyond the training's x4).
+- ``hum_x20``: twenty times the drawn mains hum, at 60 Hz (at least x10, beyond the
+  training's x5).
 - ``pze_clip_50mV``: the PzE amplifier clips at +/-50 mV (a gain set 100 times too high).
 - ``weak_signal_x0.25`` / ``strong_signal_x4``: the slip signatures (texture, stick-slip,
   incipient; and impacts for the strong one) a quarter / four times as strong: other

@@ -132,6 +132,8 @@ def test_training_splits_never_draw_held_out_conditions(draws):
             assert lo > 500.0 and hi <= 2500.0
             assert d.overrides["pze.amp_noise"] < 4.0 * 1.5e-3
             assert d.overrides["pze.hum_amplitude"] < 5.0 * 4e-4
+            assert 0.3 <= d.overrides["pzr.offset_spread"] <= 2.0 and 0.03 <= d.overrides["pzr.gain_spread"] <= 0.15
+            assert 3e-3 <= d.overrides["pzr.lag"] <= 15e-3 and d.overrides["pzr.noise"] <= 3.0 * 0.3
 
 
 def test_ood_draws_have_exactly_one_held_out_condition(draws):

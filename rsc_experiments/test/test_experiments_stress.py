@@ -44,3 +44,23 @@ def test_the_battery_reports_every_condition_and_refuses_unknown_ones(tmp_path, 
         assert row["trials"] == 1 and row["stuck_trials"] == 0
     assert rep["conditions"]["pzr_lag_x6"]["overrides"] == CONDITIONS["pzr_lag_x6"]
     assert main(["--draws", "0"]) != 0 and "--draws" in capsys.readouterr().err
+
+
+def test_every_condition_lies_beyond_the_training_ranges():
+    """The battery tests what the training never drew: each condition is outside the
+    generator's training range for every draw it is set on (a wider training must move it)."""
+    from rsc_experiments.generator import TRAIN_RANGES as T
+    from rsc_sim_bridge.pze import PzeParams
+    from rsc_sim_bridge.pzr import PzrParams
+
+    c, pzr = CONDITIONS, PzrParams()
+    assert c["pzr_offset_x10"]["pzr.offset_spread"] > T["pzr_offset_kpa"][1]
+    assert c["pzr_noise_x5"]["pzr.noise"] > pzr.noise * T["pzr_noise"][1]
+    assert c["pzr_gain_x6"]["pzr.gain_spread"] > T["pzr_gain_spread"][1]
+    assert c["pzr_lag_x6"]["pzr.lag"] > 1e-3 * T["pzr_lag_ms"][1]
+    assert c["amp_noise_x10"]["pze.amp_noise"][1] * T["amp_noise"][0] >= T["amp_noise"][1]
+    assert c["hum_x20"]["pze.hum_amplitude"][1] * T["hum_amplitude"][0] >= T["hum_amplitude"][1]
+    assert c["pze_clip_50mV"]["pze.full_scale"] < PzeParams().full_scale  # the training never clips
+    for key in ("pze.texture_gain", "pze.stickslip_gain", "pze.incipient_gain"):
+        assert c["weak_signal_x0.25"][key][1] * T["pze_gain"][1] <= T["pze_gain"][0]
+        assert c["strong_signal_x4"][key][1] * T["pze_gain"][0] >= T["pze_gain"][1]

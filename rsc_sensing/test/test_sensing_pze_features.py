@@ -109,6 +109,35 @@ def test_band_pass_removes_drift_and_low_frequencies():
     assert f.log_energy[1].max() < f.log_energy[2].max() - 3  # 5 Hz >= 30 dB below 800 Hz
 
 
+def _mean_energy(x: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
+    """Mean log band energies (C, B) of the frames after the first 0.2 s (filters settled)."""
+    frames = extract_all(x, cfg)
+    return np.mean([f.log_energy for f in frames if f.stamp >= 0.2], axis=0)
+
+
+@pytest.mark.parametrize("hz", [50.0, 60.0])
+def test_the_mains_notch_removes_hum_and_leaves_the_rest_of_the_spectrum(hz):
+    t = np.arange(20_000) / RATE
+    noise = np.random.default_rng(1).normal(0, 1.5e-3, (len(t), 2))
+    hum = noise + 0.04 * np.sin(2 * np.pi * hz * t)[:, None]  # 40 mV: 100x the simulator's default
+    off, on = FeatureConfig(num_channels=2), FeatureConfig(num_channels=2, mains_notch=True)
+    assert not FeatureConfig().mains_notch  # models trained before the notch read un-notched features
+    # Without the notch the hum fills the lowest bands; with it, the bands read the noise alone.
+    assert (_mean_energy(hum, off) - _mean_energy(noise, off))[:, 0].min() > 2.0
+    assert np.abs(_mean_energy(hum, on) - _mean_energy(noise, on)).max() < 0.02
+    # Broadband content loses only the notches' width: ~0.03 decade in 30-300 Hz, nothing above.
+    d = _mean_energy(noise, on) - _mean_energy(noise, off)
+    assert -0.08 < d[:, 0].min() and d[:, 0].max() < 0.0
+    assert np.abs(d[:, 1:]).max() < 0.01
+
+
+def test_the_mains_notch_is_part_of_the_layout_a_model_stores():
+    cfg = FeatureConfig(mains_notch=True)
+    assert FeatureConfig.from_dict(cfg.to_dict()) == cfg
+    legacy = {k: v for k, v in FeatureConfig().to_dict().items() if k != "mains_notch"}  # a model file before it
+    assert FeatureConfig.from_dict(legacy) == FeatureConfig()
+
+
 def test_a_short_gap_is_bridged_and_a_long_gap_restarts_the_window_and_is_flagged():
     cfg = FeatureConfig()
     x = _signal(2000)

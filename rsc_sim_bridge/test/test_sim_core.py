@@ -258,3 +258,16 @@ def test_grip_reflex_false_triggers_are_seeded():
         runs.append([r.step(k * 0.001, False) for k in range(1000)])
     assert runs[0] == runs[1] and max(runs[0]) > 1.0  # squeezes without any slip, reproducibly
     assert runs[2] != runs[0]
+
+
+@pytest.mark.parametrize("hz", [50.0, 60.0, 58.8])
+def test_sim_mains_hum_has_the_frequency_asked_for(hz):
+    """The hum is tabulated over whole steps; 60 Hz in 10-sample steps needs 3 periods (a
+    table of one period rounded to 17 steps made 58.8 Hz), an odd 58.8 Hz falls back to that."""
+    from rsc_sim_bridge.pze import PzeParams, PzeSynth
+
+    synth = PzeSynth(PzeParams(hum_freq=hz), 1e-3, 0, np.ones(len(JOINT_NAMES)))
+    table = synth._hum[:, :, 0].ravel()  # one pad's hum over one table, repeated while running
+    x = np.tile(table, -(-100_000 // len(table)))[:100_000]  # 10 s at 10 kHz: 0.1 Hz bins
+    peak = np.argmax(np.abs(np.fft.rfft(x * np.hanning(len(x))))) * 0.1
+    assert peak == pytest.approx(hz if hz != 58.8 else 10_000 / 170, abs=0.1)
