@@ -72,22 +72,37 @@ def overrides(draw_overrides: dict[str, Any], condition: str) -> dict[str, Any]:
     return out
 
 
-def stress_trial(job: tuple[int, str, str, Any]) -> Any:
-    """The frame set of draw ``seed`` of ``split`` under ``condition`` (one worker's job)."""
+def stress_trial(job: tuple[int, str, str, Any]) -> list[Any]:
+    """The frame sets of draw ``seed`` of ``split`` under ``condition``, one per feature
+    configuration of ``configs`` (one simulation; one worker's job)."""
     from rsc_experiments.sim_trials import generated_trial
     from rsc_slip_detector.trials import frame_dataset
 
-    seed, split, condition, feature_config = job
+    seed, split, condition, configs = job
     trial = generated_trial(split, seed, lambda drawn: overrides(drawn, condition))
     trial.info["condition"] = condition
-    return frame_dataset(trial, feature_config)
+    return [frame_dataset(trial, c) for c in configs]
+
+
+def _rows(detector: Any, names: list[str], sets: list[Any], draws: int) -> dict[str, Any]:
+    from rsc_slip_detector.evaluation import evaluate
+
+    rows: dict[str, Any] = {}
+    for i, c in enumerate(names):
+        rep, _ = evaluate(detector, sets[i * draws:(i + 1) * draws], progress=False)
+        row = {k: rep.get(k) for k in _KEYS}
+        row["onset_median_ms"] = rep["onset_delay_ms"]["median"]
+        row["onset_p95_ms"] = rep["onset_delay_ms"]["p95"]
+        row["overrides"] = {k: list(v) if isinstance(v, tuple) else v for k, v in CONDITIONS[c].items()}
+        rows[c] = row
+    return rows
 
 
 def run_battery(detector: Any, draws: int, split: str = "test", seed: int = 0,
-                conditions: list[str] | None = None, workers: int = 2) -> dict[str, Any]:
-    """Simulate and score every condition; the report (JSON-ready)."""
-    from rsc_slip_detector.evaluation import evaluate
-
+                conditions: list[str] | None = None, workers: int = 2,
+                compare: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Simulate and score every condition; the report (JSON-ready). ``compare`` (label ->
+    detector): other detectors scored on the same simulated trials (``compare`` rows)."""
     names = list(conditions or CONDITIONS)
     unknown = [c for c in names if c not in CONDITIONS]
     if unknown:
@@ -98,8 +113,10 @@ def run_battery(detector: Any, draws: int, split: str = "test", seed: int = 0,
 
     if split not in HELD_OUT_SPLITS:
         raise ValueError(f"--split must be one of {list(HELD_OUT_SPLITS)}, got {split!r}")
+    dets = {"": detector, **(compare or {})}
+    configs = list(dict.fromkeys(d.feature_config for d in dets.values()))  # each featurized once
     seeds = [seed + SPLIT_OFFSET[split] + k for k in range(draws)]  # rsc eval detector's held-out draws
-    jobs = [(s, split, c, detector.feature_config) for c in names for s in seeds]
+    jobs = [(s, split, c, tuple(configs)) for c in names for s in seeds]
     t0 = time.perf_counter()
     if workers <= 1:
         sets = [stress_trial(j) for j in jobs]
@@ -107,15 +124,13 @@ def run_battery(detector: Any, draws: int, split: str = "test", seed: int = 0,
         with ProcessPoolExecutor(max_workers=workers) as pool:
             sets = list(pool.map(stress_trial, jobs))
     sim_s = time.perf_counter() - t0
-    rows: dict[str, Any] = {}
-    for i, c in enumerate(names):
-        rep, _ = evaluate(detector, sets[i * draws:(i + 1) * draws], progress=False)
-        row = {k: rep.get(k) for k in _KEYS}
-        row["onset_median_ms"] = rep["onset_delay_ms"]["median"]
-        row["onset_p95_ms"] = rep["onset_delay_ms"]["p95"]
-        row["overrides"] = {k: list(v) if isinstance(v, tuple) else v for k, v in CONDITIONS[c].items()}
-        rows[c] = row
-    return {"clock": "sensor time", "split": split, "seeds": seeds, "conditions": rows, "simulated_s": round(sim_s, 1)}
+    rows = {label: _rows(d, names, [s[configs.index(d.feature_config)] for s in sets], draws)
+            for label, d in dets.items()}
+    rep = {"clock": "sensor time", "split": split, "seeds": seeds, "conditions": rows.pop(""),
+           "simulated_s": round(sim_s, 1)}
+    if compare:
+        rep["compare"] = rows
+    return rep
 
 
 def main(argv: list[str]) -> int:
@@ -132,13 +147,16 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--detector", choices=("gru", "baseline"), default="gru")
     ap.add_argument("--model", help="GRU model file (default: the shipped one)")
     ap.add_argument("--baseline", help="baseline JSON (default: the shipped one)")
+    ap.add_argument("--compare", metavar="MODEL", help="another GRU model file scored on the same trials "
+                    "(the report's compare rows), e.g. the shipped one against a candidate")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", help="write the report here too")
     args = ap.parse_args(argv)
     try:
         det = make_detector(args.detector, args.model, args.baseline)
+        compare = {args.compare: make_detector("gru", args.compare, None)} if args.compare else None
         rep = run_battery(det, args.draws, args.split, args.seed,
-                          args.conditions.split(",") if args.conditions else None, args.workers)
+                          args.conditions.split(",") if args.conditions else None, args.workers, compare)
     except ValueError as exc:
         return report("rsc eval stress", exc)
     rep["detector"] = args.detector

@@ -22,8 +22,8 @@ def test_the_same_draw_under_a_condition_differs_only_by_it():
     """Draw 0 of the test split as drawn and with 3 kPa PzR offsets: the same PzE, truth and
     efforts, and PzR frames that differ (so the condition reached the simulator)."""
     det = make_detector("gru", None, None)
-    a = stress_trial((2_000_000, "test", "base", det.feature_config))
-    b = stress_trial((2_000_000, "test", "pzr_offset_x10", det.feature_config))
+    (a,) = stress_trial((2_000_000, "test", "base", (det.feature_config,)))
+    (b,) = stress_trial((2_000_000, "test", "pzr_offset_x10", (det.feature_config,)))
     assert b.trial.info["condition"] == "pzr_offset_x10"
     np.testing.assert_array_equal(a.trial.truth_slip, b.trial.truth_slip)
     np.testing.assert_array_equal(a.log_energy, b.log_energy)
@@ -46,10 +46,29 @@ def test_the_battery_reports_every_condition_and_refuses_unknown_ones(tmp_path, 
     assert main(["--draws", "0"]) != 0 and "--draws" in capsys.readouterr().err
 
 
+def test_a_compared_model_is_scored_on_the_same_trials(tmp_path):
+    """--compare scores a second model on the same simulations: the shipped model compared
+    with itself gives its own rows, and a model reading other features (the mains notch)
+    is featurized for its own layout."""
+    import dataclasses
+
+    from rsc_experiments.stress import _rows
+
+    det = make_detector("gru", None, None)
+    rep = run_battery(det, 1, conditions=["hum_x20"], workers=1, compare={"same": det})
+    assert rep["compare"]["same"] == rep["conditions"]
+    notched = make_detector("gru", None, None)
+    notched.feature_config = dataclasses.replace(det.feature_config, mains_notch=True)
+    (plain, notch) = stress_trial((2_000_000, "test", "hum_x20", (det.feature_config, notched.feature_config)))
+    assert np.abs(plain.log_energy - notch.log_energy)[:, :, 0].max() > 0.5  # the hum in the lowest band, once
+    assert _rows(det, ["hum_x20"], [plain], 1) == run_battery(det, 1, conditions=["hum_x20"], workers=1)["conditions"]
+
+
 def test_every_condition_lies_beyond_the_training_ranges():
     """The battery tests what the training never drew: each condition is outside the
     generator's training range for every draw it is set on (a wider training must move it)."""
     from rsc_experiments.generator import TRAIN_RANGES as T
+
     from rsc_sim_bridge.pze import PzeParams
     from rsc_sim_bridge.pzr import PzrParams
 

@@ -127,7 +127,7 @@ def test_the_mains_notch_removes_hum_and_leaves_the_rest_of_the_spectrum(hz):
     assert np.abs(_mean_energy(hum, on) - _mean_energy(noise, on)).max() < 0.02
     # Broadband content loses only the notches' width: ~0.03 decade in 30-300 Hz, nothing above.
     d = _mean_energy(noise, on) - _mean_energy(noise, off)
-    assert -0.08 < d[:, 0].min() and d[:, 0].max() < 0.0
+    assert d[:, 0].min() > -0.08 and d[:, 0].max() < 0.0
     assert np.abs(d[:, 1:]).max() < 0.01
 
 
