@@ -49,6 +49,29 @@ RESTART_AFTER_DOC = (
 FEATURE_PARAMS = ("window_samples", "hop_samples", "band_edges_hz", "filter_low_hz", "filter_high_hz", "mains_notch")
 
 
+#: The front-end settings a model is trained with that a feature frame does not carry (its
+#: layout does: rate, channels, window, hop, bands): the band-pass and the mains notches.
+FRONT_END_PARAMS = ("filter_low_hz", "filter_high_hz", "mains_notch")
+
+
+def front_end_differences(config: FeatureConfig, values: dict[str, Any]) -> list[str]:
+    """Which of :data:`FRONT_END_PARAMS` in ``values`` (a feature publisher's parameters)
+    differ from ``config``'s (a model's), as ``"name = value (the model's: value)"``.
+    Parameters absent from ``values`` are not compared."""
+    out = []
+    for name in FRONT_END_PARAMS:
+        if name not in values:
+            continue
+        want, got = getattr(config, name), values[name]
+        if isinstance(want, bool):
+            same = isinstance(got, bool) and got == want
+        else:
+            same = isinstance(got, (int, float)) and abs(float(got) - want) <= 1e-6 * max(1.0, abs(want))
+        if not same:
+            out.append(f"{name} = {got!r} (the model's: {want!r})")
+    return out
+
+
 def bridge_samples_from(values: dict[str, Any]) -> int:
     """``max_bridge_gap`` [s] in samples of the configured stream rate (rounded)."""
     return round(float(values["max_bridge_gap"]) * float(values["sample_rate"]))

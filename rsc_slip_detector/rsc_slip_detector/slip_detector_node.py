@@ -15,6 +15,13 @@ frame stamped at or before ``t - PZR_LAG``: pads that touch nothing are gated ou
 GRU reads the loads. A missing, corrupt or mismatched model file stops the node at start
 (exit code 2, reason on stderr).
 
+The feature layout a frame carries (rate, channels, window, hop, bands) is checked against
+the model's on every frame; the front end it does not carry (band-pass, mains notches:
+:data:`rsc_sensing.pze_intake.FRONT_END_PARAMS`) is asked of each node that publishes the
+feature topic, over its parameter service, once (:mod:`rsc_common.peer_params`). One that
+differs from the model's is logged as an error and reported ERROR on ``/diagnostics`` while
+it publishes; frames are still decided (the reflex is not switched off by a setting).
+
 ``pze_input: raw`` (read-only; default ``features``): the node takes the raw PzE chunks
 (``tactile/pze/raw``) itself and makes the feature frames in its own process with the
 ``pze_stream`` core (:class:`rsc_sensing.pze_intake.PzeChunkIntake`, the model's feature
@@ -56,8 +63,10 @@ from sensor_msgs.msg import JointState
 from rsc_common.cdr import JOINT_STATE, PZE_CHUNK
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
+from rsc_common.health import ERROR
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
+from rsc_common.peer_params import PublisherParameters
 from rsc_common.qos import RELIABLE, SENSOR, SENSOR_STREAM, fresh, overridable
 from rsc_common.subscriptions import POLL_PERIOD, Polled, decoding, run_timer_while, take_pending
 from rsc_common.validation import (
@@ -83,7 +92,14 @@ from rsc_sensing.pze_features import (
     FeatureConfig,
     FeatureFrame,
 )
-from rsc_sensing.pze_intake import MAX_BRIDGE_GAP_DOC, MAX_BRIDGE_GAP_S, PzeChunkIntake, stream_values
+from rsc_sensing.pze_intake import (
+    FRONT_END_PARAMS,
+    MAX_BRIDGE_GAP_DOC,
+    MAX_BRIDGE_GAP_S,
+    PzeChunkIntake,
+    front_end_differences,
+    stream_values,
+)
 from rsc_slip_detector.baseline import BaselineParams, BaselineSlipDetector, default_baseline_path, load_baseline
 from rsc_slip_detector.detector import (
     STATUS_DEGRADED,
@@ -157,6 +173,8 @@ EFFORT_BOUND_FACTOR = 10.0
 _DECISION_PARAMS = tuple(s.name for s in specs_of(DecisionConfig))
 #: Prefix of the warning kinds of the PzE stream run here (``pze_input: raw``).
 PZE_KIND = "pze_"
+#: [s] how often the feature publishers are looked up (each new one is asked its front end once).
+FRONT_END_POLL_S = 1.0
 
 
 class ModelRefused(ParameterRefused):
@@ -305,6 +323,8 @@ class SlipDetectorNode(Node):
             fresh(SENSOR_STREAM), qos_overriding_options=overridable(), raw=True, callback_group=Polled(),
         )
         self.intake: PzeChunkIntake | None = None
+        #: Feature publishers whose front end differs from the model's (fqn -> what differs).
+        self.front_end_mismatch: dict[str, str] = {}
         self._raw_fields: dict[str, Any] | None = None  # the layout of the frames made here
         self.features_pub = None
         if self.params["pze_input"] == "raw":
@@ -331,10 +351,16 @@ class SlipDetectorNode(Node):
                                              cfg.band_edges_hz)
             self.get_logger().info(f"PzE input raw, featurized here: {self.intake.describe()}")
         else:
-            self.create_subscription(
+            features_sub = self.create_subscription(
                 PzeFeatures, "tactile/pze/features", self.on_features, fresh(SENSOR_STREAM),
                 qos_overriding_options=overridable()
             )
+            if self.detector is not None and self.params["detector"] == "gru":
+                # The band-pass and mains notches the model was trained with are not in a
+                # frame: ask the publishers (pze_stream) for theirs, once each.
+                self._front_end = PublisherParameters(
+                    self, features_sub.topic_name, FRONT_END_PARAMS, self._front_end_answer)
+                self.create_timer(FRONT_END_POLL_S, self._front_end.poll, clock=steady)
         self.create_subscription(
             PzrFrame, "tactile/pzr/frames", self.on_pzr, fresh(SENSOR_STREAM), qos_overriding_options=overridable()
         )
@@ -372,9 +398,23 @@ class SlipDetectorNode(Node):
             self.intake.reconfigure({k: merged[k] for k in ("max_bridge_gap", "restart_after") if k in changes})
         return None
 
+    def _front_end_answer(self, fqn: str, values: dict[str, Any]) -> None:
+        diffs = front_end_differences(self.detector.feature_config, values)
+        if diffs:
+            self.front_end_mismatch[fqn] = ", ".join(diffs)
+            self.get_logger().error(
+                f"feature publisher {fqn} runs {self.front_end_mismatch[fqn]}: the model {self.model_path} was "
+                "trained on features made otherwise, so its decisions are not the trained ones; set that node's "
+                "parameters to the model's (or run this node with pze_input: raw)")
+        else:
+            self.front_end_mismatch.pop(fqn, None)
+
     def _findings(self) -> tuple[list[tuple[int, str]], dict[str, Any]]:
         """The decision counters for /diagnostics (the frames decided without a final
-        effort or PzR pairing are those whose decision may differ from offline)."""
+        effort or PzR pairing are those whose decision may differ from offline), and an
+        error while a feature publisher's front end differs from the model's."""
+        found = [(ERROR, f"feature front end of {fqn} is not the model's: {what}")
+                 for fqn, what in sorted(self.front_end_mismatch.items())]
         c = self.counters
         values = {"frames decided": c["frames"], "late efforts": c["late_efforts"], "late PzR": c["late_pzr"],
                   "state resets": c["resets"], "skipped frames": c["skipped_frames"],
@@ -383,7 +423,7 @@ class SlipDetectorNode(Node):
             k = self.intake.extractor.counters
             values.update({"PzE chunks": k.chunks, "PzE chunks refused": self.intake.malformed,
                            "PzE gaps bridged": k.bridged_gaps, "PzE gaps restarted": k.gaps})
-        return [], values
+        return found, values
 
     def _malformed_joints(self, exc: Exception) -> None:
         self.counters["skipped_joint_states"] += 1
