@@ -22,6 +22,12 @@ feature topic, over its parameter service, once (:mod:`rsc_common.peer_params`).
 differs from the model's is logged as an error and reported ERROR on ``/diagnostics`` while
 it publishes; frames are still decided (the reflex is not switched off by a setting).
 
+A model that holds its training's PzE noise-level ranges (metadata ``input_ranges``) gets
+each frame's band energies checked against them (:mod:`rsc_slip_detector.input_range`): a
+pad whose noise level stays far outside what the training saw (an amplifier ten times
+noisier, a dead channel) is a WARN on ``/diagnostics`` that names the pad and the band; the
+decisions are unchanged.
+
 ``pze_input: raw`` (read-only; default ``features``): the node takes the raw PzE chunks
 (``tactile/pze/raw``) itself and makes the feature frames in its own process with the
 ``pze_stream`` core (:class:`rsc_sensing.pze_intake.PzeChunkIntake`, the model's feature
@@ -50,6 +56,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -63,7 +70,7 @@ from sensor_msgs.msg import JointState
 from rsc_common.cdr import JOINT_STATE, PZE_CHUNK
 from rsc_common.conversions import sec_to_stamp, stamp_to_sec
 from rsc_common.diagnostics import attach as attach_diagnostics
-from rsc_common.health import ERROR
+from rsc_common.health import ERROR, WARN
 from rsc_common.node_runtime import run_node
 from rsc_common.params import ParameterRefused, ParamSpec, config_from, declare_parameters, specs_of
 from rsc_common.peer_params import PublisherParameters
@@ -110,6 +117,7 @@ from rsc_slip_detector.detector import (
     StreamingDetector,
 )
 from rsc_slip_detector.gru import GruSlipDetector, ModelError, default_model_path
+from rsc_slip_detector.input_range import FloorMonitor, FloorRanges
 from rsc_slip_detector.pairing import EffortBuffer, EffortPairer, PadLoadStream, Paired
 
 PARAMS = (
@@ -255,6 +263,8 @@ class SlipDetectorNode(Node):
         self.params = declare_parameters(self, PARAMS, on_change=self._on_change)
         self.detector: StreamingDetector | None = None
         self.model_path = ""
+        #: The PzE noise levels against the model's training ranges (None: the model has none).
+        self.level_monitor: FloorMonitor | None = None
         try:
             own_decision = self._decision(self.params)
         except ValueError as exc:
@@ -277,6 +287,12 @@ class SlipDetectorNode(Node):
                 f"GRU model {path}: features {self.detector.feature_config.to_dict()}, "
                 f"decision {self.detector.decision_config}"
             )
+            ranges = (self.detector.metadata.get("input_ranges") or {}).get("noise_level")
+            if ranges is not None:
+                try:
+                    self.level_monitor = FloorMonitor(FloorRanges.from_dict(ranges), self.detector.feature_config.hop_s)
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise ModelRefused(f"parameter 'model_path' ({path!r}): invalid input_ranges metadata ({exc})") from exc
         else:
             path = self.params["baseline_path"] or str(default_baseline_path())
             try:
@@ -415,10 +431,16 @@ class SlipDetectorNode(Node):
         error while a feature publisher's front end differs from the model's."""
         found = [(ERROR, f"feature front end of {fqn} is not the model's: {what}")
                  for fqn, what in sorted(self.front_end_mismatch.items())]
+        if self.level_monitor is not None and self.level_monitor.outside:
+            edges = self.detector.feature_config.band_edges_hz
+            bands = [f"{a:g}-{b:g} Hz" for a, b in itertools.pairwise(edges)]
+            found += [(WARN, line) for line in self.level_monitor.findings(list(self.detector.channel_names), bands)]
         c = self.counters
         values = {"frames decided": c["frames"], "late efforts": c["late_efforts"], "late PzR": c["late_pzr"],
                   "state resets": c["resets"], "skipped frames": c["skipped_frames"],
                   "skipped joint states": c["skipped_joint_states"], "skipped PzR frames": c["skipped_pzr_frames"]}
+        values["PzE noise-level check"] = (
+            "the model's training ranges" if self.level_monitor is not None else "off (the model holds no ranges)")
         if self.intake is not None:  # the PzE stream run here (pze_input: raw)
             k = self.intake.extractor.counters
             values.update({"PzE chunks": k.chunks, "PzE chunks refused": self.intake.malformed,
@@ -614,6 +636,11 @@ class SlipDetectorNode(Node):
             self._warn("step", f"feature frame at {frame.stamp:.6f} s not decided: {exc}")
             return
         self.counters["frames"] += 1
+        if self.level_monitor is not None:
+            if decision.status == STATUS_INPUT_RESET:
+                self.level_monitor.reset()
+            if frame.channel_valid.all():
+                self.level_monitor.update(frame.log_energy)
         if paired.late:
             self.counters["late_efforts"] += 1
             note = (
