@@ -84,13 +84,34 @@ def stress_trial(job: tuple[int, str, str, Any]) -> list[Any]:
     return [frame_dataset(trial, c) for c in configs]
 
 
+def level_flagged(detector: Any, fs: Any) -> bool | None:
+    """Whether the noise-level check of ``detector``'s model (its training ranges,
+    :mod:`rsc_slip_detector.input_range`) reports a pad at any time of a trial (None: the
+    model holds no ranges), as the slip_detector node runs it."""
+    from rsc_slip_detector.input_range import FloorMonitor, FloorRanges
+
+    ranges = (getattr(detector, "metadata", None) or {}).get("input_ranges", {}).get("noise_level")
+    if ranges is None:
+        return None
+    mon = FloorMonitor(FloorRanges.from_dict(ranges), detector.feature_config.hop_s)
+    for frame in fs.log_energy:
+        mon.update(frame)
+        if mon.outside:
+            return True
+    return False
+
+
 def _rows(detector: Any, names: list[str], sets: list[Any], draws: int) -> dict[str, Any]:
     from rsc_slip_detector.evaluation import evaluate
 
     rows: dict[str, Any] = {}
     for i, c in enumerate(names):
-        rep, _ = evaluate(detector, sets[i * draws:(i + 1) * draws], progress=False)
+        group = sets[i * draws:(i + 1) * draws]
+        rep, _ = evaluate(detector, group, progress=False)
         row = {k: rep.get(k) for k in _KEYS}
+        flags = [level_flagged(detector, fs) for fs in group]
+        # Trials in which the noise-level check reported a pad outside the training (None: no ranges).
+        row["level_check_trials"] = None if None in flags else sum(flags)
         row["onset_median_ms"] = rep["onset_delay_ms"]["median"]
         row["onset_p95_ms"] = rep["onset_delay_ms"]["p95"]
         row["overrides"] = {k: list(v) if isinstance(v, tuple) else v for k, v in CONDITIONS[c].items()}

@@ -83,3 +83,22 @@ def test_every_condition_lies_beyond_the_training_ranges():
     for key in ("pze.texture_gain", "pze.stickslip_gain", "pze.incipient_gain"):
         assert c["weak_signal_x0.25"][key][1] * T["pze_gain"][1] <= T["pze_gain"][0]
         assert c["strong_signal_x4"][key][1] * T["pze_gain"][0] >= T["pze_gain"][1]
+
+
+def test_the_noise_level_check_is_counted_per_condition():
+    """A model without training ranges counts nothing (None); one whose ranges lie far below
+    the simulated noise reports every trial, one whose ranges hold it reports none."""
+    import copy
+
+    from rsc_experiments.stress import _rows, level_flagged
+
+    det = make_detector("gru", None, None)
+    (fs,) = stress_trial((2_000_000, "test", "base", (det.feature_config,)))
+    assert level_flagged(det, fs) is None and _rows(det, ["base"], [fs], 1)["base"]["level_check_trials"] is None
+    c, b = det.feature_config.num_channels, det.feature_config.num_bands
+    for (lo, hi), expect in (((-30.0, -29.0), True), ((-30.0, 10.0), False)):
+        ranged = copy.copy(det)
+        ranged.metadata = {**det.metadata, "input_ranges": {"noise_level": {
+            "low": [[lo] * b] * c, "high": [[hi] * b] * c, "settle_frames": 100}}}
+        assert level_flagged(ranged, fs) is expect
+        assert _rows(ranged, ["base"], [fs], 1)["base"]["level_check_trials"] == int(expect)
