@@ -169,6 +169,14 @@ DEFAULT_PLAN = "hand-norm-floor-all-noslip"
 CACHE_VERSION = "pad-load-2-tare"  # pad loads of tared PzR frames (rsc_sensing.pzr_tare)
 
 
+def input_ranges(train_sets: list[FrameSet], config: FeatureConfig) -> dict:
+    """What a model's training inputs spanned, for its run-time check (the model file's
+    ``input_ranges``): the PzE noise level of each pad and band over the training trials."""
+    from rsc_slip_detector.input_range import training_level_ranges
+
+    return {"noise_level": training_level_ranges([fs.log_energy for fs in train_sets], config.hop_s).to_dict()}
+
+
 def _git_commit() -> str:
     try:
         root = os.environ.get("RSC_ROOT", ".")
@@ -400,7 +408,8 @@ def run_training(
     model_path = out / "slip_gru.pt"
     members = [{"train_seed": first_seed + k, "best_val_loss": h["best_val_loss"]} for k, h in enumerate(histories)]
     sha = save_model(model_path, net, fcfg, PAD_NAMES, JOINT_NAMES, decision,
-                     {**provenance, "member_training": members} if plan.members > 1 else provenance)
+                     {**provenance, "member_training": members} if plan.members > 1 else provenance,
+                     input_ranges=input_ranges(train_sets, fcfg))
     save_baseline(out / "baseline.json", b_params, b_decision, {**provenance, "tuned_on": "val"})
 
     t = time.perf_counter()

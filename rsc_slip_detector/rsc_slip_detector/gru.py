@@ -464,6 +464,17 @@ def _check_metadata(meta: Any, path: Path) -> tuple[FeatureConfig, dict, Decisio
         raise ModelError(
             f"model file {path}: {len(channels)} channel names for {fcfg.num_channels} feature channels"
         )
+    ranges = (meta.get("input_ranges") or {}).get("noise_level")
+    if ranges is not None:
+        from rsc_slip_detector.input_range import FloorRanges
+
+        try:
+            fr = FloorRanges.from_dict(ranges)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelError(f"model file {path}: invalid input_ranges metadata ({exc})") from exc
+        if fr.low.shape != (fcfg.num_channels, fcfg.num_bands):
+            raise ModelError(f"model file {path}: input_ranges of shape {fr.low.shape} for "
+                             f"{fcfg.num_channels} channels x {fcfg.num_bands} bands")
     pad_load = meta.get("pad_load") is not None
     if pad_load and list(meta["pad_load"].get("features", [])) != list(LOAD_FEATURES):
         raise ModelError(
@@ -858,11 +869,14 @@ def save_model(
     decision: DecisionConfig,
     training: dict,
     pad_load: bool = True,
+    input_ranges: dict | None = None,
 ) -> str:
     """Write a model file (version 6 for an ensemble, 3 for a per-pad network, 5 for the energies
     over their noise floor, 4 for load-normalized energies, else 2 with ``pad_load``, else 1);
     return the sha256 of its bytes. An ensemble's ``training`` may carry ``member_training``
-    (one dict per member), stored in its ``ensemble`` metadata."""
+    (one dict per member), stored in its ``ensemble`` metadata. ``input_ranges``: what the
+    training's inputs spanned (``{"noise_level": FloorRanges.to_dict()}``,
+    :mod:`rsc_slip_detector.input_range`), checked by the node at run time."""
     arch = _architecture(net)
     ensemble = isinstance(net, SlipGRUEnsemble)
     training = dict(training)
@@ -903,6 +917,8 @@ def save_model(
                             **({"member_training": member_training} if member_training is not None else {})}
     elif member_training is not None:
         raise ModelError("member_training is for an ensemble")
+    if input_ranges is not None:
+        meta["input_ranges"] = input_ranges
     _check_metadata(meta, Path(path))
     buf = io.BytesIO()
 

@@ -253,3 +253,25 @@ def test_noise_floor_model_round_trips_and_its_metadata_is_checked(tmp_path):
     assert det._noise.frames == 1
     det.reset()
     assert det._noise.frames == 0
+
+
+def test_input_ranges_are_stored_and_checked(tmp_path):
+    """A model's training ranges (input_ranges.noise_level) round-trip, and ranges that do
+    not fit the layout, or are not ranges, are refused at load with the reason."""
+    cfg = FeatureConfig()
+    c, b = len(PAD_NAMES), cfg.num_bands
+    ranges = {"noise_level": {"low": [[-9.0] * b] * c, "high": [[-8.0] * b] * c, "settle_frames": 187}}
+    net = SlipGRUNet(input_size(c, b, len(JOINT_NAMES), pad_load=True), 8, 1, c)
+    path = tmp_path / "ranged.pt"
+    save_model(path, net, cfg, PAD_NAMES, JOINT_NAMES, DecisionConfig(), {"source": "test"}, input_ranges=ranges)
+    assert GruSlipDetector.load(path).metadata["input_ranges"] == ranges
+    for name, edit, match in (
+        ("shape", lambda m: m["metadata"]["input_ranges"]["noise_level"].update(low=[[-9.0] * b] * 3,
+                                                                                 high=[[-8.0] * b] * 3),
+         "input_ranges of shape"),
+        ("order", lambda m: m["metadata"]["input_ranges"]["noise_level"].update(low=[[-7.0] * b] * c),
+         "low <= high"),
+        ("missing", lambda m: m["metadata"]["input_ranges"]["noise_level"].pop("settle_frames"), "invalid input_ranges"),
+    ):
+        with pytest.raises(ModelError, match=match):
+            GruSlipDetector.load(_rewritten(path, tmp_path / f"{name}.pt", edit))
