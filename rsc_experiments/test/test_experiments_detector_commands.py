@@ -7,6 +7,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import torch
 from rsc_experiments.training_run import RunPlan, run_training
 
@@ -37,6 +38,10 @@ def test_training_is_seeded_reproducible_and_writes_model_report_and_plots(tmp_p
     det = GruSlipDetector.load(tmp_path / "a" / "slip_gru.pt")
     assert det.metadata["training"]["source"] == "synthetic"
     assert det.metadata["per_pad"]["own_joint"], "training makes per-pad models (version 3) by default"
+    # The training's noise-level ranges, for the node's check: one (low, high) per pad and band.
+    lv = det.metadata["input_ranges"]["noise_level"]
+    low, high = np.asarray(lv["low"]), np.asarray(lv["high"])
+    assert low.shape == (det.feature_config.num_channels, det.feature_config.num_bands) and np.all(high > low)
 
 
 def test_a_training_seed_apart_from_the_trial_seed_trains_other_weights_on_the_same_trials(tmp_path):
