@@ -91,8 +91,12 @@ def ensemble_detector(argv: list[str]) -> int:
         p, d = paths[k], dets[k]
         if shas[k] in shas[:k]:
             return report(name, ValueError(f"{p} is the same file as an earlier member: the same weights twice"))
+        if d.feature_config != dets[0].feature_config:  # as read (a file written before a setting existed
+            return report(name, ValueError(  # stores none: its default)
+                f"{p}: its feature_config {d.feature_config.to_dict()!r} differs from {paths[0]}'s "
+                f"{dets[0].feature_config.to_dict()!r}"))
         for key in _INPUT_METADATA:
-            if d.metadata.get(key) != first.get(key):
+            if key != "feature_config" and d.metadata.get(key) != first.get(key):
                 return report(name, ValueError(f"{p}: its {key} {d.metadata.get(key)!r} differs from "
                                                f"{paths[0]}'s {first.get(key)!r}"))
     try:
@@ -110,7 +114,7 @@ def ensemble_detector(argv: list[str]) -> int:
     decision = dets[0].decision_config
     try:
         sha = save_model(out, net, dets[0].feature_config, first["channel_names"], first["joint_names"], decision,
-                         training, pad_load=True)
+                         training, pad_load=True, input_ranges=first.get("input_ranges"))
     except ModelError as exc:
         return report(name, exc)
     print(json.dumps({"model": str(out), "sha256": sha, "bytes": out.stat().st_size, "members": members,
@@ -220,7 +224,7 @@ def tune_detector(argv: list[str]) -> int:
         training["member_training"] = meta["ensemble"]["member_training"]
     try:
         sha = save_model(out, det.net, fcfg, meta["channel_names"], meta["joint_names"], decision, training,
-                         pad_load=det.uses_load)
+                         pad_load=det.uses_load, input_ranges=meta.get("input_ranges"))
     except ModelError as exc:
         return report("rsc tune-detector", exc)
     result = {"model": str(out), "sha256": sha, "decision": asdict(decision), "validation": chosen,

@@ -54,6 +54,7 @@ def test_ensemble_detector_writes_the_mean_of_its_members_with_their_provenance(
     assert [m["sha256"] for m in info] == [hashlib.sha256(p.read_bytes()).hexdigest() for p in members]
     assert [m["train_seed"] for m in info] == [3, 4]
     assert ens.metadata["training"]["source"] == "synthetic"
+    assert ens.metadata["input_ranges"] == a.metadata["input_ranges"], "the members' training ranges, kept"
     fs = build_sets("synthetic", "val", 2, 3, ens.feature_config, 1, False)[0]
     pa, pb = sequence_probabilities(a.net, fs), sequence_probabilities(b.net, fs)
     assert np.abs(pa - pb).max() > 1e-3, "two seeds give two models"
