@@ -25,6 +25,7 @@
   <exec_depend>mcap-ros2-support</exec_depend>  <!-- pip (no rosdep key) -->
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>diagnostic_msgs</test_depend>
   <export>
     <build_type>ament_python</build_type>
   </export>
