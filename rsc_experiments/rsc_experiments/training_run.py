@@ -290,10 +290,12 @@ def _generator_digest() -> str:
 
 
 def _sim_commit() -> str:
-    """Last commit touching the simulator (trial caches are invalid after it changes)."""
+    """Last commit touching the simulator (trial caches are invalid after it changes); its
+    tests do not count (a new test changes no trial)."""
     try:
         root = os.environ.get("RSC_ROOT", ".")
-        return subprocess.run(["git", "-C", root, "log", "-1", "--format=%H", "--", "rsc_sim_bridge"],
+        return subprocess.run(["git", "-C", root, "log", "-1", "--format=%H", "--", "rsc_sim_bridge",
+                               ":(exclude)rsc_sim_bridge/test"],
                               capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
