@@ -64,13 +64,16 @@ class FloorRanges:
                    float(d.get("rate", DEFAULT_RATE)))
 
 
-#: Frames whose median starts the tracker after a (re)start.
+#: Frames skipped after a (re)start: the front end's filters start with a transient (the
+#: mains notches ring ~30 ms; under 40 mV of hum their first frames read 4 decades high).
+_WARMUP_FRAMES = 64
+#: Frames whose median then starts the tracker.
 _START_FRAMES = 16
 
 
 class LevelTracker:
     """Running median of (C, B) log energies: ``q += step * sign(x - q)`` a frame, started at
-    the median of the first frames."""
+    the median of the first frames after the filters' start transient."""
 
     def __init__(self, step: float) -> None:
         self.step = np.float32(step)
@@ -83,6 +86,8 @@ class LevelTracker:
 
     def update(self, le: np.ndarray) -> None:
         self.frames += 1
+        if self.frames <= _WARMUP_FRAMES:
+            return
         if self.level is None:
             self._start.append(le)
             if len(self._start) == _START_FRAMES:
@@ -109,7 +114,7 @@ def training_level_ranges(log_energies: Sequence[np.ndarray], hop_s: float, rate
                           stride: int = 8) -> FloorRanges:
     """The levels' range over training trials (each (T, C, B), from its start): the
     ``quantiles`` of every ``stride``-th settled frame's level, per pad and band."""
-    settle = max(_START_FRAMES, round(settle_s / hop_s))
+    settle = max(_WARMUP_FRAMES + _START_FRAMES, round(settle_s / hop_s))
     parts = [levels(le, rate * hop_s)[settle::stride] for le in log_energies if len(le) > settle]
     if not parts:
         raise ValueError(f"no training trial is longer than the settling time ({settle_s} s)")

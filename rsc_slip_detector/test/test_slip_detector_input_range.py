@@ -85,3 +85,12 @@ def test_ranges_round_trip_and_bad_input_is_refused(ranges):
     assert np.isnan(mon.level).all()
     with pytest.raises(ValueError, match="settling"):
         training_level_ranges([np.zeros((3, 3, 4))], CFG.hop_s)
+
+
+def test_the_filters_start_transient_is_not_taken_for_the_noise_level(ranges):
+    """The first ~0.1 s after a (re)start (a notch ringing under strong hum) read 4 decades
+    high: the tracker starts after them, so the normal noise that follows is inside."""
+    le = _energies(np.full(3, 1.5e-3), seed=11)
+    le[:60] += 4.0
+    mon, seen = _run(ranges, le)
+    assert not seen.any()
