@@ -92,5 +92,5 @@ def test_the_filters_start_transient_is_not_taken_for_the_noise_level(ranges):
     high: the tracker starts after them, so the normal noise that follows is inside."""
     le = _energies(np.full(3, 1.5e-3), seed=11)
     le[:60] += 4.0
-    mon, seen = _run(ranges, le)
+    _, seen = _run(ranges, le)
     assert not seen.any()
