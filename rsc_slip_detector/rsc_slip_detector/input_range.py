@@ -157,9 +157,9 @@ class FloorMonitor:
         if not np.all(np.isfinite(le)):
             return  # a frame the detector refuses is not judged either
         self._level.update(le)
-        if self._level.frames <= self.ranges.settle_frames:
-            return
         lv = self._level.level
+        if lv is None or self._level.frames <= self.ranges.settle_frames:
+            return  # still starting (a model's settle_frames may be shorter than the start)
         side = np.where(lv > self.ranges.high + self.margin, 1,
                         np.where(lv < self.ranges.low - self.margin, -1, 0)).astype(np.int8)
         changing = side != self.state

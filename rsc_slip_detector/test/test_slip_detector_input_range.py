@@ -94,3 +94,15 @@ def test_the_filters_start_transient_is_not_taken_for_the_noise_level(ranges):
     le[:60] += 4.0
     _, seen = _run(ranges, le)
     assert not seen.any()
+
+
+def test_a_settling_time_shorter_than_the_trackers_start_is_safe(ranges):
+    """A model file may give fewer settle frames than the tracker needs to start (80): the
+    monitor waits for the tracker, never compares with a level it does not have."""
+    short = FloorRanges(ranges.low, ranges.high, settle_frames=5)
+    le = _energies(np.array([60e-3, 1.5e-3, 1.5e-3]), seed=12)
+    mon, seen = _run(short, le)
+    first = int(np.argmax(seen[:, 0, 0] != 0))
+    # The tracker has a level from frame index 79 (64 warm-up + 16 start frames), judged from
+    # there and reported once held for hold_s.
+    assert mon.outside and first == 79 + mon.hold_frames - 1
