@@ -91,8 +91,9 @@ def ensemble_detector(argv: list[str]) -> int:
         p, d = paths[k], dets[k]
         if shas[k] in shas[:k]:
             return report(name, ValueError(f"{p} is the same file as an earlier member: the same weights twice"))
-        if d.feature_config != dets[0].feature_config:  # as read (a file written before a setting existed
-            return report(name, ValueError(  # stores none: its default)
+        # Compared as read: a file written before a setting existed stores none (its default).
+        if d.feature_config != dets[0].feature_config:
+            return report(name, ValueError(
                 f"{p}: its feature_config {d.feature_config.to_dict()!r} differs from {paths[0]}'s "
                 f"{dets[0].feature_config.to_dict()!r}"))
         for key in _INPUT_METADATA:
