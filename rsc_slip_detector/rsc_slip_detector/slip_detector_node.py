@@ -288,11 +288,8 @@ class SlipDetectorNode(Node):
                 f"decision {self.detector.decision_config}"
             )
             ranges = (self.detector.metadata.get("input_ranges") or {}).get("noise_level")
-            if ranges is not None:
-                try:
-                    self.level_monitor = FloorMonitor(FloorRanges.from_dict(ranges), self.detector.feature_config.hop_s)
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise ModelRefused(f"parameter 'model_path' ({path!r}): invalid input_ranges metadata ({exc})") from exc
+            if ranges is not None:  # checked by GruSlipDetector.load (a bad one is a ModelError above)
+                self.level_monitor = FloorMonitor(FloorRanges.from_dict(ranges), self.detector.feature_config.hop_s)
         else:
             path = self.params["baseline_path"] or str(default_baseline_path())
             try:
