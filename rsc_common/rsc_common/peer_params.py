@@ -30,9 +30,11 @@ class PublisherParameters:
     (``{}`` if it has none of them)."""
 
     def __init__(self, node: Node, topic: str, names: Sequence[str],
-                 on_values: Callable[[str, dict[str, Any]], None], give_up_after: int = 10) -> None:
+                 on_values: Callable[[str, dict[str, Any]], None], give_up_after: int = 10,
+                 on_gone: Callable[[str], None] | None = None) -> None:
         self.node, self.topic, self.names = node, topic, list(names)
         self.on_values = on_values
+        self.on_gone = on_gone  # called with a publisher's fqn once it no longer publishes
         self.give_up_after = give_up_after
         self._clients: dict[str, Any] = {}
         self._pending: dict[str, list[Any]] = {}  # fqn -> a future per name
@@ -67,6 +69,8 @@ class PublisherParameters:
         for fqn in [f for f in self.done if f not in live]:
             del self.done[fqn]  # gone: asked again if it comes back (a restart may change it)
             self._tries.pop(fqn, None)
+            if self.on_gone is not None:
+                self.on_gone(fqn)
         for fqn in sorted(live - set(self.done) - set(self._pending)):
             client = self._clients.get(fqn)
             if client is None:

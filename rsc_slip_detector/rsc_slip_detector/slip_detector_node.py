@@ -372,7 +372,8 @@ class SlipDetectorNode(Node):
                 # The band-pass and mains notches the model was trained with are not in a
                 # frame: ask the publishers (pze_stream) for theirs, once each.
                 self._front_end = PublisherParameters(
-                    self, features_sub.topic_name, FRONT_END_PARAMS, self._front_end_answer)
+                    self, features_sub.topic_name, FRONT_END_PARAMS, self._front_end_answer,
+                    on_gone=lambda fqn: self.front_end_mismatch.pop(fqn, None))
                 self.create_timer(FRONT_END_POLL_S, self._front_end.poll, clock=steady)
         self.create_subscription(
             PzrFrame, "tactile/pzr/frames", self.on_pzr, fresh(SENSOR_STREAM), qos_overriding_options=overridable()

@@ -41,8 +41,8 @@ def test_a_feature_publisher_with_another_front_end_is_an_error_on_diagnostics(t
         node.declare_parameter("filter_low_hz", cfg.filter_low_hz)
         good.declare_parameter("mains_notch", cfg.mains_notch)
         good.declare_parameter("filter_high_hz", cfg.filter_high_hz)
-        for n in (node, good):
-            n.create_publisher(PzeFeatures, "tactile/pze/features", 10)
+        bad_pub = node.create_publisher(PzeFeatures, "tactile/pze/features", 10)
+        good.create_publisher(PzeFeatures, "tactile/pze/features", 10)
         diags: list = []
         node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
         proc = start_node("rsc_slip_detector", "slip_detector", [], log_path=log)
@@ -57,6 +57,12 @@ def test_a_feature_publisher_with_another_front_end_is_an_error_on_diagnostics(t
             msg = errors()[-1].message
             assert f"/front_end_probe is not the model's: mains_notch = {not cfg.mains_notch!r}" in msg, msg
             assert "matching_features" not in msg and "filter_low_hz" not in msg
+            # Once the mismatching publisher is gone, so is the error.
+            node.destroy_publisher(bad_pub)
+            n = len(diags)
+            assert wait_for(lambda: any(st.name == "/slip_detector" and st.level != DiagnosticStatus.ERROR
+                                        for d in diags[n:] for st in d.status), 60.0,
+                            spin=lambda: ex.spin_once(timeout_sec=0.05)), f"ERROR stays; log:\n{log.read_text()}"
         finally:
             stop_process(proc)
             ex.remove_node(good)
